@@ -1,0 +1,266 @@
+"""Equations of motion of the body with kinematically driven wings, and the joint torques (CasADi).
+
+Generalised coordinates ``Q = (x, z, pitch, dihedral, shoulder_incidence, wrist_sweep, wrist_incidence)``:
+the body's position in the vertical plane (world x forward, z up) and pitch (nose up), and the four joint
+angles shared by both wings (symmetric wingbeat).  From the kinetic energy ``T(Q, Qdot)`` of the rigid body
+(fuselage + tail) and the four wing panels, and the potential ``V(Q)``, Lagrange's equations give::
+
+    M(Q) Qddot + h(Q, Qdot) + dV/dQ = Q_aero(Q, Qdot) + (0, 0, 0, tau_both_wings)
+    M = d^2 T / dQdot^2,   h = d/dQ(dT/dQdot) Qdot - dT/dQ,   Q_aero = sum_i J_i(Q)^T F_i
+
+assembled by Kane's method from automatically differentiated Jacobians, so the inertial coupling between flapping wings and body is exact.  The
+joints are driven: given their accelerations, the first three rows give the body accelerations and the last
+four the torques.  Forces ``F_i`` act at each strip's centre of pressure; ``J_i`` is the Jacobian of that
+material point.  The -y wing mirrors the +y wing, so its energy and generalised forces equal the +y wing's
+and are counted by a factor 2; torques are reported for one wing.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+
+from robur_opt.models.airfoil import AirfoilModel, flat_plate, s4083
+from robur_opt.models.strip_aero import StripAir, strip_force
+from robur_opt.models.vehicle import (
+    WingGeometry,
+    load_vehicle_config,
+    tail_area,
+    tail_mass,
+    total_mass,
+    wing_mass,
+)
+from robur_opt.models.wing import panel_inertia, rot_y, strip_stations, wing_panels
+
+N_BODY = 3
+N_JOINTS = 4
+N_COORDINATES = N_BODY + N_JOINTS
+
+
+def tail_airfoil(config: dict[str, Any]) -> AirfoilModel:
+    """The tail's flat-plate section from the config."""
+    tail = config["tail"]
+    return flat_plate(
+        lift_slope=tail["lift_slope_per_rad"], max_lift=tail["max_lift"], stall_angle=tail["stall_angle_rad"],
+        stall_width=tail["stall_width_rad"], cd0=tail["profile_drag_cd0"], cd2=tail["profile_drag_cd2"],
+        name="tail flat plate",
+    )
+
+
+def strip_air(config: dict[str, Any]) -> StripAir:
+    """Air properties and regularisation from the config."""
+    return StripAir(
+        density=config["environment"]["air_density_kg_m3"],
+        kinematic_viscosity=config["environment"]["kinematic_viscosity_m2_s"],
+        speed_regularisation=config["aerodynamics"]["speed_regularisation_m_s"],
+        angle_regularisation=config["aerodynamics"]["angle_regularisation_m_s"],
+        oswald_efficiency=config["wing"]["oswald_efficiency"],
+    )
+
+
+def body_rotation(pitch: Any) -> Any:
+    """Body-to-world rotation for pitch ``pitch`` [rad] (nose up positive)."""
+    return rot_y(-pitch)
+
+
+def to_world(coordinates: Any, body_point: Any) -> Any:
+    """World position of a body-axes point."""
+    origin = ca.vertcat(coordinates[0], 0.0, coordinates[1])
+    return origin + ca.mtimes(body_rotation(coordinates[2]), body_point)
+
+
+def _angular_velocity(rotation_world: Any, coordinates: Any, rates: Any) -> Any:
+    """Body-axes angular velocity of a frame whose world rotation depends on the coordinates."""
+    rotation_rate = ca.reshape(ca.mtimes(ca.jacobian(ca.vec(rotation_world), coordinates), rates), 3, 3)
+    skew = ca.mtimes(rotation_world.T, rotation_rate)
+    return ca.vertcat(skew[2, 1], skew[0, 2], skew[1, 0])
+
+
+@dataclass(frozen=True)
+class AeroTerms:
+    """Generalised aerodynamic forces of the parts of the vehicle and the world force on each side."""
+
+    wing: Any           # one wing's generalised force (7x1)
+    tail: Any           # (7x1)
+    fuselage: Any       # (7x1)
+    wing_force_world: Any   # one wing's resultant aerodynamic force in world axes (3x1)
+    wing_moment_world: Any  # one wing's moment about the body origin in world axes (3x1)
+
+
+class FlightModel:
+    """The flight model: every expression written once, compiled into CasADi Functions.
+
+    ``dynamics(Q, Qdot, joint_acceleration, morphology) -> (body_acceleration, joint_torque_one_wing,
+    aero_joint_torque_one_wing, aero_generalised_force, energy)`` with ``morphology = (wing_area_m2,
+    aspect_ratio)``; ``body_acceleration`` = (xddot, zddot, pitchddot).
+    """
+
+    def __init__(self, config: dict[str, Any] | None = None) -> None:
+        self.config = load_vehicle_config() if config is None else config
+        self.airfoil = s4083()
+        self.tail_airfoil = tail_airfoil(self.config)
+        self.air = strip_air(self.config)
+        self.gravity = self.config["environment"]["gravity_m_s2"]
+        self._build()
+
+    # -- parts -----------------------------------------------------------------------------------
+    def _wing_aero(self, q: Any, qd: Any, geometry: WingGeometry, side: int) -> tuple[Any, Any, Any]:
+        wing_cfg = self.config["wing"]
+        panels = wing_panels(q[N_BODY:], geometry, wing_cfg["shoulder_position_m"],
+                             wing_cfg["twist_axis_chord_fraction"], side)
+        sweep = q[N_BODY + 2]
+        if wing_cfg["effective_aspect_ratio_with_folding"]:
+            aspect_ratio = (geometry.semispan * (1.0 + ca.cos(sweep))) ** 2 / geometry.wing_area
+        else:
+            aspect_ratio = geometry.aspect_ratio
+        rotation = body_rotation(q[2])
+        generalised = ca.SX.zeros(N_COORDINATES)
+        force_world = ca.SX.zeros(3)
+        moment_world = ca.SX.zeros(3)
+        origin = ca.vertcat(q[0], 0.0, q[1])
+        h = wing_cfg["twist_axis_chord_fraction"]
+        for panel in panels:
+            chord_world = ca.mtimes(rotation, panel.chord_axis)
+            normal_world = ca.mtimes(rotation, panel.normal_axis)
+            jac_chord = ca.jacobian(chord_world, q)
+            for eta, width in strip_stations(panel.span, wing_cfg["strips_per_panel"]):
+                axis_world = to_world(q, panel.origin + eta * panel.span_axis)
+                jac_axis = ca.jacobian(axis_world, q)
+                velocity_34 = ca.mtimes(jac_axis + (h - 0.75) * panel.chord * jac_chord, qd)
+                strip = strip_force(-velocity_34, chord_world, normal_world, panel.chord, width, aspect_ratio,
+                                    self.airfoil, self.air)
+                lever = (h - strip.centre_of_pressure_fraction) * panel.chord
+                generalised += ca.mtimes((jac_axis + lever * jac_chord).T, strip.force)
+                force_world += strip.force
+                moment_world += ca.cross(axis_world + lever * chord_world - origin, strip.force)
+        return generalised, force_world, moment_world
+
+    def _tail_aero(self, q: Any, qd: Any, wing_area: Any) -> Any:
+        tail = self.config["tail"]
+        area = tail_area(self.config, wing_area)
+        span = (tail["aspect_ratio"] * area) ** 0.5
+        chord = area / span
+        rotation = ca.mtimes(body_rotation(q[2]), rot_y(-tail["incidence_rad"]))
+        chord_world, normal_world = rotation[:, 0], rotation[:, 2]
+        generalised = ca.SX.zeros(N_COORDINATES)
+        for eta, width in strip_stations(span, tail["strips"]):
+            y = eta - span / 2.0
+            quarter_chord = to_world(q, ca.vertcat(-tail["lever_arm_m"], y, 0.0))
+            jac_qc = ca.jacobian(quarter_chord, q)
+            jac_chord = ca.jacobian(chord_world, q)
+            velocity_34 = ca.mtimes(jac_qc - 0.5 * chord * jac_chord, qd)
+            strip = strip_force(-velocity_34, chord_world, normal_world, chord, width, tail["aspect_ratio"],
+                                self.tail_airfoil, self.air)
+            lever = (0.25 - strip.centre_of_pressure_fraction) * chord
+            generalised += ca.mtimes((jac_qc + lever * jac_chord).T, strip.force)
+        return generalised
+
+    def _fuselage_drag(self, qd: Any) -> Any:
+        body = self.config["body"]
+        velocity = ca.vertcat(qd[0], qd[1])
+        speed = ca.sqrt(ca.sumsqr(velocity) + self.air.speed_regularisation**2)
+        force = -0.5 * self.air.density * body["drag_coefficient"] * body["frontal_area_m2"] * speed * velocity
+        return ca.vertcat(force, ca.SX.zeros(N_COORDINATES - 2))
+
+    def _rigid_bodies(self, q: Any, geometry: WingGeometry, wing_area: Any) -> list[tuple[Any, Any, Any, Any]]:
+        """``(mass, inertia, centre-of-mass world position, world rotation)`` of the +y wing's panels."""
+        wing_cfg = self.config["wing"]
+        panel_mass = wing_mass(self.config, wing_area) / 2.0
+        bodies = []
+        for panel in wing_panels(q[N_BODY:], geometry, wing_cfg["shoulder_position_m"],
+                                 wing_cfg["twist_axis_chord_fraction"], 1):
+            centroid = to_world(q, panel.point(panel.span / 2.0, 0.5))
+            rotation = ca.mtimes(body_rotation(q[2]), panel.rotation)
+            bodies.append((panel_mass, panel_inertia(panel_mass, panel.span, panel.chord), centroid, rotation))
+        return bodies
+
+    def _rigid_body_constants(self, wing_area: Any) -> tuple[Any, Any]:
+        body = self.config["body"]
+        mass = body["mass_kg"] + tail_mass(self.config, wing_area)
+        inertia = body["pitch_inertia_kg_m2"] + tail_mass(self.config, wing_area) * self.config["tail"]["lever_arm_m"] ** 2
+        return mass, inertia
+
+    def energies(self, q: Any, qd: Any, morphology: Any) -> tuple[Any, Any]:
+        """Kinetic and potential energy [J] of the whole vehicle (both wings)."""
+        geometry = WingGeometry(morphology[0], morphology[1])
+        rigid_mass, rigid_inertia = self._rigid_body_constants(morphology[0])
+        kinetic = 0.5 * rigid_mass * (qd[0] ** 2 + qd[1] ** 2) + 0.5 * rigid_inertia * qd[2] ** 2
+        potential = rigid_mass * self.gravity * q[1]
+        for mass, inertia, centroid, rotation in self._rigid_bodies(q, geometry, morphology[0]):
+            velocity = ca.mtimes(ca.jacobian(centroid, q), qd)
+            omega = _angular_velocity(rotation, q, qd)
+            kinetic += 2.0 * (0.5 * mass * ca.sumsqr(velocity) + 0.5 * ca.bilin(inertia, omega, omega))
+            potential += 2.0 * mass * self.gravity * centroid[2]
+        return kinetic, potential
+
+    def inertial_terms(self, q: Any, qd: Any, morphology: Any) -> tuple[Any, Any]:
+        """Mass matrix ``M`` and bias ``h + dV/dQ`` by Kane's method (both wings).
+
+        For each panel with centre-of-mass Jacobian ``J_v`` and body-axes angular-velocity Jacobian ``J_w``:
+        ``M += m J_v^T J_v + J_w^T I J_w`` and ``h += m J_v^T (dJ_v/dt Qdot) + J_w^T (I dJ_w/dt Qdot + w x I w)``,
+        gravity ``+ m g J_v[z]^T``.  Equal to the Lagrangian ``d^2T/dQdot^2`` and
+        ``d/dQ(dT/dQdot) Qdot - dT/dQ + dV/dQ`` (checked in the tests), at a fraction of the operations.
+        """
+        geometry = WingGeometry(morphology[0], morphology[1])
+        rigid_mass, rigid_inertia = self._rigid_body_constants(morphology[0])
+        mass_matrix = ca.SX.zeros(N_COORDINATES, N_COORDINATES)
+        mass_matrix[0, 0] = rigid_mass
+        mass_matrix[1, 1] = rigid_mass
+        mass_matrix[2, 2] = rigid_inertia
+        bias = ca.SX.zeros(N_COORDINATES)
+        bias[1] = rigid_mass * self.gravity
+        for mass, inertia, centroid, rotation in self._rigid_bodies(q, geometry, morphology[0]):
+            jac_v = ca.jacobian(centroid, q)
+            velocity = ca.mtimes(jac_v, qd)
+            omega = _angular_velocity(rotation, q, qd)
+            jac_w = ca.jacobian(omega, qd)
+            conv_v = ca.mtimes(ca.jacobian(velocity, q), qd)
+            conv_w = ca.mtimes(ca.jacobian(omega, q), qd)
+            mass_matrix += 2.0 * (mass * ca.mtimes(jac_v.T, jac_v) + ca.mtimes(jac_w.T, ca.mtimes(inertia, jac_w)))
+            gyroscopic = ca.mtimes(inertia, conv_w) + ca.cross(omega, ca.mtimes(inertia, omega))
+            bias += 2.0 * (mass * ca.mtimes(jac_v.T, conv_v) + ca.mtimes(jac_w.T, gyroscopic))
+            bias += 2.0 * mass * self.gravity * jac_v[2, :].T
+        return mass_matrix, bias
+
+    def aero_terms(self, q: Any, qd: Any, morphology: Any, side: int = 1) -> AeroTerms:
+        """Generalised aerodynamic forces (symbolic) for one wing on ``side``, the tail and the fuselage."""
+        geometry = WingGeometry(morphology[0], morphology[1])
+        wing, force, moment = self._wing_aero(q, qd, geometry, side)
+        return AeroTerms(wing, self._tail_aero(q, qd, morphology[0]), self._fuselage_drag(qd), force, moment)
+
+    # -- assembly --------------------------------------------------------------------------------
+    def _build(self) -> None:
+        q = ca.SX.sym("Q", N_COORDINATES)
+        qd = ca.SX.sym("Qdot", N_COORDINATES)
+        joint_acc = ca.SX.sym("joint_acceleration", N_JOINTS)
+        morphology = ca.SX.sym("morphology", 2)
+        kinetic, potential = self.energies(q, qd, morphology)
+        mass_matrix, bias = self.inertial_terms(q, qd, morphology)
+        aero = self.aero_terms(q, qd, morphology)
+        generalised = 2.0 * aero.wing + aero.tail + aero.fuselage
+        b, j = slice(0, N_BODY), slice(N_BODY, N_COORDINATES)
+        rhs = generalised[b] - bias[b] - ca.mtimes(mass_matrix[b, j], joint_acc)
+        body_acc = ca.solve(mass_matrix[b, b], rhs)
+        torque_both = ca.mtimes(mass_matrix[j, b], body_acc) + ca.mtimes(mass_matrix[j, j], joint_acc) + bias[j] - generalised[j]
+        self.dynamics = ca.Function(
+            "flight_dynamics",
+            [q, qd, joint_acc, morphology],
+            [body_acc, torque_both / 2.0, -aero.wing[j], generalised, kinetic + potential],
+            ["Q", "Qdot", "joint_acceleration", "morphology"],
+            ["body_acceleration", "joint_torque", "aero_joint_torque", "aero_generalised_force", "energy"],
+        )
+        self.mass_matrix = ca.Function("mass_matrix", [q, morphology], [mass_matrix])
+
+    def total_mass(self, wing_area: float) -> float:
+        """Body + tail + both wings [kg]."""
+        return float(total_mass(self.config, wing_area))
+
+
+@functools.lru_cache(maxsize=4)
+def default_flight_model() -> FlightModel:
+    """The flight model on the embedded default config (built once per process)."""
+    return FlightModel()
+

@@ -1,0 +1,71 @@
+"""Quasi-steady force on one strip of a lifting surface (CasADi expressions).
+
+At a strip with chord ``c`` and width ``ds``, the air velocity relative to the surface ``w`` is taken at the
+three-quarter-chord point (Pistolesi: the point whose normal velocity sets the circulation of a pitching
+thin aerofoil, so the panels' own twist rates enter the angle of attack).  Its spanwise part is dropped;
+with ``w_c = w . e_chord`` and ``w_n = w . e_normal``::
+
+    V     = sqrt(w_c^2 + w_n^2 + eps^2)                     (regularised: smooth at zero relative speed)
+    alpha = atan2(w_n, -w_c + delta)                         (full +-180 deg; delta keeps atan2 off (0, 0))
+    Re    = V c / nu
+    F     = 1/2 rho c ds V [Cl (w_n e_chord - w_c e_normal) + Cd (w_c e_chord + w_n e_normal)]
+
+which is lift ``1/2 rho V^2 c ds Cl`` perpendicular to the in-plane relative wind and drag along it; ``F``
+is quadratic in ``w`` and vanishes smoothly as ``w -> 0``.  The force acts at the centre of pressure
+``x_cp(alpha)`` of the airfoil model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+
+from robur_opt.models.airfoil import AirfoilModel
+
+
+@dataclass(frozen=True)
+class StripAir:
+    """Air properties and regularisation constants."""
+
+    density: float
+    kinematic_viscosity: float
+    speed_regularisation: float = 1e-3
+    angle_regularisation: float = 1e-9
+    oswald_efficiency: float = 0.9
+
+
+@dataclass(frozen=True)
+class StripForce:
+    """Force on a strip (same axes as the inputs), its centre of pressure and the local flow state."""
+
+    force: Any
+    centre_of_pressure_fraction: Any
+    alpha: Any
+    speed: Any
+    reynolds: Any
+    cl: Any
+    cd: Any
+
+
+def strip_force(
+    air_velocity: Any,
+    chord_axis: Any,
+    normal_axis: Any,
+    chord: Any,
+    width: Any,
+    aspect_ratio: Any,
+    airfoil: AirfoilModel,
+    air: StripAir,
+) -> StripForce:
+    """Quasi-steady force for relative air velocity ``air_velocity`` (air minus surface, 3x1) at 3/4 chord."""
+    w_c = ca.dot(air_velocity, chord_axis)
+    w_n = ca.dot(air_velocity, normal_axis)
+    speed = ca.sqrt(w_c**2 + w_n**2 + air.speed_regularisation**2)
+    alpha = ca.atan2(w_n, -w_c + air.angle_regularisation)
+    reynolds = speed * chord / air.kinematic_viscosity
+    cl, cd, x_cp = airfoil.coefficients(alpha, reynolds, aspect_ratio, air.oswald_efficiency)
+    scale = 0.5 * air.density * chord * width * speed
+    force = scale * (cl * (w_n * chord_axis - w_c * normal_axis) + cd * (w_c * chord_axis + w_n * normal_axis))
+    return StripForce(force, x_cp, alpha, speed, reynolds, cl, cd)

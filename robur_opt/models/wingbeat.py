@@ -1,0 +1,117 @@
+"""The sinusoidal wingbeat: the GA's 12-parameter genome and the joint motion it prescribes.
+
+Genes (SI units, radians), in this order::
+
+    wing_area_m2, aspect_ratio, frequency_Hz,
+    dihedral_amplitude_rad, shoulder_incidence_amplitude_rad, wrist_sweep_amplitude_rad,
+    wrist_incidence_amplitude_rad, shoulder_incidence_offset_rad, wrist_incidence_offset_rad,
+    shoulder_incidence_phase_rad, wrist_sweep_phase_rad, wrist_incidence_phase_rad
+
+Joint motion with ``w = 2 pi f``::
+
+    dihedral(t)           = A_d sin(w t)
+    shoulder_incidence(t) = O_s + A_s sin(w t + P_s)
+    wrist_sweep(t)        = A_w (1 - cos(w t + P_w)) / 2        (folds backwards only: 0 <= sweep <= A_w)
+    wrist_incidence(t)    = O_i + A_i sin(w t + P_i)
+
+Bounds come from the ``[genome]`` table of the vehicle config.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+GENE_NAMES = (
+    "wing_area_m2",
+    "aspect_ratio",
+    "frequency_Hz",
+    "dihedral_amplitude_rad",
+    "shoulder_incidence_amplitude_rad",
+    "wrist_sweep_amplitude_rad",
+    "wrist_incidence_amplitude_rad",
+    "shoulder_incidence_offset_rad",
+    "wrist_incidence_offset_rad",
+    "shoulder_incidence_phase_rad",
+    "wrist_sweep_phase_rad",
+    "wrist_incidence_phase_rad",
+)
+N_GENES = len(GENE_NAMES)
+
+
+class GenomeError(ValueError):
+    """A gene is missing, unknown or outside its bounds."""
+
+
+def gene_bounds(config: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds of the genes, in :data:`GENE_NAMES` order."""
+    table = config["genome"]
+    missing = [name for name in GENE_NAMES if name not in table]
+    if missing:
+        raise GenomeError(f"vehicle config [genome] lacks bounds for {', '.join(missing)}")
+    lower = np.array([float(table[name][0]) for name in GENE_NAMES])
+    upper = np.array([float(table[name][1]) for name in GENE_NAMES])
+    return lower, upper
+
+
+def genes_from_mapping(values: Mapping[str, float], config: Mapping[str, Any], check_bounds: bool = True) -> np.ndarray:
+    """Gene vector from a ``{name: value}`` mapping, checked against the config bounds."""
+    unknown = sorted(set(values) - set(GENE_NAMES))
+    if unknown:
+        raise GenomeError(f"unknown gene(s) {', '.join(unknown)}; genes are {', '.join(GENE_NAMES)}")
+    missing = [name for name in GENE_NAMES if name not in values]
+    if missing:
+        raise GenomeError(f"missing gene(s) {', '.join(missing)}")
+    genes = np.array([float(values[name]) for name in GENE_NAMES])
+    if check_bounds:
+        check_genes(genes, config)
+    return genes
+
+
+def check_genes(genes: np.ndarray, config: Mapping[str, Any]) -> None:
+    """Raise :class:`GenomeError` naming the first gene outside its bounds."""
+    lower, upper = gene_bounds(config)
+    genes = np.asarray(genes, dtype=float)
+    if genes.shape != (N_GENES,):
+        raise GenomeError(f"a genome has {N_GENES} genes, got shape {genes.shape}")
+    for name, value, low, high in zip(GENE_NAMES, genes, lower, upper):
+        if not (math.isfinite(value) and low - 1e-12 <= value <= high + 1e-12):
+            raise GenomeError(f"gene {name}={value:g} must lie in [{low:g}, {high:g}]")
+
+
+def genes_as_dict(genes: np.ndarray) -> dict[str, float]:
+    """``{name: value}`` of a gene vector."""
+    return {name: float(value) for name, value in zip(GENE_NAMES, np.asarray(genes, float))}
+
+
+def default_genes(config: Mapping[str, Any]) -> np.ndarray:
+    """A reasonable starting wingbeat for the defaults: 0.2 m^2, AR 7, 4 Hz, 40 deg flapping, small twist."""
+    values = {
+        "wing_area_m2": 0.2, "aspect_ratio": 7.0, "frequency_Hz": 4.0,
+        "dihedral_amplitude_rad": math.radians(40.0), "shoulder_incidence_amplitude_rad": math.radians(5.0),
+        "wrist_sweep_amplitude_rad": math.radians(20.0), "wrist_incidence_amplitude_rad": math.radians(10.0),
+        "shoulder_incidence_offset_rad": math.radians(6.0), "wrist_incidence_offset_rad": math.radians(0.0),
+        "shoulder_incidence_phase_rad": math.pi / 2, "wrist_sweep_phase_rad": 0.0,
+        "wrist_incidence_phase_rad": math.pi / 2,
+    }
+    return genes_from_mapping(values, config, check_bounds=False)
+
+
+def joint_motion(t: Any, genes: Any) -> tuple[Any, Any, Any]:
+    """Joint angles, rates and accelerations (each 4x1, CasADi) at time ``t`` [s] for a gene vector."""
+    w = 2.0 * math.pi * genes[2]
+    a_d, a_s, a_w, a_i = genes[3], genes[4], genes[5], genes[6]
+    o_s, o_i = genes[7], genes[8]
+    p_s, p_w, p_i = genes[9], genes[10], genes[11]
+    phase_d, phase_s, phase_w, phase_i = w * t, w * t + p_s, w * t + p_w, w * t + p_i
+    angles = ca.vertcat(a_d * ca.sin(phase_d), o_s + a_s * ca.sin(phase_s),
+                        a_w * (1 - ca.cos(phase_w)) / 2, o_i + a_i * ca.sin(phase_i))
+    rates = w * ca.vertcat(a_d * ca.cos(phase_d), a_s * ca.cos(phase_s), a_w * ca.sin(phase_w) / 2,
+                           a_i * ca.cos(phase_i))
+    accelerations = w**2 * ca.vertcat(-a_d * ca.sin(phase_d), -a_s * ca.sin(phase_s), a_w * ca.cos(phase_w) / 2,
+                                      -a_i * ca.sin(phase_i))
+    return angles, rates, accelerations
