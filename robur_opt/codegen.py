@@ -18,7 +18,7 @@ from pathlib import Path
 import casadi as ca
 
 LOG = logging.getLogger(__name__)
-COMPILE_FLAGS = ("-O2", "-fPIC", "-shared")
+COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_CFLAGS", "-O2").split()) + ("-fPIC", "-shared")
 
 
 def cache_folder() -> Path:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
@@ -15,9 +16,9 @@ MODEL = s4083()
 RE_REF = 2.0e5
 
 
-def coefficient_function(reynolds: float, aspect_ratio: float) -> ca.Function:
+def coefficient_function(reynolds: float, aspect_ratio: float, model=MODEL) -> ca.Function:
     alpha = ca.SX.sym("alpha")
-    cl, cd, x_cp = MODEL.coefficients(alpha, reynolds, aspect_ratio)
+    cl, cd, x_cp = model.coefficients(alpha, reynolds, aspect_ratio)
     outputs = [cl, cd, x_cp, ca.gradient(cl, alpha), ca.gradient(cd, alpha)]
     return ca.Function("c", [alpha], outputs)
 
@@ -54,11 +55,13 @@ def test_low_reynolds_lowers_the_lift_slope_as_measured():
 
 def test_finite_span_lowers_slope_by_helmholtz_factor_and_adds_induced_drag():
     aspect_ratio = 6.0
-    f2, f3 = coefficient_function(RE_REF, 1e12), coefficient_function(RE_REF, aspect_ratio)
+    attached_only = replace(MODEL, stall_angle=1.5, stall_width=0.01)  # blend weight exactly 1 near zero lift
+    f2 = coefficient_function(RE_REF, 1e12, attached_only)
+    f3 = coefficient_function(RE_REF, aspect_ratio, attached_only)
     a = np.array([MODEL.zero_lift_angle])
     slope_2d, slope_3d = evaluate(f2, a)[3][0], evaluate(f3, a)[3][0]
     expected = slope_2d / (1 + slope_2d / (math.pi * 0.9 * aspect_ratio))
-    assert slope_3d == pytest.approx(expected, rel=1e-6)  # the stall blend weight is 1 - 2e-8 there
+    assert slope_3d == pytest.approx(expected, rel=1e-10)
     alpha = np.array([math.radians(4.0)])
     cl3, cd3 = evaluate(f3, alpha)[0][0], evaluate(f3, alpha)[1][0]
     assert cd3 > evaluate(f2, alpha)[1][0] + 0.8 * cl3**2 / (math.pi * 0.9 * aspect_ratio)
@@ -81,8 +84,8 @@ def test_coefficients_are_c1_over_the_full_circle(aspect_ratio):
         assert abs(seam[k][0] - seam[k][1]) < 1e-5
     # broadside: flat-plate normal force, Viterna-Corrigan Cd90
     cl90, cd90 = evaluate(f, np.array([math.pi / 2]))[:2]
-    assert abs(cl90[0]) < 1e-9
-    assert cd90[0] == pytest.approx(MODEL.flat_plate_cd0 + 1.11 + 0.018 * min(aspect_ratio, 50.0), rel=1e-9)
+    assert abs(cl90[0]) < 1e-7  # the attached part's weight is e^-19 there
+    assert cd90[0] == pytest.approx(MODEL.flat_plate_cd0 + 1.11 + 0.018 * min(aspect_ratio, 50.0), rel=1e-7)
 
 
 def test_zero_relative_speed_is_safe():

@@ -6,7 +6,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from robur_opt.cli import demo, linkage
+from robur_opt.cli import demo, linkage, simulate
 
 
 class UserInputError(ValueError):
@@ -22,6 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
     subcommands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     demo.register(subcommands)
     linkage.register(subcommands)
+    simulate.register(subcommands)
     return parser
 
 

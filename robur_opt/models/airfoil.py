@@ -7,7 +7,7 @@ so that one expression serves the simulator and the OCP)::
     a        = a0 f(Re)                                            (2-D lift slope at this Reynolds number)
     k        = 1 / (1 + a / (pi e AR))                             (finite-span lift-slope factor)
     d_3D     = k d                                                 (effective angle of the finite wing)
-    Cl_att   = a d_3D / (1 + (a d_3D / Cl_max)^6)^(1/6)            (attached lift: slope a, rounding to Cl_max)
+    Cl_att   = a d_3D / (1 + (a d_3D / Cl_max)^4)^(1/4)            (attached lift: slope a, rounding to Cl_max)
     Cd_att   = sum_i p_i Cl_att^i  +  Cl_att^2 / (pi e AR)          (2-D drag polar + induced drag)
     w(alpha) = s((d_3D + alpha_s - alpha_L0) / W) s((alpha_s - alpha_L0 - d_3D) / W),  s(x) = (1 + tanh x)/2
     Cl_fp    = Cd90 sin(alpha) cos(alpha),   Cd_fp = Cd0 + Cd90 sin^2(alpha)    (flat plate, Viterna-Corrigan
@@ -19,9 +19,13 @@ so that one expression serves the simulator and the OCP)::
 Cl_att is bounded, so the drag polar in powers of Cl_att stays bounded at every angle.
 
 ``f(Re)`` scales the lift slope with the Reynolds number through the two slopes the UIUC campaign reports
-(4.8 /rad at Re 60k, 6.1 /rad at about 2e5): ``g(Re) = f_min + (1 - f_min) s((log10 Re - c)/w_Re)``,
-``f = g(Re)/g(Re_ref)``, with the floor ``f_min = 0.7`` and width ``w_Re = 0.2`` decade assumed and ``c``
-solved from the two slopes.  Below Re 60k the law is an extrapolation.
+(4.8 /rad at Re 60k, 6.1 /rad at about 2e5): ``g(Re) = f_min + (1 - f_min) Re^4 / (Re^4 + Re_c^4)``,
+``f = g(Re)/g(Re_ref)``: a logistic step in ``log10 Re`` of width ``1/(2 ln 10) = 0.22`` decade, written
+as a rational function of Re (no logarithm to evaluate).  The floor ``f_min = 0.7`` is assumed and ``Re_c``
+is solved from the two slopes.  Below Re 60k the law is an extrapolation.
+
+The strip model passes ``cos(alpha)`` and ``sin(alpha)`` it already has in algebraic form, so that the
+flat-plate terms cost no trigonometric call.
 
 The S4083 parameters ``alpha_L0, a0, Cl_max, alpha_s, W`` are fitted by least squares to the digitised lift
 points and, jointly, ``p_0..p_4`` to the digitised drag polar (each polar point placed at the angle where
@@ -63,8 +67,8 @@ class AirfoilModel:
     drag_polynomial: ``p_0..p_n``, 2-D profile drag in powers of ``Cl_att``.
     flat_plate_cd0: ``Cd0`` of the post-stall model.
     reference_reynolds: ``Re_ref``; ``f(Re_ref) = 1``.
-    reynolds_floor, reynolds_width_decades, reynolds_centre_log10: ``f_min, w_Re, c`` of ``f(Re)``;
-        ``reynolds_floor = 1`` disables the Reynolds dependence.
+    reynolds_floor, reynolds_centre: ``f_min, Re_c`` of ``f(Re)``; ``reynolds_floor = 1`` disables the
+        Reynolds dependence.
     """
 
     name: str
@@ -77,32 +81,30 @@ class AirfoilModel:
     flat_plate_cd0: float
     reference_reynolds: float = 2.0e5
     reynolds_floor: float = 1.0
-    reynolds_width_decades: float = 0.2
-    reynolds_centre_log10: float = 5.0
+    reynolds_centre: float = 1.0e5
 
     def reynolds_factor(self, reynolds: Any) -> Any:
         """Lift-slope factor ``f(Re)`` (1 at the reference Reynolds number)."""
         if self.reynolds_floor >= 1.0:
             return 1.0 + 0.0 * reynolds
-
-        def g(re: Any) -> Any:
-            log_re = ca.log(re) / math.log(10.0)
-            return self.reynolds_floor + (1.0 - self.reynolds_floor) * _smooth_step(
-                (log_re - self.reynolds_centre_log10) / self.reynolds_width_decades
-            )
-
-        return g(reynolds) / g(self.reference_reynolds)
+        return _reynolds_g(reynolds, self.reynolds_floor, self.reynolds_centre) / _reynolds_g(
+            self.reference_reynolds, self.reynolds_floor, self.reynolds_centre
+        )
 
     def coefficients(
-        self, alpha: Any, reynolds: Any, aspect_ratio: Any, oswald: float = 0.9
+        self, alpha: Any, reynolds: Any, aspect_ratio: Any, oswald: float = 0.9,
+        cos_alpha: Any = None, sin_alpha: Any = None,
     ) -> tuple[Any, Any, Any]:
         """``(Cl, Cd, x_cp/c)`` at angle of attack ``alpha`` [rad, any value in (-pi, pi]], Reynolds number
-        ``reynolds`` (> 0) and wing aspect ratio ``aspect_ratio`` (finite-span corrections)."""
+        ``reynolds`` (> 0) and wing aspect ratio ``aspect_ratio`` (finite-span corrections); ``cos_alpha`` and
+        ``sin_alpha`` may be given when the caller has them."""
+        cos_alpha = ca.cos(alpha) if cos_alpha is None else cos_alpha
+        sin_alpha = ca.sin(alpha) if sin_alpha is None else sin_alpha
         slope = self.lift_slope * self.reynolds_factor(reynolds)
         span_factor = 1.0 / (1.0 + slope / (math.pi * oswald * aspect_ratio))
         d3 = span_factor * (alpha - self.zero_lift_angle)
         linear = slope * d3
-        cl_att = linear / (1.0 + (linear / self.max_lift) ** 6) ** (1.0 / 6.0)
+        cl_att = linear / ca.sqrt(ca.sqrt(1.0 + (linear / self.max_lift) ** 4))
         cd_att = 0.0
         for power, coefficient in enumerate(self.drag_polynomial):
             cd_att = cd_att + coefficient * cl_att**power
@@ -112,11 +114,11 @@ class AirfoilModel:
             (stall_excess - d3) / self.stall_width
         )
         cd90 = 1.11 + 0.018 * ca.fmin(aspect_ratio, 50.0)
-        cl_fp = cd90 * ca.sin(alpha) * ca.cos(alpha)
-        cd_fp = self.flat_plate_cd0 + cd90 * ca.sin(alpha) ** 2
+        cl_fp = cd90 * sin_alpha * cos_alpha
+        cd_fp = self.flat_plate_cd0 + cd90 * sin_alpha**2
         cl = weight * cl_att + (1.0 - weight) * cl_fp
         cd = weight * cd_att + (1.0 - weight) * cd_fp
-        x_cp = 0.5 - 0.25 * ca.cos(alpha)
+        x_cp = 0.5 - 0.25 * cos_alpha
         return cl, cd, x_cp
 
     def section_coefficients(self, alpha: Any, reynolds: Any) -> tuple[Any, Any, Any]:
@@ -137,16 +139,20 @@ def load_s4083_data() -> dict[str, Any]:
     return tomllib.loads(resources.files("robur_opt.data").joinpath("s4083.toml").read_text())
 
 
-def _reynolds_centre(data: dict[str, Any], floor: float, width: float) -> float:
+def _reynolds_g(reynolds: Any, floor: float, centre: float) -> Any:
+    """``f_min + (1 - f_min) Re^4 / (Re^4 + Re_c^4)``, the unnormalised Reynolds law."""
+    ratio = (reynolds / centre) ** 4
+    return floor + (1.0 - floor) * ratio / (1.0 + ratio)
+
+
+def _reynolds_centre(data: dict[str, Any], floor: float) -> float:
     (re_low, re_ref), (slope_low, slope_ref) = data["reynolds"]["reynolds"], data["reynolds"]["lift_slope_per_rad"]
     target = slope_low / slope_ref
-
-    def g(re: float, centre: float) -> float:
-        return floor + (1 - floor) * 0.5 * (1 + math.tanh((math.log10(re) - centre) / width))
-
-    # Of the two centres that fit, take the one below the midpoint: the reference Re then sits on the plateau.
-    midpoint = 0.5 * (math.log10(re_low) + math.log10(re_ref))
-    return brentq(lambda c: g(re_low, c) / g(re_ref, c) - target, midpoint - 3.0, midpoint)
+    # Of the two centres that fit, take the one below the geometric mean: the reference Re then sits on
+    # the plateau.
+    midpoint = math.sqrt(re_low * re_ref)
+    return brentq(lambda c: _reynolds_g(re_low, floor, c) / _reynolds_g(re_ref, floor, c) - target,
+                  midpoint / 1000.0, midpoint)
 
 
 @functools.lru_cache(maxsize=1)
@@ -184,10 +190,10 @@ def s4083() -> AirfoilModel:
     lower = [math.radians(-6), 3.0, 1.0, math.radians(12), math.radians(1.0)] + [-np.inf] * 5
     upper = [0.0, 8.0, 2.0, math.radians(22), math.radians(6)] + [np.inf] * 5
     fit = least_squares(residual, x0, bounds=(lower, upper), x_scale="jac")
-    floor, width = 0.7, 0.2
+    floor = 0.7
     return replace(
         model_from(fit.x[:5], tuple(float(v) for v in fit.x[5:])),
-        reynolds_floor=floor, reynolds_width_decades=width, reynolds_centre_log10=_reynolds_centre(data, floor, width),
+        reynolds_floor=floor, reynolds_centre=_reynolds_centre(data, floor),
     )
 
 

@@ -95,7 +95,12 @@ class FlightModel:
 
     ``dynamics(Q, Qdot, joint_acceleration, morphology) -> (body_acceleration, joint_torque_one_wing,
     aero_joint_torque_one_wing, aero_generalised_force, energy)`` with ``morphology = (wing_area_m2,
-    aspect_ratio)``; ``body_acceleration`` = (xddot, zddot, pitchddot).
+    aspect_ratio)``; ``body_acceleration`` = (xddot, zddot, pitchddot) of the free body.
+
+    ``inverse_dynamics(Q, Qdot, Qddot, morphology) -> (body_reaction, joint_torque_one_wing,
+    aero_joint_torque_one_wing, aero_generalised_force)`` for a prescribed motion of every coordinate;
+    ``body_reaction`` is what must act on the body besides gravity and air (zero in free flight; the sting
+    force and moment of a wind tunnel).
     """
 
     def __init__(self, config: dict[str, Any] | None = None) -> None:
@@ -253,6 +258,15 @@ class FlightModel:
             ["body_acceleration", "joint_torque", "aero_joint_torque", "aero_generalised_force", "energy"],
         )
         self.mass_matrix = ca.Function("mass_matrix", [q, morphology], [mass_matrix])
+        acceleration = ca.SX.sym("Qddot", N_COORDINATES)
+        required = ca.mtimes(mass_matrix, acceleration) + bias - generalised
+        self.inverse_dynamics = ca.Function(
+            "flight_inverse_dynamics",
+            [q, qd, acceleration, morphology],
+            [required[b], required[j] / 2.0, -aero.wing[j], generalised],
+            ["Q", "Qdot", "Qddot", "morphology"],
+            ["body_reaction", "joint_torque", "aero_joint_torque", "aero_generalised_force"],
+        )
 
     def total_mass(self, wing_area: float) -> float:
         """Body + tail + both wings [kg]."""

@@ -63,9 +63,12 @@ def strip_force(
     w_c = ca.dot(air_velocity, chord_axis)
     w_n = ca.dot(air_velocity, normal_axis)
     speed = ca.sqrt(w_c**2 + w_n**2 + air.speed_regularisation**2)
-    alpha = ca.atan2(w_n, -w_c + air.angle_regularisation)
+    forward = -w_c + air.angle_regularisation
+    alpha = ca.atan2(w_n, forward)
+    in_plane = ca.sqrt(forward**2 + w_n**2)
     reynolds = speed * chord / air.kinematic_viscosity
-    cl, cd, x_cp = airfoil.coefficients(alpha, reynolds, aspect_ratio, air.oswald_efficiency)
+    cl, cd, x_cp = airfoil.coefficients(alpha, reynolds, aspect_ratio, air.oswald_efficiency,
+                                        cos_alpha=forward / in_plane, sin_alpha=w_n / in_plane)
     scale = 0.5 * air.density * chord * width * speed
     force = scale * (cl * (w_n * chord_axis - w_c * normal_axis) + cd * (w_c * chord_axis + w_n * normal_axis))
     return StripForce(force, x_cp, alpha, speed, reynolds, cl, cd)

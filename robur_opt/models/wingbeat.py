@@ -19,6 +19,7 @@ Bounds come from the ``[genome]`` table of the vehicle config.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -115,3 +116,16 @@ def joint_motion(t: Any, genes: Any) -> tuple[Any, Any, Any]:
     accelerations = w**2 * ca.vertcat(-a_d * ca.sin(phase_d), -a_s * ca.sin(phase_s), a_w * ca.cos(phase_w) / 2,
                                       -a_i * ca.sin(phase_i))
     return angles, rates, accelerations
+
+
+@functools.lru_cache(maxsize=1)
+def joint_motion_function() -> ca.Function:
+    """CasADi Function ``(t, genes) -> (q, qdot, qddot)`` of :func:`joint_motion`."""
+    t, genes = ca.SX.sym("t"), ca.SX.sym("genes", N_GENES)
+    return ca.Function("joint_motion", [t, genes], list(joint_motion(t, genes)), ["t", "genes"], ["q", "qdot", "qddot"])
+
+
+def sample_joint_motion(t: np.ndarray, genes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Joint angles, rates and accelerations at times ``t`` (arrays 4 x n)."""
+    t = np.asarray(t, dtype=float).reshape(1, -1)
+    return tuple(np.asarray(v) for v in joint_motion_function()(t, np.asarray(genes, float)))
