@@ -83,7 +83,7 @@ def test_glide_is_steady_when_simulated_from_trim():
     start = np.zeros(N_STATE)
     start[2] = trim.pitch_rad
     start[3:5] = trim.speed_m_s * np.array([math.cos(trim.flight_path_angle_rad), math.sin(trim.flight_path_angle_rad)])
-    simulator = FlightSimulator(MODEL, time_step_s=2e-3, duration_s=1.0, compile_to_c=False)
+    simulator = FlightSimulator(MODEL, max_time_step_s=2e-3, duration_s=1.0, compile_to_c=False)
     result, _ = simulator.run(genes[None, :], trim.speed_m_s, initial=start)
     final = result.final_state[:, 0]
     assert final[3:5] == pytest.approx(start[3:5], abs=1e-6)
@@ -96,10 +96,9 @@ def test_energy_balance_over_a_flapping_interval():
     """Work of the joint torques + work of the aerodynamic forces = change of kinetic + potential energy."""
     genes = default_genes(MODEL.config)
     genes[2] = 6.0
-    dt = 2.5e-4
-    simulator = FlightSimulator(MODEL, time_step_s=dt, duration_s=0.4, compile_to_c=False, chunk_s=0.1)
+    simulator = FlightSimulator(MODEL, max_time_step_s=2.5e-4, duration_s=0.4, compile_to_c=False)
     _, history = simulator.run(genes[None, :], 10.0, record=True)
-    states = history[:, :, 0]
+    states = history[0]
     t = states[:, 10]
     q_joint, qd_joint, qdd_joint = sample_joint_motion(t, genes)
     q = np.vstack([states[:, 0:3].T, q_joint])

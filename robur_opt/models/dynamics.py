@@ -250,10 +250,11 @@ class FlightModel:
         rhs = generalised[b] - bias[b] - ca.mtimes(mass_matrix[b, j], joint_acc)
         body_acc = ca.solve(mass_matrix[b, b], rhs)
         torque_both = ca.mtimes(mass_matrix[j, b], body_acc) + ca.mtimes(mass_matrix[j, j], joint_acc) + bias[j] - generalised[j]
+        # Common-subexpression elimination merges the many copies of the joint rotations' sines and cosines.
         self.dynamics = ca.Function(
             "flight_dynamics",
             [q, qd, joint_acc, morphology],
-            [body_acc, torque_both / 2.0, -aero.wing[j], generalised, kinetic + potential],
+            ca.cse([body_acc, torque_both / 2.0, -aero.wing[j], generalised, kinetic + potential]),
             ["Q", "Qdot", "joint_acceleration", "morphology"],
             ["body_acceleration", "joint_torque", "aero_joint_torque", "aero_generalised_force", "energy"],
         )
@@ -263,7 +264,7 @@ class FlightModel:
         self.inverse_dynamics = ca.Function(
             "flight_inverse_dynamics",
             [q, qd, acceleration, morphology],
-            [required[b], required[j] / 2.0, -aero.wing[j], generalised],
+            ca.cse([required[b], required[j] / 2.0, -aero.wing[j], generalised]),
             ["Q", "Qdot", "Qddot", "morphology"],
             ["body_reaction", "joint_torque", "aero_joint_torque", "aero_generalised_force"],
         )

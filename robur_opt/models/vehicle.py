@@ -36,7 +36,8 @@ _RANGES: dict[tuple[str, str], tuple[float, float]] = {
     ("tail", "areal_mass_coefficient_kg_m3"): (0.0, 20.0),
     ("flight", "speed_m_s"): (0.5, 40.0),
     ("flight", "duration_s"): (0.01, 600.0),
-    ("flight", "time_step_s"): (1e-5, 0.01),
+    ("flight", "max_time_step_s"): (1e-5, 0.01),
+    ("flight", "steps_per_wingbeat"): (10, 10000),
     ("flight", "initial_pitch_rad"): (-1.0, 1.0),
 }
 

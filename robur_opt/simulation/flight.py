@@ -79,14 +79,20 @@ class PopulationResult:
 
 
 class FlightSimulator:
-    """RK4 simulator of ten-second flights (duration, step from the config unless given).
+    """RK4 simulator of flights of ``duration_s`` (from the config unless given).
+
+    Each individual takes its own step ``dt = min(max_time_step_s, 1 / (f steps_per_wingbeat))``, rounded
+    down so that a whole number of chunks of ``chunk_steps`` steps ends exactly at the duration: fast
+    wingbeats get fine steps, slow ones coarse steps.  Only the individuals still flying are computed in
+    each chunk.
 
     Parameters
     ----------
     model: the flight model.
-    time_step_s: RK4 step [s].
+    max_time_step_s: largest RK4 step [s].
+    steps_per_wingbeat: RK4 steps per flapping period at least.
     duration_s: flight duration [s].
-    chunk_s: interval between divergence checks [s].
+    chunk_steps: steps between divergence checks.
     compile_to_c: compile the chunk Function to C (cached); False runs CasADi's virtual machine.
     threads: worker threads of the population map (default: the machine's cores).
     """
@@ -94,52 +100,65 @@ class FlightSimulator:
     def __init__(
         self,
         model: FlightModel,
-        time_step_s: float | None = None,
+        max_time_step_s: float | None = None,
+        steps_per_wingbeat: int | None = None,
         duration_s: float | None = None,
-        chunk_s: float = 0.25,
+        chunk_steps: int = 100,
         compile_to_c: bool = True,
         threads: int | None = None,
     ) -> None:
         flight = model.config["flight"]
         self.model = model
-        self.dt = float(flight["time_step_s"] if time_step_s is None else time_step_s)
+        self.max_dt = float(flight["max_time_step_s"] if max_time_step_s is None else max_time_step_s)
+        self.steps_per_wingbeat = int(flight["steps_per_wingbeat"] if steps_per_wingbeat is None else steps_per_wingbeat)
         self.duration = float(flight["duration_s"] if duration_s is None else duration_s)
-        if not (1e-5 <= self.dt <= 0.01):
-            raise ValueError(f"time_step_s={self.dt:g} s must lie in [1e-5, 0.01]")
-        if not (self.dt <= self.duration <= 600.0):
-            raise ValueError(f"duration_s={self.duration:g} s must lie in [time_step_s, 600]")
-        self.n_steps = int(round(self.duration / self.dt))
-        self.chunk_steps = max(1, min(self.n_steps, int(round(chunk_s / self.dt))))
+        if not (1e-5 <= self.max_dt <= 0.01):
+            raise ValueError(f"max_time_step_s={self.max_dt:g} s must lie in [1e-5, 0.01]")
+        if not (10 <= self.steps_per_wingbeat <= 10000):
+            raise ValueError(f"steps_per_wingbeat={self.steps_per_wingbeat} must lie in [10, 10000]")
+        if not (0.01 <= self.duration <= 600.0):
+            raise ValueError(f"duration_s={self.duration:g} s must lie in [0.01, 600]")
+        if not (1 <= chunk_steps <= 100000):
+            raise ValueError(f"chunk_steps={chunk_steps} must lie in [1, 100000]")
+        self.chunk_steps = int(chunk_steps)
         self.compile_to_c = compile_to_c
         self.threads = threads or os.cpu_count() or 1
         self._step = self._build_step()
 
+    def time_steps(self, frequency_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step [s] and number of chunks of each individual."""
+        target = np.minimum(self.max_dt, 1.0 / (np.asarray(frequency_hz, float) * self.steps_per_wingbeat))
+        chunks = np.maximum(1, np.ceil(self.duration / (target * self.chunk_steps)).astype(int))
+        return self.duration / (chunks * self.chunk_steps), chunks
+
     def _build_step(self) -> ca.Function:
         state, genes, speed = ca.SX.sym("state", N_STATE), ca.SX.sym("genes", N_GENES), ca.SX.sym("speed")
-        rhs = ca.Function("flight_rhs", [state, genes, speed], [state_derivative(self.model, state, genes, speed)])
-        s, g, v = ca.MX.sym("state", N_STATE), ca.MX.sym("genes", N_GENES), ca.MX.sym("speed")
-        h = self.dt
+        rhs = ca.Function("flight_rhs", [state, genes, speed], ca.cse([state_derivative(self.model, state, genes, speed)]))
+        s, g, v, h = ca.MX.sym("state", N_STATE), ca.MX.sym("genes", N_GENES), ca.MX.sym("speed"), ca.MX.sym("dt")
         k1 = rhs(s, g, v)
         k2 = rhs(s + h / 2 * k1, g, v)
         k3 = rhs(s + h / 2 * k2, g, v)
         k4 = rhs(s + h * k3, g, v)
-        return ca.Function("flight_rk4_step", [s, g, v], [s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+        return ca.Function("flight_rk4_step", [s, g, v, h], [s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
 
-    @functools.lru_cache(maxsize=8)
-    def _chunk(self, steps: int) -> ca.Function:
-        """One individual, ``steps`` RK4 steps; outputs every intermediate state (N_STATE x steps)."""
-        function = self._step.mapaccum(f"flight_chunk_{steps}", steps)
-        state, genes, speed = ca.MX.sym("state", N_STATE), ca.MX.sym("genes", N_GENES), ca.MX.sym("speed")
-        wrapped = ca.Function(f"flight_chunk_dt{self.dt:.2e}_{steps}".replace(".", "p").replace("-", "m").replace("+", ""),
-                              [state, genes, speed], [function(state, ca.repmat(genes, 1, steps), ca.repmat(speed, 1, steps))])
+    @functools.cached_property
+    def _chunk(self) -> ca.Function:
+        """One individual, ``chunk_steps`` RK4 steps; outputs every intermediate state (N_STATE x steps)."""
+        steps = self.chunk_steps
+        function = self._step.mapaccum("flight_steps", steps)
+        state, genes = ca.MX.sym("state", N_STATE), ca.MX.sym("genes", N_GENES)
+        speed, dt = ca.MX.sym("speed"), ca.MX.sym("dt")
+        wrapped = ca.Function(
+            f"flight_chunk_{steps}", [state, genes, speed, dt],
+            [function(state, ca.repmat(genes, 1, steps), ca.repmat(speed, 1, steps), ca.repmat(dt, 1, steps))],
+        )
         return compiled(wrapped) if self.compile_to_c else wrapped
 
-    @functools.lru_cache(maxsize=16)
-    def _population_chunk(self, steps: int, population: int) -> ca.Function:
-        chunk = self._chunk(steps)
+    @functools.lru_cache(maxsize=64)
+    def _population_chunk(self, population: int) -> ca.Function:
         if population == 1:
-            return chunk
-        return chunk.map(population, "thread", min(self.threads, population))
+            return self._chunk
+        return self._chunk.map(population, os.environ.get("ROBUR_OPT_MAP", "thread"), min(self.threads, population))
 
     def _check(self, states: np.ndarray, speed: float) -> list[str]:
         """Divergence reason per individual ('' when fine), from the last state of a chunk (N_STATE x P)."""
@@ -161,9 +180,12 @@ class FlightSimulator:
 
     def run(
         self, genes: np.ndarray, speed: float, record: bool = False, initial: np.ndarray | None = None
-    ) -> tuple[PopulationResult, np.ndarray | None]:
-        """Fly a population ``genes`` (P x 12) at target ``speed`` [m/s]; with ``record`` also return every
-        state (steps+1 x N_STATE x P).  ``initial`` (N_STATE, or N_STATE x P) replaces the level-flight start."""
+    ) -> tuple[PopulationResult, list[np.ndarray] | None]:
+        """Fly a population ``genes`` (P x 12) at target ``speed`` [m/s].
+
+        With ``record``, also returns each individual's every state (a list of steps+1 x N_STATE arrays,
+        cut at divergence).  ``initial`` (N_STATE, or N_STATE x P) replaces the level-flight start.
+        """
         genes = np.atleast_2d(np.asarray(genes, dtype=float))
         if genes.shape[1] != N_GENES:
             raise ValueError(f"genes must have {N_GENES} columns, got shape {genes.shape}")
@@ -174,31 +196,33 @@ class FlightSimulator:
         population = genes.shape[0]
         start = initial_state(self.model.config, speed) if initial is None else np.asarray(initial, dtype=float)
         states = np.array(np.broadcast_to(start.reshape(N_STATE, -1), (N_STATE, population)))
-        history = [states.copy()] if record else None
+        dt, chunks = self.time_steps(genes[:, 2])
+        history = [[states[:, i].copy()[None, :]] for i in range(population)] if record else None
         diverged = np.zeros(population, dtype=bool)
         divergence_time = np.full(population, np.nan)
         reasons = [""] * population
-        done = 0
-        while done < self.n_steps:
-            steps = min(self.chunk_steps, self.n_steps - done)
-            function = self._population_chunk(steps, population)
-            out = np.asarray(function(states, genes.T, speed * np.ones((1, population)) if population > 1 else speed))
-            out = out.reshape(N_STATE, population, steps) if population > 1 else out.reshape(N_STATE, 1, steps)
+        done = np.zeros(population, dtype=int)
+        while True:
+            active = np.flatnonzero((done < chunks) & ~diverged)
+            if active.size == 0:
+                break
+            function = self._population_chunk(int(active.size))
+            out = np.asarray(function(states[:, active], genes[active].T, speed * np.ones((1, active.size)),
+                                      dt[active][None, :]))
+            out = out.reshape(N_STATE, active.size, self.chunk_steps)
             last = out[:, :, -1]
-            new_reasons = self._check(last, speed)
-            for i, reason in enumerate(new_reasons):
-                if reason and not diverged[i]:
+            for k, (i, reason) in enumerate(zip(active, self._check(last, speed))):
+                if record:
+                    history[i].append(out[:, k, :].T)
+                if reason:
                     diverged[i] = True
                     reasons[i] = reason
-                    divergence_time[i] = states[10, i] + steps * self.dt
-            keep = ~diverged
-            states[:, keep] = last[:, keep]
-            if record:
-                history.extend(np.transpose(out, (2, 0, 1)))
-            done += steps
-        return self._summarise(genes, states, diverged, divergence_time, reasons), (
-            np.stack(history) if record else None
-        )
+                    divergence_time[i] = states[10, i] + self.chunk_steps * dt[i]
+                else:
+                    states[:, i] = last[:, k]
+            done[active] += 1
+        recorded = [np.concatenate(h) for h in history] if record else None
+        return self._summarise(genes, states, diverged, divergence_time, reasons), recorded
 
     def _summarise(self, genes: np.ndarray, states: np.ndarray, diverged: np.ndarray, divergence_time: np.ndarray,
                    reasons: list[str]) -> PopulationResult:

@@ -72,10 +72,8 @@ def simulate_flight(
     simulator = simulator or FlightSimulator(model)
     genes = np.asarray(genes, dtype=float)
     summary, history = simulator.run(genes[None, :], speed, record=True)
-    states = history[:, :, 0]
-    if summary.diverged[0]:
-        states = states[states[:, 10] <= summary.divergence_time_s[0] + 1e-12]
-        states = states[np.all(np.isfinite(states), axis=1)]
+    states = history[0]
+    states = states[np.all(np.isfinite(states), axis=1)]
     t = states[:, 10]
     q_joint, qd_joint, qdd_joint = sample_joint_motion(t, genes)
     q = np.vstack([states[:, 0:3].T, q_joint])
@@ -88,7 +86,8 @@ def simulate_flight(
         "q": q_joint.T, "qdot": qd_joint.T, "qddot": qdd_joint.T, "tau": tau.T, "tau_aero": tau_aero.T,
         "power_abs_W": powers["abs"], "power_aero_W": powers["aero"], "power_positive_W": powers["positive"],
     }
-    return FlightResult(float(speed), genes, summary, trajectory, simulator.dt, simulator.duration)
+    time_step = float(simulator.time_steps(genes[2:3])[0][0])
+    return FlightResult(float(speed), genes, summary, trajectory, time_step, simulator.duration)
 
 
 def plot_flight(result: FlightResult, cycles: int = 3) -> Any:
