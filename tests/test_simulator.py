@@ -123,3 +123,11 @@ def test_simulate_cli_writes_the_output_contract(tmp_path):
 def test_simulate_cli_rejects_unknown_gene(tmp_path, capsys):
     assert main(["simulate", "--param", "wingspan=1", "--out", str(tmp_path)]) == 2
     assert "unknown gene" in capsys.readouterr().err
+
+
+def test_wind_tunnel_cli(tmp_path):
+    assert main(["simulate", "--wind-tunnel", "--pitch", "3", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "wind_tunnel.json").read_text())
+    assert data["lift_to_weight"] == pytest.approx(data["lift_N"] / data["weight_N"])
+    assert data["pitch_rad"] == pytest.approx(math.radians(3))
+    assert main(["simulate", "--wind-tunnel", "--pitch", "80", "--out", str(tmp_path)]) == 2

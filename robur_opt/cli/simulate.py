@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
+from robur_opt.io import write_json, write_npz
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.vehicle import load_vehicle_config
 from robur_opt.models.wingbeat import GENE_NAMES, default_genes, genes_as_dict, genes_from_mapping
 from robur_opt.simulation.flight import FlightSimulator
 from robur_opt.simulation.single_flight import simulate_flight, write_flight_result
+from robur_opt.simulation.wind_tunnel import wind_tunnel
 
 
 def parse_assignments(items: list[str] | None, what: str) -> dict[str, str]:
@@ -42,6 +45,10 @@ def register(subcommands: argparse._SubParsersAction) -> None:
     parser.add_argument("--speed", type=float, default=None, help="target speed [m/s] (default: config flight.speed_m_s)")
     parser.add_argument("--param", action="append", metavar="NAME=VALUE",
                         help=f"one gene in SI units and radians (repeatable); genes: {', '.join(GENE_NAMES)}")
+    parser.add_argument("--wind-tunnel", action="store_true",
+                        help="hold the body at the target speed and --pitch instead of flying it; writes "
+                             "wind_tunnel.json and wind_tunnel.npz (cycle-averaged lift, thrust, moment, power)")
+    parser.add_argument("--pitch", type=float, default=0.0, help="wind-tunnel body pitch [deg] (default 0)")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.set_defaults(run=run)
 
@@ -60,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--param {name}={text!r} is not a number") from error
     genes = genes_from_mapping(values, config)
     model = FlightModel(config)
+    if args.wind_tunnel:
+        return run_wind_tunnel(model, genes, speed, args)
     result = simulate_flight(model, genes, speed, FlightSimulator(model))
     paths = write_flight_result(result, args.out)
     data = result.as_dict()
@@ -68,3 +77,17 @@ def run(args: argparse.Namespace) -> int:
           f"horizontality {data['horizontality_m']:.3f} m, diverged: {data['diverged']}")
     print("wrote " + ", ".join(str(p) for p in paths))
     return 3 if data["diverged"] else 0
+
+
+def run_wind_tunnel(model: FlightModel, genes, speed: float, args: argparse.Namespace) -> int:
+    """Cycle averages with the body held; writes ``wind_tunnel.json`` and ``wind_tunnel.npz``."""
+    if not (-45.0 <= args.pitch <= 45.0):
+        raise ValueError(f"--pitch={args.pitch} deg must lie in [-45, 45]")
+    result = wind_tunnel(model, genes, speed, math.radians(args.pitch))
+    data = {"params": genes_as_dict(genes), **result.as_dict()}
+    paths = [write_json(args.out / "wind_tunnel.json", data), write_npz(args.out / "wind_tunnel.npz", **result.series)]
+    print(f"wind tunnel at {speed:g} m/s, pitch {args.pitch:g} deg: lift {result.lift_N:.3f} N "
+          f"({result.lift_N / result.weight_N:.2f} x weight), thrust {result.thrust_N:.3f} N, "
+          f"pitching moment {result.pitching_moment_N_m:+.4f} N m, power {result.mean_power_W:.2f} W")
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return 0

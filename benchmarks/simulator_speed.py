@@ -1,0 +1,73 @@
+"""Ten-second flights per second: the compiled, population-mapped RK4 simulator against a per-individual
+scipy ``solve_ivp`` baseline of the same CasADi model.
+
+    python benchmarks/simulator_speed.py [--population 100] [--baseline-individuals 3]
+
+Two populations: ``random`` (uniform over the genome bounds: many individuals diverge early and drop out)
+and ``near-default`` (1 % perturbations of the default wingbeat, which fly most of the ten seconds).
+The baseline integrates one individual at a time with RK45 (rtol 1e-6, atol 1e-8) calling the right-hand
+side through CasADi's virtual machine; its time is measured on a few individuals and reported per flight.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import casadi as ca
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from robur_opt.models.dynamics import default_flight_model
+from robur_opt.models.wingbeat import N_GENES, default_genes, gene_bounds
+from robur_opt.simulation.flight import N_STATE, FlightSimulator, initial_state, state_derivative
+
+
+def populations(config: dict, size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    lower, upper = gene_bounds(config)
+    random = lower + (upper - lower) * rng.uniform(size=(size, N_GENES))
+    base = default_genes(config)
+    near = np.clip(base + 0.01 * (upper - lower) * rng.normal(size=(size, N_GENES)), lower, upper)
+    return {"random": random, "near-default": near}
+
+
+def baseline_seconds_per_flight(model, genes: np.ndarray, speed: float, duration: float) -> float:
+    state, g, v = ca.SX.sym("s", N_STATE), ca.SX.sym("g", N_GENES), ca.SX.sym("v")
+    rhs = ca.Function("rhs", [state, g, v], ca.cse([state_derivative(model, state, g, v)]))
+    start = time.perf_counter()
+    for row in genes:
+        solve_ivp(lambda t, y, row=row: np.asarray(rhs(y, row, speed)).ravel(), (0.0, duration),
+                  initial_state(model.config, speed), method="RK45", rtol=1e-6, atol=1e-8)
+    return (time.perf_counter() - start) / len(genes)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--population", type=int, default=100)
+    parser.add_argument("--baseline-individuals", type=int, default=3)
+    parser.add_argument("--speed", type=float, default=10.0)
+    args = parser.parse_args()
+    model = default_flight_model()
+    rng = np.random.default_rng(0)
+    pops = populations(model.config, args.population, rng)
+    rows = []
+    for name, genes in pops.items():
+        for threads in (1, 2):
+            simulator = FlightSimulator(model, threads=threads)
+            simulator.run(genes[:2], args.speed)  # compile (cached) and warm up
+            start = time.perf_counter()
+            result, _ = simulator.run(genes, args.speed)
+            elapsed = time.perf_counter() - start
+            rows.append((name, f"compiled RK4, map over {args.population}, {threads} thread(s)",
+                         args.population / elapsed, int(result.diverged.sum())))
+    duration = 10.0
+    base = baseline_seconds_per_flight(model, pops["near-default"][: args.baseline_individuals], args.speed, duration)
+    baseline_rate = 1.0 / base
+    rows.append(("near-default", "scipy solve_ivp RK45, one individual at a time", baseline_rate, 0))
+    print(f"{'population':14s} {'method':55s} {'flights/s':>10s} {'x baseline':>11s} {'diverged':>9s}")
+    for name, method, rate, diverged in rows:
+        print(f"{name:14s} {method:55s} {rate:10.2f} {rate / baseline_rate:11.1f} {diverged:9d}")
+
+
+if __name__ == "__main__":
+    main()
