@@ -6,7 +6,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from robur_opt.cli import demo, linkage, simulate
+from robur_opt.cli import demo, evolve, linkage, simulate
 
 
 class UserInputError(ValueError):
@@ -23,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.register(subcommands)
     linkage.register(subcommands)
     simulate.register(subcommands)
+    evolve.register(subcommands)
     return parser
 
 

@@ -1,0 +1,1 @@
+"""Epsilon-dominance multi-objective genetic algorithm (NSGA-II loop with an epsilon archive)."""
