@@ -51,8 +51,8 @@ def check_budget(args: argparse.Namespace) -> None:
 
 
 def run_one(args: argparse.Namespace, speed: float, seed: int, folding: bool, out: Path, resume: bool,
-            log=print) -> tuple[RunResult, dict[str, Any]]:
-    """One GA run with its outputs written into ``out``."""
+            log=print, executor=None) -> tuple[RunResult, dict[str, Any]]:
+    """One GA run with its outputs written into ``out`` (on ``executor`` if given, else a new one)."""
     spec = problem_spec(args, speed, folding)
     config = load_vehicle_config(spec.config_path, dict(spec.overrides))
     lower, upper = flight_genome_bounds(config, folding)
@@ -60,12 +60,17 @@ def run_one(args: argparse.Namespace, speed: float, seed: int, folding: bool, ou
                            epsilon=tuple(args.epsilon))
     identity = {"speed_m_s": float(speed), "folding": folding, "mechanism_check": args.mechanism_check,
                 "config": spec.config_path, "overrides": [list(o) for o in spec.overrides]}
-    executor = make_executor(args.executor, spec, args.workers, args.dask_address)
+    own = executor is None
+    if own:
+        executor = make_executor(args.executor, spec, args.workers, args.dask_address)
+    else:
+        executor.set_factory(spec)
     try:
         result = evolve(executor, lower, upper, settings, checkpoint_folder=out, resume=resume,
                         run_identity=identity, log=log)
     finally:
-        executor.close()
+        if own:
+            executor.close()
     metadata = {"seed": seed, "budget": {"population": args.population, "generations": args.generations,
                                          "evaluations": (args.generations + 1) * args.population},
                 "speed_m_s": float(speed), "folding": folding, "mechanism_check": args.mechanism_check,

@@ -6,7 +6,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from robur_opt.cli import demo, evolve, linkage, simulate
+from robur_opt.cli import demo, evolve, linkage, simulate, study
 
 
 class UserInputError(ValueError):
@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     linkage.register(subcommands)
     simulate.register(subcommands)
     evolve.register(subcommands)
+    study.register(subcommands)
     return parser
 
 

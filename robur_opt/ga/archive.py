@@ -59,7 +59,7 @@ class EpsilonArchive:
             raise ValueError(f"objective vector {f.tolist()} must be finite with {self.epsilon.size} entries")
         box_c = self.box(f)
         if self.F:
-            boxes = np.array([self.box(g) for g in self.F])
+            boxes = self._boxes()
             same = np.all(boxes == box_c, axis=1)
             member_dominates = np.all(boxes <= box_c, axis=1) & ~same
             if member_dominates.any():
@@ -69,6 +69,7 @@ class EpsilonArchive:
                 keep = ~candidate_dominates
                 self.X = [x_ for x_, k in zip(self.X, keep) if k]
                 self.F = [f_ for f_, k in zip(self.F, keep) if k]
+                self._box_rows = boxes[keep]
                 self._append(x, f)
                 return Outcome.ADDED_DOMINATING_BOXES
             if same.any():
@@ -89,9 +90,19 @@ class EpsilonArchive:
         self._append(x, f)
         return Outcome.ADDED
 
+    def _boxes(self) -> np.ndarray:
+        """Box indices of the members, kept in step with them (k x m)."""
+        boxes = getattr(self, "_box_rows", None)
+        if boxes is None or len(boxes) != len(self.F):
+            boxes = self.box(np.array(self.F)) if self.F else np.zeros((0, self.epsilon.size), dtype=np.int64)
+            self._box_rows = boxes
+        return boxes
+
     def _append(self, x: np.ndarray, f: np.ndarray) -> None:
+        boxes = self._boxes()
         self.X.append(np.array(x, dtype=float))
         self.F.append(f.copy())
+        self._box_rows = np.vstack([boxes, self.box(f)[None, :]])
 
     def arrays(self, n_var: int) -> tuple[np.ndarray, np.ndarray]:
         """Members as arrays (k x n_var, k x m), sorted by the first objective."""

@@ -48,8 +48,12 @@ class InProcessExecutor:
     """Evaluate in this process (the vectorised flight model maps the batch over threads itself)."""
 
     def __init__(self, factory: ProblemFactory) -> None:
+        self.set_factory(factory)
+
+    def set_factory(self, factory: ProblemFactory) -> None:
+        """Evaluate another problem from now on."""
         self.factory = factory
-        self.problem = factory.build()
+        self.problem = _worker_problem(factory)
 
     def evaluate(self, X: np.ndarray) -> Evaluation:
         return self.problem.evaluate(X)
@@ -67,6 +71,10 @@ class ProcessPoolExecutor:
         context = multiprocessing.get_context("spawn")  # CasADi and threads: never fork a live process
         self.pool = concurrent.futures.ProcessPoolExecutor(self.workers, mp_context=context)
 
+    def set_factory(self, factory: ProblemFactory) -> None:
+        """Evaluate another problem from now on (each worker builds it once, on first use)."""
+        self.factory = factory
+
     def evaluate(self, X: np.ndarray) -> Evaluation:
         futures = [self.pool.submit(_evaluate_chunk, self.factory, chunk) for chunk in _chunks(X, self.workers)]
         return _merge([f.result() for f in futures])
@@ -82,6 +90,10 @@ class DaskExecutor:
         self.factory = factory
         self.client = client
         self.chunks = chunks or max(1, len(client.scheduler_info().get("workers", {})))
+
+    def set_factory(self, factory: ProblemFactory) -> None:
+        """Evaluate another problem from now on."""
+        self.factory = factory
 
     def evaluate(self, X: np.ndarray) -> Evaluation:
         futures = [self.client.submit(_evaluate_chunk, self.factory, chunk, pure=False)

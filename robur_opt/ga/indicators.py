@@ -20,8 +20,10 @@ def hypervolume_2d(F: np.ndarray, reference: tuple[float, float]) -> float:
     F = F[np.all(F < np.asarray(reference), axis=1)]
     if F.size == 0:
         return 0.0
-    F = F[nondominated(F)]
-    F = F[np.argsort(F[:, 0])]
+    F = F[np.lexsort((F[:, 1], F[:, 0]))]           # by f1, then f2
+    running_min = np.minimum.accumulate(F[:, 1])
+    keep = np.concatenate([[True], F[1:, 1] < running_min[:-1]])   # the non-dominated staircase, O(n log n)
+    F = F[keep]
     widths = np.diff(np.append(F[:, 0], reference[0]))
     return float(np.sum(widths * (reference[1] - F[:, 1])))
 
