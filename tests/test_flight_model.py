@@ -112,3 +112,17 @@ def test_energy_balance_over_a_flapping_interval():
     scale = simpson(np.abs(joint_power) + np.abs(aero_power), x=t)
     assert abs(work - change) < 1e-6 * scale
     assert scale > 1.0  # a real exchange of energy took place
+
+
+def test_aerodynamic_forces_never_do_positive_work():
+    """Passivity: the air can only take energy out of the vehicle (Q_aero . Qdot <= 0 in every state)."""
+    q, qd, m = ca.SX.sym("q", 7), ca.SX.sym("qd", 7), ca.SX.sym("m", 2)
+    terms = MODEL.aero_terms(q, qd, m)
+    power = ca.Function("p", [q, qd, m], [ca.dot(2 * terms.wing + terms.tail + terms.fuselage, qd)])
+    rng = np.random.default_rng(8)
+    worst = -np.inf
+    for _ in range(2000):
+        state = np.concatenate([rng.normal(size=3), rng.uniform(-1, 1, 4)])
+        rates = np.concatenate([rng.uniform(-5, 15, 3), 30 * rng.normal(size=4)])
+        worst = max(worst, float(power(state, rates, [rng.uniform(0.1, 0.4), rng.uniform(4.5, 10)])))
+    assert worst <= 1e-9

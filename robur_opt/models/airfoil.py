@@ -118,8 +118,12 @@ class AirfoilModel:
         cd_fp = self.flat_plate_cd0 + cd90 * sin_alpha**2
         cl = weight * cl_att + (1.0 - weight) * cl_fp
         cd = weight * cd_att + (1.0 - weight) * cd_fp
-        x_cp = 0.5 - 0.25 * cos_alpha
-        return cl, cd, x_cp
+        return cl, cd, self.centre_of_pressure(cos_alpha)
+
+    @staticmethod
+    def centre_of_pressure(cos_alpha: Any) -> Any:
+        """``x_cp / c = 0.5 - 0.25 cos(alpha)`` from the leading edge."""
+        return 0.5 - 0.25 * cos_alpha
 
     def section_coefficients(self, alpha: Any, reynolds: Any) -> tuple[Any, Any, Any]:
         """2-D coefficients (infinite aspect ratio, 2-D flat-plate Cd90 of about 2)."""

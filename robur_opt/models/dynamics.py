@@ -10,8 +10,11 @@ angles shared by both wings (symmetric wingbeat).  From the kinetic energy ``T(Q
 
 assembled by Kane's method from automatically differentiated Jacobians, so the inertial coupling between flapping wings and body is exact.  The
 joints are driven: given their accelerations, the first three rows give the body accelerations and the last
-four the torques.  Forces ``F_i`` act at each strip's centre of pressure; ``J_i`` is the Jacobian of that
-material point.  The -y wing mirrors the +y wing, so its energy and generalised forces equal the +y wing's
+four the torques.  Each strip's centre of pressure is placed from the angle of attack seen at the quarter
+chord; the force is then computed from the air velocity *at that same material point* and applied there
+(``J_i`` is its Jacobian).  Lift is thus perpendicular to the velocity of its point of application and does
+no work: the aerodynamic forces only dissipate energy (tested), so no optimiser can draw power from a
+modelling artefact.  The -y wing mirrors the +y wing, so its energy and generalised forces equal the +y wing's
 and are counted by a factor 2; torques are reported for one wing.
 """
 
@@ -24,7 +27,7 @@ from typing import Any
 import casadi as ca
 
 from robur_opt.models.airfoil import AirfoilModel, flat_plate, s4083
-from robur_opt.models.strip_aero import StripAir, strip_force
+from robur_opt.models.strip_aero import StripAir, centre_of_pressure, strip_force
 from robur_opt.models.vehicle import (
     WingGeometry,
     load_vehicle_config,
@@ -134,11 +137,13 @@ class FlightModel:
             for eta, width in strip_stations(panel.span, wing_cfg["strips_per_panel"]):
                 axis_world = to_world(q, panel.origin + eta * panel.span_axis)
                 jac_axis = ca.jacobian(axis_world, q)
-                velocity_34 = ca.mtimes(jac_axis + (h - 0.75) * panel.chord * jac_chord, qd)
-                strip = strip_force(-velocity_34, chord_world, normal_world, panel.chord, width, aspect_ratio,
-                                    self.airfoil, self.air)
-                lever = (h - strip.centre_of_pressure_fraction) * panel.chord
-                generalised += ca.mtimes((jac_axis + lever * jac_chord).T, strip.force)
+                quarter = ca.mtimes(jac_axis + (h - 0.25) * panel.chord * jac_chord, qd)
+                xi = centre_of_pressure(-quarter, chord_world, normal_world, self.airfoil, self.air)
+                lever = (h - xi) * panel.chord
+                jac_cp = jac_axis + lever * jac_chord
+                strip = strip_force(-ca.mtimes(jac_cp, qd), chord_world, normal_world, panel.chord, width,
+                                    aspect_ratio, self.airfoil, self.air)
+                generalised += ca.mtimes(jac_cp.T, strip.force)
                 force_world += strip.force
                 moment_world += ca.cross(axis_world + lever * chord_world - origin, strip.force)
         return generalised, force_world, moment_world
@@ -156,11 +161,11 @@ class FlightModel:
             quarter_chord = to_world(q, ca.vertcat(-tail["lever_arm_m"], y, 0.0))
             jac_qc = ca.jacobian(quarter_chord, q)
             jac_chord = ca.jacobian(chord_world, q)
-            velocity_34 = ca.mtimes(jac_qc - 0.5 * chord * jac_chord, qd)
-            strip = strip_force(-velocity_34, chord_world, normal_world, chord, width, tail["aspect_ratio"],
+            xi = centre_of_pressure(-ca.mtimes(jac_qc, qd), chord_world, normal_world, self.tail_airfoil, self.air)
+            jac_cp = jac_qc + (0.25 - xi) * chord * jac_chord
+            strip = strip_force(-ca.mtimes(jac_cp, qd), chord_world, normal_world, chord, width, tail["aspect_ratio"],
                                 self.tail_airfoil, self.air)
-            lever = (0.25 - strip.centre_of_pressure_fraction) * chord
-            generalised += ca.mtimes((jac_qc + lever * jac_chord).T, strip.force)
+            generalised += ca.mtimes(jac_cp.T, strip.force)
         return generalised
 
     def _fuselage_drag(self, qd: Any) -> Any:

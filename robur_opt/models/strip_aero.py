@@ -1,9 +1,12 @@
 """Quasi-steady force on one strip of a lifting surface (CasADi expressions).
 
 At a strip with chord ``c`` and width ``ds``, the air velocity relative to the surface ``w`` is taken at the
-three-quarter-chord point (Pistolesi: the point whose normal velocity sets the circulation of a pitching
-thin aerofoil, so the panels' own twist rates enter the angle of attack).  Its spanwise part is dropped;
-with ``w_c = w . e_chord`` and ``w_n = w . e_normal``::
+strip's centre of pressure, the point where the force is applied (the caller places it with
+:func:`centre_of_pressure` from the quarter-chord flow).  Using one point for both keeps the model
+passive: lift is perpendicular to the velocity of its point of application.  (The three-quarter-chord
+rule of thin-aerofoil theory would add pitch-rate lift, but without the matching pitch-damping moment it
+lets a twisting panel create energy, which an optimiser exploits; it is left out.)  The spanwise part of
+``w`` is dropped; with ``w_c = w . e_chord`` and ``w_n = w . e_normal``::
 
     V     = sqrt(w_c^2 + w_n^2 + eps^2)                     (regularised: smooth at zero relative speed)
     alpha = atan2(w_n, -w_c + delta)                         (full +-180 deg; delta keeps atan2 off (0, 0))
@@ -47,6 +50,15 @@ class StripForce:
     reynolds: Any
     cl: Any
     cd: Any
+
+
+def centre_of_pressure(air_velocity: Any, chord_axis: Any, normal_axis: Any, airfoil: AirfoilModel,
+                       air: StripAir) -> Any:
+    """Chord fraction (from the leading edge) of the centre of pressure for the flow ``air_velocity``."""
+    forward = -ca.dot(air_velocity, chord_axis) + air.angle_regularisation
+    w_n = ca.dot(air_velocity, normal_axis)
+    cos_alpha = forward / ca.sqrt(forward**2 + w_n**2)
+    return airfoil.centre_of_pressure(cos_alpha)
 
 
 def strip_force(

@@ -39,6 +39,8 @@ _RANGES: dict[tuple[str, str], tuple[float, float]] = {
     ("flight", "max_time_step_s"): (1e-5, 0.01),
     ("flight", "steps_per_wingbeat"): (10, 10000),
     ("flight", "initial_pitch_rad"): (-1.0, 1.0),
+    ("ocp", "joint_rate_limit_rad_s"): (1.0, 10000.0),
+    ("ocp", "acceleration_regularisation_W_s4"): (0.0, 1.0),
 }
 
 

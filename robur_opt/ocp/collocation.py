@@ -1,0 +1,384 @@
+"""Direct collocation: the transcription object a periodic OCP is handed (swappable, as in rockit).
+
+On each of ``N`` intervals of normalised time ``s in [0, 1]`` (physical time ``t = T s``) the state is the
+Lagrange polynomial through its start value ``X_k0`` and ``degree`` collocation values ``X_kr`` at
+``tau_r`` (Gauss-Legendre or Gauss-Radau points, CasADi's tables).  With ``L_j`` the basis on
+``{0, tau_1..tau_d}`` and ``h = 1/N``::
+
+    sum_j C[j, r] X_kj = h T f(X_kr, U_kr, p)          collocation equations (r = 1..d)
+    X_(k+1)0 = sum_j D[j] X_kj                          continuity (D[j] = L_j(1))
+    integral over [0, 1] of g  ~  sum_k sum_r W[r] h g(X_kr, U_kr, p)
+
+where ``C[j, r] = L_j'(tau_r)`` and ``W`` are the quadrature weights of the collocation points alone (Gauss
+weights for Legendre, exact for degree 2d-1; Radau IIA weights, exact for 2d-2).  ``U_kr`` are free
+point variables (controls, algebraic variables, slacks) defined at the collocation points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import casadi as ca
+import numpy as np
+
+SCHEMES = ("radau", "legendre")
+
+
+@dataclass(frozen=True)
+class Collocation:
+    """Collocation scheme: ``scheme`` in {radau, legendre}, ``degree`` 1..5, ``intervals`` N >= 2."""
+
+    intervals: int = 50
+    degree: int = 3
+    scheme: str = "radau"
+
+    def __post_init__(self) -> None:
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"scheme={self.scheme!r} must be one of {', '.join(SCHEMES)}")
+        if not 1 <= self.degree <= 5:
+            raise ValueError(f"degree={self.degree} must lie in [1, 5]")
+        if not 2 <= self.intervals <= 2000:
+            raise ValueError(f"intervals N={self.intervals} must lie in [2, 2000]")
+
+    @property
+    def tau(self) -> np.ndarray:
+        """Collocation points in (0, 1]."""
+        return np.asarray(ca.collocation_points(self.degree, self.scheme))
+
+    @property
+    def coefficients(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``C`` ((d+1) x d), ``D`` (d+1) and quadrature weights ``W`` (d)."""
+        nodes = np.concatenate([[0.0], self.tau])
+        d = self.degree
+        C = np.zeros((d + 1, d))
+        D = np.zeros(d + 1)
+        for j in range(d + 1):
+            basis = np.poly1d([1.0])
+            for m in range(d + 1):
+                if m != j:
+                    basis *= np.poly1d([1.0, -nodes[m]]) / (nodes[j] - nodes[m])
+            D[j] = basis(1.0)
+            derivative = np.polyder(basis)
+            C[j, :] = derivative(nodes[1:])
+        W = np.zeros(d)
+        for r in range(d):
+            basis = np.poly1d([1.0])
+            for m in range(d):
+                if m != r:
+                    basis *= np.poly1d([1.0, -self.tau[m]]) / (self.tau[r] - self.tau[m])
+            W[r] = np.polyint(basis)(1.0)
+        return C, D, W
+
+    def times(self) -> np.ndarray:
+        """Normalised times of every collocation point (N*d), interval by interval."""
+        h = 1.0 / self.intervals
+        return np.concatenate([(k + self.tau) * h for k in range(self.intervals)])
+
+    def interpolate(self, start: np.ndarray, points: np.ndarray, s: np.ndarray, derivative: int = 0) -> np.ndarray:
+        """Evaluate the state polynomials (or their ``derivative``-th s-derivative) at normalised times ``s``.
+
+        ``start``: N x n (X_k0), ``points``: N x d x n (X_kr).
+        """
+        nodes = np.concatenate([[0.0], self.tau])
+        N, d = self.intervals, self.degree
+        s = np.clip(np.asarray(s, float), 0.0, 1.0)
+        k = np.minimum((s * N).astype(int), N - 1)
+        local = s * N - k
+        values = np.concatenate([start[:, None, :], points], axis=1)  # N x (d+1) x n
+        out = np.zeros((s.size, start.shape[1]))
+        for j in range(d + 1):
+            basis = np.poly1d([1.0])
+            for m in range(d + 1):
+                if m != j:
+                    basis *= np.poly1d([1.0, -nodes[m]]) / (nodes[j] - nodes[m])
+            for _ in range(derivative):
+                basis = np.polyder(basis)
+            out += (basis(local) * N**derivative)[:, None] * values[k, j, :]
+        return out
+
+
+@dataclass
+class LocalBlock:
+    """Nonlinear constraints that involve one interval's variables and the global parameters only."""
+
+    function: ca.Function       # (z_scaled, s0, p_scaled) -> constraint values (already divided by their scales)
+    z_indices: np.ndarray       # global indices of z in w
+    p_indices: np.ndarray       # global indices of p in w
+    s0: float
+
+
+@dataclass
+class TranscribedProblem:
+    """A structured NLP in scaled variables ``w_scaled`` (physical ``w = scale * w_scaled``).
+
+    Constraints come in two kinds: *local* blocks (each interval's collocation, path and integral
+    equations, which depend on that interval's variables and the global parameters only: their Jacobian
+    and Hessian are derived once per interval and reused, so building the NLP is cheap), and *global*
+    constraints (continuity, periodicity, phase, cycle means: linear in ``w``).  Bounds are physical;
+    each constraint carries the scale it is divided by.
+    """
+
+    symbols: list[ca.SX] = field(default_factory=list)
+    w_lower: list[np.ndarray] = field(default_factory=list)
+    w_upper: list[np.ndarray] = field(default_factory=list)
+    w_guess: list[np.ndarray] = field(default_factory=list)
+    w_scale: list[np.ndarray] = field(default_factory=list)
+    blocks: dict[str, tuple[int, int]] = field(default_factory=dict)
+    local_blocks: list[LocalBlock] = field(default_factory=list)
+    local_lower: list[np.ndarray] = field(default_factory=list)
+    local_upper: list[np.ndarray] = field(default_factory=list)
+    local_scale: list[np.ndarray] = field(default_factory=list)
+    local_groups: list[tuple[str, int]] = field(default_factory=list)
+    g: list[Any] = field(default_factory=list)
+    g_lower: list[np.ndarray] = field(default_factory=list)
+    g_upper: list[np.ndarray] = field(default_factory=list)
+    g_scale: list[np.ndarray] = field(default_factory=list)
+    g_groups: list[tuple[str, int]] = field(default_factory=list)
+
+    @property
+    def size(self) -> int:
+        return sum(v.shape[0] for v in self.symbols)
+
+    def variable(self, name: str, size: int, lower: Any, upper: Any, guess: Any, scale: Any) -> ca.SX:
+        """A new block of decision variables; returns its physical expression ``scale * symbol``."""
+        v = ca.SX.sym(name, size)
+        self.blocks[name] = (self.size, size)
+        self.symbols.append(v)
+        for store, value in ((self.w_lower, lower), (self.w_upper, upper), (self.w_guess, guess), (self.w_scale, scale)):
+            array = np.asarray(value, float)
+            store.append(np.broadcast_to(array.ravel(order="F") if array.ndim > 1 else array, (size,)).copy())
+        return v * ca.DM(self.w_scale[-1])
+
+    def indices(self, name: str) -> np.ndarray:
+        """Global indices of block ``name``."""
+        start, size = self.blocks[name]
+        return np.arange(start, start + size)
+
+    def block_values(self, w: np.ndarray, name: str) -> np.ndarray:
+        """The physical values of block ``name`` in a full physical vector ``w``."""
+        return np.asarray(w)[self.indices(name)]
+
+    def constrain(self, group: str, expression: Any, lower: Any, upper: Any, scale: Any = 1.0) -> None:
+        """A global constraint ``lower <= expression <= upper`` (physical units, divided by ``scale``)."""
+        expression = ca.vec(expression)
+        n = expression.shape[0]
+        self.g.append(expression)
+        for store, value in ((self.g_lower, lower), (self.g_upper, upper), (self.g_scale, scale)):
+            array = np.asarray(value, float)
+            store.append(np.broadcast_to(array.ravel(order="F") if array.ndim > 1 else array, (n,)).copy())
+        self.g_groups.append((group, n))
+
+    def add_local(self, block: LocalBlock, lower: np.ndarray, upper: np.ndarray, scale: np.ndarray,
+                  groups: list[tuple[str, int]]) -> None:
+        """A local block with physical bounds and the scales its function divides by."""
+        self.local_blocks.append(block)
+        self.local_lower.append(lower)
+        self.local_upper.append(upper)
+        self.local_scale.append(scale)
+        self.local_groups.extend(groups)
+
+    # -- the NLP as IPOPT sees it ----------------------------------------------------------------
+    def scaled_constraints(self) -> tuple[Any, np.ndarray, np.ndarray]:
+        """All constraints in scaled form with their scaled bounds: locals first, then globals."""
+        w = ca.vertcat(*self.symbols)
+        local = [b.function(w[b.z_indices], b.s0, w[b.p_indices]) for b in self.local_blocks]
+        g_scale = np.concatenate(self.g_scale) if self.g else np.zeros(0)
+        global_g = ca.vertcat(*self.g) / ca.DM(g_scale) if self.g else ca.SX(0, 1)
+        lower = np.concatenate(self.local_lower + [np.concatenate(self.g_lower) if self.g else np.zeros(0)])
+        upper = np.concatenate(self.local_upper + [np.concatenate(self.g_upper) if self.g else np.zeros(0)])
+        scale = np.concatenate(self.local_scale + [g_scale])
+        return ca.vertcat(*local, global_g), lower / scale, upper / scale
+
+    def constraint_scale(self) -> np.ndarray:
+        return np.concatenate(self.local_scale + ([np.concatenate(self.g_scale)] if self.g else []))
+
+    def constraint_groups(self) -> list[tuple[str, int]]:
+        return self.local_groups + self.g_groups
+
+    def derivative_functions(self, objective: Any) -> dict[str, ca.Function]:
+        """``grad_f``, ``jac_g`` and ``hess_lag`` assembled from the per-interval derivatives."""
+        w = ca.vertcat(*self.symbols)
+        n = w.shape[0]
+        p = ca.SX.sym("p", 0)
+        g, _, _ = self.scaled_constraints()
+        n_local = sum(b.function.size1_out(0) for b in self.local_blocks)
+        # Jacobian: local blocks by triplets, globals by AD of their (small, linear) expressions
+        rows, cols, values = [], [], []
+        derivatives: dict[int, tuple[ca.Function, ca.Function]] = {}
+        offset = 0
+        h_rows, h_cols, h_values = [], [], []
+        shared: dict[tuple[int, int], Any] = {}
+        lam_g = ca.SX.sym("lam_g", g.shape[0])
+        for block in self.local_blocks:
+            key = id(block.function)
+            if key not in derivatives:
+                f = block.function
+                z, s0, pv = f.sx_in(0), f.sx_in(1), f.sx_in(2)
+                out = f(z, s0, pv)
+                zp = ca.vertcat(z, pv)
+                lam = ca.SX.sym("lam", out.shape[0])
+                jac = ca.Function("local_jac", [z, s0, pv], [ca.jacobian(out, zp)])
+                hess = ca.Function("local_hess", [z, s0, pv, lam], [ca.triu(ca.hessian(ca.dot(lam, out), zp)[0])])
+                derivatives[key] = (jac, hess)
+            jac, hess = derivatives[key]
+            local_index = np.concatenate([block.z_indices, block.p_indices])
+            args = (w[block.z_indices], block.s0, w[block.p_indices])
+            m = block.function.size1_out(0)
+            J = jac(*args)
+            r, c = jac.sparsity_out(0).get_triplet()
+            rows.extend(offset + np.asarray(r))
+            cols.extend(local_index[np.asarray(c)])
+            values.append(J.nz[:] if J.nnz() else ca.SX(0, 1))
+            H = hess(*args, lam_g[offset:offset + m])
+            hr, hc = hess.sparsity_out(0).get_triplet()
+            nz = H.nz[:]
+            nz_z = len(block.z_indices)
+            for k, (i, j) in enumerate(zip(hr, hc)):
+                gi, gj = local_index[i], local_index[j]
+                a, b = (gi, gj) if gi <= gj else (gj, gi)
+                if i >= nz_z and j >= nz_z:
+                    shared[(a, b)] = shared.get((a, b), 0) + nz[k]
+                else:
+                    h_rows.append(a)
+                    h_cols.append(b)
+                    h_values.append(nz[k])
+            offset += m
+        for (a, b), value in shared.items():
+            h_rows.append(a)
+            h_cols.append(b)
+            h_values.append(value)
+        J_local = ca.SX.triplet(rows, cols, ca.vertcat(*values), n_local, n)
+        global_g = g[n_local:]
+        J_global = ca.jacobian(global_g, w)
+        if ca.depends_on(J_global, w) or ca.depends_on(ca.jacobian(objective, w), w):
+            raise ValueError("global constraints and the objective must be linear in the decision variables")
+        H = ca.SX.triplet(h_rows, h_cols, ca.vertcat(*h_values), n, n) if h_values else ca.SX(n, n)
+        lam_f = ca.SX.sym("lam_f")
+        return {
+            "grad_f": ca.Function("grad_f", [w, p], [objective, ca.gradient(objective, w)]),
+            "jac_g": ca.Function("jac_g", [w, p], [g, ca.vertcat(J_local, J_global)]),
+            "hess_lag": ca.Function("hess_lag", [w, p, lam_f, lam_g], [H]),
+        }
+
+
+@dataclass(frozen=True)
+class PointModel:
+    """What happens at one collocation point: ``function(x, u, t, P) -> (dx/dt, path, integrands)`` (an SX
+    Function), the path constraints' bounds and scales, and the sizes."""
+
+    function: ca.Function
+    path_lower: np.ndarray
+    path_upper: np.ndarray
+    path_scale: np.ndarray
+
+    @property
+    def nx(self) -> int:
+        return self.function.size1_in(0)
+
+    @property
+    def nu(self) -> int:
+        return self.function.size1_in(1)
+
+    @property
+    def n_path(self) -> int:
+        return self.function.size1_out(1)
+
+    @property
+    def n_integrands(self) -> int:
+        return self.function.size1_out(2)
+
+
+def transcribe(
+    problem: TranscribedProblem,
+    collocation: Collocation,
+    model: PointModel,
+    params: tuple[str, ...],
+    state_info: dict[str, np.ndarray],
+    point_info: dict[str, np.ndarray],
+    state_guess: Callable[[np.ndarray], np.ndarray],
+    point_guess: Callable[[np.ndarray], np.ndarray],
+    integral_scale: np.ndarray,
+) -> dict[str, Any]:
+    """Add the collocation variables and equations over one period.
+
+    ``params`` names the variable blocks that form the global parameter vector ``P`` (``P[0]`` the period).
+    Each interval gets lifted integral variables ``I_k = integral over the interval of the integrands``, so
+    that every nonlinear equation is local to one interval.  Returns the physical expressions ``X0``
+    (nx x N start states), ``Xc`` (nx x N d), ``Uc`` (nu x N d), ``X_end`` (the state at s = 1) and
+    ``means`` (the integrals over normalised time, i.e. period means).
+    """
+    C, D, W = collocation.coefficients
+    N, d = collocation.intervals, collocation.degree
+    nx, nu, n_int = model.nx, model.nu, model.n_integrands
+    h = 1.0 / N
+    starts = np.arange(N) * h
+    s_points = collocation.times()
+    X0 = ca.reshape(problem.variable("X0", nx * N, np.tile(state_info["lower"], N), np.tile(state_info["upper"], N),
+                                     state_guess(starts).T, np.tile(state_info["scale"], N)), nx, N)
+    Xc = ca.reshape(problem.variable("Xc", nx * N * d, np.tile(state_info["lower"], N * d),
+                                     np.tile(state_info["upper"], N * d), state_guess(s_points).T,
+                                     np.tile(state_info["scale"], N * d)), nx, N * d)
+    Uc = ca.reshape(problem.variable("Uc", nu * N * d, np.tile(point_info["lower"], N * d),
+                                     np.tile(point_info["upper"], N * d), point_guess(s_points).T,
+                                     np.tile(point_info["scale"], N * d)), nu, N * d)
+    integral_guess = np.zeros((n_int, N))
+    for k in range(N):
+        for r in range(d):
+            s = (k + collocation.tau[r]) * h
+            x, u = state_guess(np.array([s]))[0], point_guess(np.array([s]))[0]
+            value = model.function(x, u, 0.0, np.concatenate([problem.w_guess[problem_index(problem, name)]
+                                                               for name in params]))[2]
+            integral_guess[:, k] += W[r] * h * np.asarray(value).ravel()
+    Ik = ca.reshape(problem.variable("I", n_int * N, -np.inf, np.inf, integral_guess, np.tile(integral_scale, N)),
+                    n_int, N)
+    # the local function of one interval, in scaled variables
+    sx0, sxc, suc, sI = ca.SX.sym("x0", nx), ca.SX.sym("xc", nx, d), ca.SX.sym("uc", nu, d), ca.SX.sym("I", n_int)
+    s0 = ca.SX.sym("s0")
+    p_scale = np.concatenate([problem.w_scale[problem_index(problem, name)] for name in params])
+    sp = ca.SX.sym("p", len(p_scale))
+    x0 = sx0 * ca.DM(state_info["scale"])
+    xc = sxc * ca.repmat(ca.DM(state_info["scale"]), 1, d)
+    uc = suc * ca.repmat(ca.DM(point_info["scale"]), 1, d)
+    P = sp * ca.DM(p_scale)
+    period = P[0]
+    residuals, paths, integral = [], [], 0
+    for r in range(d):
+        slope = C[0, r] * x0
+        for j in range(d):
+            slope = slope + C[j + 1, r] * xc[:, j]
+        rate, path, integrand = model.function(xc[:, r], uc[:, r], period * (s0 + collocation.tau[r] * h), P)
+        residuals.append((slope / h - period * rate) / ca.DM(state_info["scale"]))
+        if model.n_path:
+            paths.append(path / ca.DM(model.path_scale))
+        integral = integral + W[r] * h * integrand
+    local = ca.vertcat(*residuals, *paths, (sI * ca.DM(integral_scale) - integral) / ca.DM(integral_scale))
+    z = ca.vertcat(sx0, ca.vec(sxc), ca.vec(suc), sI)
+    function = ca.Function("collocation_interval", [z, s0, sp], [ca.cse(local)])
+    p_indices = np.concatenate([problem.indices(name) for name in params])
+    x0_idx, xc_idx, uc_idx, i_idx = (problem.indices(n) for n in ("X0", "Xc", "Uc", "I"))
+    n_res, n_path = d * nx, d * model.n_path
+    for k in range(N):
+        z_indices = np.concatenate([x0_idx[k * nx:(k + 1) * nx], xc_idx[k * d * nx:(k + 1) * d * nx],
+                                    uc_idx[k * d * nu:(k + 1) * d * nu], i_idx[k * n_int:(k + 1) * n_int]])
+        lower = np.concatenate([np.zeros(n_res), np.tile(model.path_lower, d), np.zeros(n_int)])
+        upper = np.concatenate([np.zeros(n_res), np.tile(model.path_upper, d), np.zeros(n_int)])
+        scale = np.concatenate([np.tile(state_info["scale"], d), np.tile(model.path_scale, d), integral_scale])
+        groups = [("collocation", n_res), ("path", n_path), ("interval integrals", n_int)]
+        problem.add_local(LocalBlock(function, z_indices, p_indices, float(starts[k])), lower, upper, scale,
+                          [g for g in groups if g[1]])
+    x_end = []
+    for k in range(N):
+        end = D[0] * X0[:, k]
+        for j in range(d):
+            end = end + D[j + 1] * Xc[:, k * d + j]
+        x_end.append(end)
+    if N > 1:
+        problem.constrain("continuity", X0[:, 1:] - ca.horzcat(*x_end[:-1]), 0.0, 0.0,
+                          np.tile(state_info["scale"], N - 1))
+    return {"X0": X0, "Xc": Xc, "Uc": Uc, "X_end": x_end[-1], "means": ca.sum2(Ik), "interval": function}
+
+
+def problem_index(problem: TranscribedProblem, name: str) -> int:
+    """Position of block ``name`` in the problem's lists."""
+    return list(problem.blocks).index(name)

@@ -1,0 +1,244 @@
+"""The periodic minimum-power wingbeat: one beat of free period T, transcribed by the given collocation.
+
+Free flight (default).  States ``x = (Q, Qdot)`` with ``Q = (x, z, pitch, dihedral, shoulder_incidence,
+wrist_sweep, wrist_incidence)``; point variables ``u = (Qddot, p_plus, p_minus)``: all seven accelerations
+(the joint ones are the controls, the body ones are fixed by the equations of motion) and the positive and
+negative parts of each joint's power.  At every collocation point::
+
+    body rows of the inverse dynamics = 0           the body is free: no force but gravity and air
+    p_plus_j - p_minus_j = tau_j qdot_j,  p_plus, p_minus >= 0
+
+Boundary conditions: every state periodic except ``x``, which advances by ``V T`` (mean forward speed = V);
+``x(0) = 0``; phase fixed by ``dihedral_rate(0) = 0`` (t = 0 at the top of the stroke).  Objective:
+``mean(2 sum_j (p_plus_j + p_minus_j))`` = ``mean(2 sum_j |tau_j qdot_j|)`` exactly at the optimum, plus
+``rho mean(sum_j qddot_j^2)`` (config ``ocp.acceleration_regularisation_W_s4``, reported separately).
+
+Wind-tunnel mode.  The body is held at speed V and pitch (given, or free as a trim variable); states are
+the joints only, and the cycle-mean body reaction (force and moment the sting would supply besides weight)
+must vanish: mean lift = weight, mean thrust = drag, mean pitching moment = 0.
+
+Options: morphology (S, AR) fixed from the seed or free within the genome bounds; folding off pins the
+sweep to zero; ``sinusoidal_joints`` restricts the joints to the 12-gene sinusoidal family (the GA's), which
+gives the best sinusoid under exactly the same constraints.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from robur_opt.models.dynamics import N_BODY, N_COORDINATES, N_JOINTS, FlightModel
+from robur_opt.models.vehicle import total_mass
+from robur_opt.models.wingbeat import gene_bounds, joint_motion, sample_joint_motion
+from robur_opt.ocp.collocation import Collocation, PointModel, TranscribedProblem, transcribe
+
+JOINT_RANGE_KEYS = ("dihedral_range_rad", "shoulder_incidence_range_rad", "wrist_sweep_range_rad",
+                    "wrist_incidence_range_rad")
+
+
+@dataclass(frozen=True)
+class Seed:
+    """Initial guess: a sinusoidal wingbeat (12 genes), the body pitch to start from, and where it came from."""
+
+    genes: np.ndarray
+    pitch_rad: float = 0.0
+    source: str = "sinusoid"
+    specific_power_W_per_kg: float = float("nan")
+
+
+@dataclass(frozen=True)
+class FlightOCPSettings:
+    """What to solve: speed, mode and options (see the module docstring)."""
+
+    speed_m_s: float
+    wind_tunnel: bool = False
+    folding: bool = True
+    free_morphology: bool = False
+    pitch_rad: float | None = None
+    sinusoidal_joints: bool = False
+
+    def __post_init__(self) -> None:
+        if not 1.0 <= self.speed_m_s <= 40.0:
+            raise ValueError(f"speed_m_s={self.speed_m_s} must lie in [1, 40] m/s")
+
+
+class PeriodicFlightOCP:
+    """Builds the NLP of one periodic wingbeat and decodes its solution."""
+
+    def __init__(self, model: FlightModel, settings: FlightOCPSettings, transcription: Collocation, seed: Seed) -> None:
+        self.model = model
+        self.settings = settings
+        self.transcription = transcription
+        self.seed = seed
+        self.config = model.config
+        ocp = self.config["ocp"]
+        f_low, f_high = ocp["frequency_range_Hz"]
+        self.period_bounds = (1.0 / f_high, 1.0 / f_low)
+        self.joint_ranges = np.array([ocp[k] for k in JOINT_RANGE_KEYS], dtype=float)
+        if not settings.folding:
+            self.joint_ranges[2] = [0.0, 0.0]
+        self.gene_lower, self.gene_upper = gene_bounds(self.config)
+        self.rho = ocp["acceleration_regularisation_W_s4"]
+
+    # -- sizes and scales ------------------------------------------------------------------------
+    @property
+    def free_flight(self) -> bool:
+        return not self.settings.wind_tunnel
+
+    def _state_info(self) -> dict[str, np.ndarray]:
+        ocp = self.config["ocp"]
+        rate = ocp["joint_rate_limit_rad_s"]
+        omega = 2.0 * math.pi * self.seed.genes[2]
+        v = self.settings.speed_m_s
+        joint_lower, joint_upper = self.joint_ranges[:, 0], self.joint_ranges[:, 1]
+        if self.free_flight:
+            lower = np.concatenate([[-np.inf, -np.inf, ocp["pitch_range_rad"][0]], joint_lower,
+                                    [0.0, -np.inf, -np.inf], -rate * np.ones(4)])
+            upper = np.concatenate([[np.inf, np.inf, ocp["pitch_range_rad"][1]], joint_upper,
+                                    [4.0 * v, np.inf, np.inf], rate * np.ones(4)])
+            scale = np.concatenate([[v / self.seed.genes[2], 0.1, 0.1], np.ones(4), [v, 1.0, 1.0], omega * np.ones(4)])
+        else:
+            lower = np.concatenate([joint_lower, -rate * np.ones(4)])
+            upper = np.concatenate([joint_upper, rate * np.ones(4)])
+            scale = np.concatenate([np.ones(4), omega * np.ones(4)])
+        return {"lower": lower, "upper": upper, "scale": scale}
+
+    def _point_info(self) -> dict[str, np.ndarray]:
+        omega = 2.0 * math.pi * self.seed.genes[2]
+        n_acc = N_COORDINATES if self.free_flight else N_JOINTS
+        acc_scale = np.concatenate([[omega, omega, omega**2 * 0.1], omega**2 * np.ones(4)]) if self.free_flight \
+            else omega**2 * np.ones(4)
+        power_scale = 5.0 * np.ones(8)
+        lower = np.concatenate([-np.inf * np.ones(n_acc), np.zeros(8)])
+        upper = np.inf * np.ones(n_acc + 8)
+        if not self.settings.folding:
+            lower[n_acc - 2] = upper[n_acc - 2] = 0.0
+        return {"lower": lower, "upper": upper, "scale": np.concatenate([acc_scale, power_scale])}
+
+    # -- seed -----------------------------------------------------------------------------------
+    def _seed_motion(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Seed joint motion at normalised times, shifted so that s = 0 is the top of the stroke."""
+        genes = self.seed.genes
+        period = 1.0 / genes[2]
+        q, qd, qdd = sample_joint_motion(np.asarray(s) * period + period / 4.0, genes)
+        if not self.settings.folding:
+            q[2], qd[2], qdd[2] = 0.0, 0.0, 0.0
+        q = np.clip(q.T, self.joint_ranges[:, 0], self.joint_ranges[:, 1])
+        return q, qd.T, qdd.T
+
+    def _state_guess(self, s: np.ndarray) -> np.ndarray:
+        q, qd, _ = self._seed_motion(s)
+        if not self.free_flight:
+            return np.hstack([q, qd])
+        v, period = self.settings.speed_m_s, 1.0 / self.seed.genes[2]
+        n = len(s)
+        body = np.column_stack([v * period * s, np.zeros(n), np.full(n, self.seed.pitch_rad)])
+        body_rate = np.column_stack([np.full(n, v), np.zeros(n), np.zeros(n)])
+        return np.hstack([body, q, body_rate, qd])
+
+    def _point_guess(self, s: np.ndarray) -> np.ndarray:
+        q, qd, qdd = self._seed_motion(s)
+        genes = self.seed.genes
+        n = len(s)
+        Q = np.column_stack([np.zeros(n), np.zeros(n), np.full(n, self.seed.pitch_rad), q])
+        Qd = np.column_stack([np.full(n, self.settings.speed_m_s), np.zeros((n, 2)), qd])
+        Qdd = np.column_stack([np.zeros((n, 3)), qdd])
+        _, tau, _, _ = self.model.inverse_dynamics.map(n)(Q.T, Qd.T, Qdd.T, genes[0:2])
+        power = np.asarray(tau).T * qd
+        acc = Qdd if self.free_flight else qdd
+        return np.hstack([acc, np.maximum(power, 0.0), np.maximum(-power, 0.0)])
+
+    # -- the NLP --------------------------------------------------------------------------------
+    def _point_model(self, n_params: int) -> PointModel:
+        """The SX model of one collocation point: dynamics, path constraints, integrands."""
+        n_acc = N_COORDINATES if self.free_flight else N_JOINTS
+        nx = 2 * n_acc
+        x, u, t, P = ca.SX.sym("x", nx), ca.SX.sym("u", n_acc + 8), ca.SX.sym("t"), ca.SX.sym("P", n_params)
+        morphology, pitch, speed = P[1:3], P[3], self.settings.speed_m_s
+        if self.free_flight:
+            Q, Qd, Qdd = x[:N_COORDINATES], x[N_COORDINATES:], u[:N_COORDINATES]
+        else:
+            Q = ca.vertcat(0.0, 0.0, pitch, x[:N_JOINTS])
+            Qd = ca.vertcat(speed, 0.0, 0.0, x[N_JOINTS:])
+            Qdd = ca.vertcat(0.0, 0.0, 0.0, u[:N_JOINTS])
+        reaction, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, morphology)
+        qd = Qd[N_BODY:]
+        p_plus, p_minus = u[n_acc:n_acc + 4], u[n_acc + 4:n_acc + 8]
+        split = p_plus - p_minus - tau * qd
+        weight = float(total_mass(self.config, self.seed.genes[0])) * self.model.gravity
+        path = [split]
+        scale = [5.0 * np.ones(4)]
+        if self.free_flight:
+            path.insert(0, reaction)
+            scale.insert(0, np.array([weight, weight, 0.2 * weight]))
+        if self.settings.sinusoidal_joints:
+            genes = ca.vertcat(morphology, 1.0 / P[0], P[4:13])
+            q_s, qd_s, _ = joint_motion(t + P[0] / 4.0, genes)
+            offset = N_BODY if self.free_flight else 0
+            path += [x[offset:offset + 4] - q_s, (x[n_acc + offset:n_acc + offset + 4] - qd_s) / 10.0]
+            scale += [np.ones(4), np.ones(4)]
+        integrands = [2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(u[n_acc - N_JOINTS:n_acc])]
+        if not self.free_flight:
+            integrands.append(reaction)
+        path_expr = ca.vertcat(*path)
+        function = ca.Function("flight_point", [x, u, t, P], [ca.vertcat(x[n_acc:], u[:n_acc]), path_expr,
+                                                              ca.vertcat(*integrands)])
+        zeros = np.zeros(path_expr.shape[0])
+        return PointModel(function, zeros, zeros, np.concatenate(scale))
+
+    def build(self) -> tuple[TranscribedProblem, Any, dict[str, Any]]:
+        """The transcribed problem, its objective and the symbols needed to decode a solution."""
+        settings, seed = self.settings, self.seed
+        problem = TranscribedProblem()
+        period = problem.variable("T", 1, self.period_bounds[0], self.period_bounds[1], 1.0 / seed.genes[2],
+                                  1.0 / seed.genes[2])
+        morph_lower = self.gene_lower[:2] if settings.free_morphology else seed.genes[:2]
+        morph_upper = self.gene_upper[:2] if settings.free_morphology else seed.genes[:2]
+        morphology = problem.variable("morphology", 2, morph_lower, morph_upper, seed.genes[:2], seed.genes[:2])
+        if settings.wind_tunnel and settings.pitch_rad is None:
+            pitch_lower, pitch_upper = self.config["ocp"]["pitch_range_rad"]
+        else:
+            pitch_lower = pitch_upper = settings.pitch_rad if settings.pitch_rad is not None else 0.0
+        pitch = problem.variable("pitch", 1, pitch_lower, pitch_upper,
+                                 float(np.clip(seed.pitch_rad, pitch_lower, pitch_upper)), 0.1)
+        params = ["T", "morphology", "pitch"]
+        if settings.sinusoidal_joints:
+            lower, upper = self.gene_lower.copy(), self.gene_upper.copy()
+            if not settings.folding:
+                lower[[5, 10]] = upper[[5, 10]] = 0.0
+            problem.variable("sinusoid_genes", 9, lower[3:], upper[3:], np.clip(seed.genes[3:], lower[3:], upper[3:]),
+                             np.maximum(np.abs(seed.genes[3:]), 0.1))
+            params.append("sinusoid_genes")
+        n_params = 4 + (9 if settings.sinusoidal_joints else 0)
+        model = self._point_model(n_params)
+        info = self._state_info()
+        weight = float(total_mass(self.config, seed.genes[0])) * self.model.gravity
+        integral_scale = np.array([5.0, 0.1] + ([] if self.free_flight else [weight, weight, 0.2 * weight]))
+        symbols = transcribe(problem, self.transcription, model, tuple(params), info, self._point_info(),
+                             self._state_guess, self._point_guess, integral_scale)
+        X0, X_end, means = symbols["X0"][:, 0], symbols["X_end"], symbols["means"]
+        if self.free_flight:
+            shift = ca.vertcat(settings.speed_m_s * period, ca.SX.zeros(2 * N_COORDINATES - 1))
+            problem.constrain("periodicity", X_end - X0 - shift, 0.0, 0.0, info["scale"])
+            problem.constrain("start position", X0[0], 0.0, 0.0, 1.0)
+            problem.constrain("phase", X0[N_COORDINATES + N_BODY], 0.0, 0.0, info["scale"][N_COORDINATES + N_BODY])
+        else:
+            problem.constrain("periodicity", X_end - X0, 0.0, 0.0, info["scale"])
+            problem.constrain("phase", X0[N_JOINTS], 0.0, 0.0, info["scale"][N_JOINTS])
+            problem.constrain("cycle-mean balance (lift = weight, thrust = drag, moment = 0)", means[2:5], 0.0, 0.0,
+                              np.array([weight, weight, 0.2 * weight]))
+        symbols.update({"T": period, "morphology": morphology, "pitch": pitch, "point_model": model})
+        return problem, means[0] + means[1], symbols
+
+    def names(self) -> dict[str, list[str]]:
+        """Names of the state and point variables."""
+        joints = ["dihedral", "shoulder_incidence", "wrist_sweep", "wrist_incidence"]
+        coords = (["x", "z", "pitch"] if self.free_flight else []) + joints
+        return {"state": coords + [c + "_rate" for c in coords],
+                "point": [c + "_acceleration" for c in coords] + [f"p_plus_{j}" for j in joints]
+                + [f"p_minus_{j}" for j in joints]}
+

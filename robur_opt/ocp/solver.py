@@ -1,0 +1,132 @@
+"""IPOPT on a transcribed problem: scaling, options, HSL detection with fallback, warm starts, status.
+
+Variables are scaled by their nominal magnitudes (``w = scale * w_scaled``) and constraints divided by
+theirs, so that IPOPT sees quantities of order one.  Options default to ``mu_strategy=adaptive`` (measured
+here to converge in far fewer iterations than the monotone default) and MUMPS; an HSL solver is used when
+asked for and present, else the fallback to MUMPS is logged.  A warm start passes primal *and* dual values
+(``warm_start_init_point``) with a small ``mu_init``: primal values alone help little.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from robur_opt.ocp.collocation import TranscribedProblem
+
+LOG = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class IpoptSettings:
+    """IPOPT options exposed to users (``extra`` is passed through as ``ipopt.<key>``)."""
+
+    linear_solver: str = "mumps"
+    tol: float = 1e-6
+    max_iter: int = 1500
+    mu_strategy: str = "adaptive"
+    print_level: int = 0
+    max_cpu_time: float = 1800.0
+    expand: bool = True
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"linear_solver": self.linear_solver, "tol": self.tol, "max_iter": self.max_iter,
+                "mu_strategy": self.mu_strategy, "max_cpu_time": self.max_cpu_time, **self.extra}
+
+
+@functools.lru_cache(maxsize=8)
+def linear_solver_available(name: str) -> bool:
+    """True when IPOPT can load ``name`` (MUMPS always; HSL ma27/ma57/ma77/ma86/ma97 only if installed)."""
+    if name == "mumps":
+        return True
+    x = ca.SX.sym("x")
+    solver = ca.nlpsol("probe", "ipopt", {"x": x, "f": (x - 1) ** 2},
+                       {"ipopt.print_level": 0, "print_time": False, "ipopt.linear_solver": name, "ipopt.sb": "yes"})
+    solver(x0=0)
+    return solver.stats()["return_status"] != "Invalid_Option" and bool(solver.stats()["success"])
+
+
+@dataclass
+class NlpResult:
+    """Outcome of one IPOPT solve (physical units)."""
+
+    w: np.ndarray
+    objective: float
+    g: np.ndarray
+    lam_g: np.ndarray
+    lam_x: np.ndarray
+    status: str
+    converged: bool
+    iterations: int
+    build_time_s: float
+    solve_time_s: float
+    linear_solver: str
+    violations: dict[str, float]
+
+
+def solve_transcribed(
+    problem: TranscribedProblem, objective: Any, settings: IpoptSettings | None = None,
+    warm_start: dict[str, np.ndarray] | None = None,
+) -> NlpResult:
+    """Solve; ``warm_start`` may hold ``w``, ``lam_g``, ``lam_x`` of a previous solution (physical units)."""
+    settings = settings or IpoptSettings()
+    build_start = time.perf_counter()
+    w_scaled = ca.vertcat(*problem.symbols)
+    w_scale = np.concatenate(problem.w_scale)
+    g, lbg, ubg = problem.scaled_constraints()
+    g_scale = problem.constraint_scale()
+    derivatives = problem.derivative_functions(objective)
+    nlp = {"x": w_scaled, "f": objective, "g": g}
+    linear_solver = settings.linear_solver
+    if not linear_solver_available(linear_solver):
+        LOG.warning("linear solver %s is not available here; falling back to MUMPS", linear_solver)
+        linear_solver = "mumps"
+    options = {
+        "ipopt.linear_solver": linear_solver, "ipopt.tol": settings.tol, "ipopt.max_iter": settings.max_iter,
+        "ipopt.mu_strategy": settings.mu_strategy, "ipopt.print_level": settings.print_level,
+        "ipopt.max_cpu_time": settings.max_cpu_time, "ipopt.sb": "yes", "print_time": False, **derivatives,
+    }
+    options.update({f"ipopt.{k}": v for k, v in settings.extra.items()})
+    arguments = {"x0": np.concatenate(problem.w_guess) / w_scale, "lbx": np.concatenate(problem.w_lower) / w_scale,
+                 "ubx": np.concatenate(problem.w_upper) / w_scale, "lbg": lbg, "ubg": ubg}
+    if warm_start is not None:
+        arguments["x0"] = np.asarray(warm_start["w"]) / w_scale
+        arguments["lam_g0"] = np.asarray(warm_start["lam_g"]) * g_scale
+        arguments["lam_x0"] = np.asarray(warm_start["lam_x"]) * w_scale
+        options.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
+                        "ipopt.warm_start_bound_push": 1e-8, "ipopt.warm_start_mult_bound_push": 1e-8,
+                        "ipopt.warm_start_slack_bound_push": 1e-8})
+    solver = ca.nlpsol("periodic_ocp", "ipopt", nlp, options)
+    build_time = time.perf_counter() - build_start
+    start = time.perf_counter()
+    out = solver(**arguments)
+    solve_time = time.perf_counter() - start
+    stats = solver.stats()
+    g_scaled = np.asarray(out["g"]).ravel()
+    return NlpResult(
+        w=np.asarray(out["x"]).ravel() * w_scale, objective=float(out["f"]), g=g_scaled * g_scale,
+        lam_g=np.asarray(out["lam_g"]).ravel() / g_scale, lam_x=np.asarray(out["lam_x"]).ravel() / w_scale,
+        status=str(stats["return_status"]), converged=bool(stats["success"]),
+        iterations=int(stats.get("iter_count", -1)), build_time_s=build_time, solve_time_s=solve_time,
+        linear_solver=linear_solver, violations=constraint_violations(problem, g_scaled, lbg, ubg),
+    )
+
+
+def constraint_violations(problem: TranscribedProblem, g_scaled: np.ndarray, lower: np.ndarray,
+                          upper: np.ndarray) -> dict[str, float]:
+    """Largest scaled violation of each constraint group (what an infeasible solve reports)."""
+    excess = np.maximum(lower - g_scaled, 0.0) + np.maximum(g_scaled - upper, 0.0)
+    out: dict[str, float] = {}
+    start = 0
+    # local groups repeat interval by interval; globals follow
+    for group, n in problem.constraint_groups():
+        out[group] = max(out.get(group, 0.0), float(np.max(excess[start:start + n])) if n else 0.0)
+        start += n
+    return out
