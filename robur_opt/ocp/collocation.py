@@ -16,6 +16,7 @@ point variables (controls, algebraic variables, slacks) defined at the collocati
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -75,27 +76,54 @@ class Collocation:
         h = 1.0 / self.intervals
         return np.concatenate([(k + self.tau) * h for k in range(self.intervals)])
 
+    @property
+    def basis_coefficients(self) -> np.ndarray:
+        """Polynomial coefficients (highest power first) of the Lagrange basis on ``{0, tau_1..tau_d}``:
+        row j holds ``L_j``."""
+        nodes = np.concatenate([[0.0], self.tau])
+        rows = []
+        for j in range(self.degree + 1):
+            basis = np.poly1d([1.0])
+            for m in range(self.degree + 1):
+                if m != j:
+                    basis *= np.poly1d([1.0, -nodes[m]]) / (nodes[j] - nodes[m])
+            rows.append(np.pad(basis.coeffs, (self.degree + 1 - len(basis.coeffs), 0)))
+        return np.array(rows)
+
+    @functools.lru_cache(maxsize=8)
+    def _derivative_coefficients(self, derivative: int) -> np.ndarray:
+        coefficients = self.basis_coefficients
+        for _ in range(derivative):
+            coefficients = np.array([np.polyder(np.poly1d(c), 1).coeffs if np.poly1d(c).order > 0 else [0.0]
+                                     for c in coefficients], dtype=object)
+            width = max(len(c) for c in coefficients)
+            coefficients = np.array([np.pad(np.asarray(c, float), (width - len(c), 0)) for c in coefficients])
+        return coefficients
+
+    def polynomial(self, start: np.ndarray, points: np.ndarray, derivative: int = 0) -> np.ndarray:
+        """Per-interval polynomial coefficients (N x (p+1) x n, highest power of the local time first) of the
+        states' ``derivative``-th derivative with respect to normalised time."""
+        values = np.concatenate([start[:, None, :], points], axis=1)  # N x (d+1) x n
+        coefficients = self._derivative_coefficients(derivative) * float(self.intervals) ** derivative
+        return np.einsum("jp,kjn->kpn", coefficients, values)
+
+    def interval_of(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Interval index and local time of normalised times ``s``; a boundary belongs to the interval that
+        ends there (derivatives jump at the boundaries)."""
+        N = self.intervals
+        s = np.clip(np.atleast_1d(np.asarray(s, float)), 0.0, 1.0)
+        k = np.clip(np.ceil(s * N).astype(int) - 1, 0, N - 1)
+        return k, s * N - k
+
     def interpolate(self, start: np.ndarray, points: np.ndarray, s: np.ndarray, derivative: int = 0) -> np.ndarray:
         """Evaluate the state polynomials (or their ``derivative``-th s-derivative) at normalised times ``s``.
 
         ``start``: N x n (X_k0), ``points``: N x d x n (X_kr).
         """
-        nodes = np.concatenate([[0.0], self.tau])
-        N, d = self.intervals, self.degree
-        s = np.clip(np.asarray(s, float), 0.0, 1.0)
-        k = np.minimum((s * N).astype(int), N - 1)
-        local = s * N - k
-        values = np.concatenate([start[:, None, :], points], axis=1)  # N x (d+1) x n
-        out = np.zeros((s.size, start.shape[1]))
-        for j in range(d + 1):
-            basis = np.poly1d([1.0])
-            for m in range(d + 1):
-                if m != j:
-                    basis *= np.poly1d([1.0, -nodes[m]]) / (nodes[j] - nodes[m])
-            for _ in range(derivative):
-                basis = np.polyder(basis)
-            out += (basis(local) * N**derivative)[:, None] * values[k, j, :]
-        return out
+        coefficients = self.polynomial(start, points, derivative)
+        k, local = self.interval_of(s)
+        powers = local[:, None] ** np.arange(coefficients.shape[1] - 1, -1, -1)[None, :]
+        return np.einsum("sp,spn->sn", powers, coefficients[k])
 
 
 @dataclass
@@ -299,8 +327,13 @@ def transcribe(
     state_guess: Callable[[np.ndarray], np.ndarray],
     point_guess: Callable[[np.ndarray], np.ndarray],
     integral_scale: np.ndarray,
+    constant_per_interval: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """Add the collocation variables and equations over one period.
+
+    ``constant_per_interval`` lists point variables held constant over each interval (piecewise-constant
+    controls): with free values at every collocation point an optimiser can make a cost that is sampled at
+    the points vanish there and hide it in between.
 
     ``params`` names the variable blocks that form the global parameter vector ``P`` (``P[0]`` the period).
     Each interval gets lifted integral variables ``I_k = integral over the interval of the integrands``, so
@@ -352,7 +385,9 @@ def transcribe(
         if model.n_path:
             paths.append(path / ca.DM(model.path_scale))
         integral = integral + W[r] * h * integrand
-    local = ca.vertcat(*residuals, *paths, (sI * ca.DM(integral_scale) - integral) / ca.DM(integral_scale))
+    held = np.asarray(constant_per_interval if constant_per_interval is not None else [], dtype=int)
+    holds = [suc[held, r] - suc[held, 0] for r in range(1, d)] if held.size else []
+    local = ca.vertcat(*residuals, *paths, (sI * ca.DM(integral_scale) - integral) / ca.DM(integral_scale), *holds)
     z = ca.vertcat(sx0, ca.vec(sxc), ca.vec(suc), sI)
     function = ca.Function("collocation_interval", [z, s0, sp], [ca.cse(local)])
     p_indices = np.concatenate([problem.indices(name) for name in params])
@@ -361,10 +396,13 @@ def transcribe(
     for k in range(N):
         z_indices = np.concatenate([x0_idx[k * nx:(k + 1) * nx], xc_idx[k * d * nx:(k + 1) * d * nx],
                                     uc_idx[k * d * nu:(k + 1) * d * nu], i_idx[k * n_int:(k + 1) * n_int]])
-        lower = np.concatenate([np.zeros(n_res), np.tile(model.path_lower, d), np.zeros(n_int)])
-        upper = np.concatenate([np.zeros(n_res), np.tile(model.path_upper, d), np.zeros(n_int)])
-        scale = np.concatenate([np.tile(state_info["scale"], d), np.tile(model.path_scale, d), integral_scale])
-        groups = [("collocation", n_res), ("path", n_path), ("interval integrals", n_int)]
+        n_hold = held.size * (d - 1)
+        lower = np.concatenate([np.zeros(n_res), np.tile(model.path_lower, d), np.zeros(n_int + n_hold)])
+        upper = np.concatenate([np.zeros(n_res), np.tile(model.path_upper, d), np.zeros(n_int + n_hold)])
+        scale = np.concatenate([np.tile(state_info["scale"], d), np.tile(model.path_scale, d), integral_scale,
+                                np.ones(n_hold)])
+        groups = [("collocation", n_res), ("path", n_path), ("interval integrals", n_int),
+                  ("piecewise-constant controls", n_hold)]
         problem.add_local(LocalBlock(function, z_indices, p_indices, float(starts[k])), lower, upper, scale,
                           [g for g in groups if g[1]])
     x_end = []

@@ -2,8 +2,10 @@
 
 Free flight (default).  States ``x = (Q, Qdot)`` with ``Q = (x, z, pitch, dihedral, shoulder_incidence,
 wrist_sweep, wrist_incidence)``; point variables ``u = (Qddot, p_plus, p_minus)``: all seven accelerations
-(the joint ones are the controls, the body ones are fixed by the equations of motion) and the positive and
-negative parts of each joint's power.  At every collocation point::
+(the joint ones are the controls, piecewise constant over each interval; the body ones are fixed by the
+equations of motion) and the positive and negative parts of each joint's power.  (Joint accelerations free
+at every collocation point let the optimiser cancel the torque at the points where the power is sampled
+and hide the work in between; one value per interval closes that gap.)  At every collocation point::
 
     body rows of the inverse dynamics = 0           the body is free: no force but gravity and air
     p_plus_j - p_minus_j = tau_j qdot_j,  p_plus, p_minus >= 0
@@ -88,6 +90,11 @@ class PeriodicFlightOCP:
     @property
     def free_flight(self) -> bool:
         return not self.settings.wind_tunnel
+
+    def sizes(self) -> tuple[int, int, int]:
+        """Numbers of states, point variables and integrands."""
+        n_acc = N_COORDINATES if self.free_flight else N_JOINTS
+        return 2 * n_acc, n_acc + 8, 2 if self.free_flight else 5
 
     def _state_info(self) -> dict[str, np.ndarray]:
         ocp = self.config["ocp"]
@@ -218,8 +225,11 @@ class PeriodicFlightOCP:
         info = self._state_info()
         weight = float(total_mass(self.config, seed.genes[0])) * self.model.gravity
         integral_scale = np.array([5.0, 0.1] + ([] if self.free_flight else [weight, weight, 0.2 * weight]))
+        n_acc = N_COORDINATES if self.free_flight else N_JOINTS
+        joint_accelerations = np.arange(n_acc - N_JOINTS, n_acc)
         symbols = transcribe(problem, self.transcription, model, tuple(params), info, self._point_info(),
-                             self._state_guess, self._point_guess, integral_scale)
+                             self._state_guess, self._point_guess, integral_scale,
+                             constant_per_interval=joint_accelerations)
         X0, X_end, means = symbols["X0"][:, 0], symbols["X_end"], symbols["means"]
         if self.free_flight:
             shift = ca.vertcat(settings.speed_m_s * period, ca.SX.zeros(2 * N_COORDINATES - 1))

@@ -1,0 +1,179 @@
+"""A periodic OCP solution decoded into physical trajectories on a dense grid, and its files.
+
+Output contract (``robur-opt solve --out DIR``): ``DIR/solution.json`` with ``status``, ``converged``,
+``iterations``, ``build_time_s``, ``solve_time_s``, ``speed_m_s``, ``frequency_Hz``, ``mean_power_W``,
+``specific_power_W_per_kg``, ``morphology`` (``wing_area_m2``, ``aspect_ratio``), ``seed`` (with its
+``specific_power_W_per_kg``), ``verification`` (``passed``, ``periodicity_residual``,
+``resimulated_specific_power_W_per_kg``) and more; ``DIR/trajectory.npz`` with ``t`` (one period), ``q``,
+``qdot``, ``qddot``, ``tau`` (n x 4, joint order as in the flight model), the body states and the powers;
+``DIR/ocp_solution.npz`` the raw collocation values and multipliers (for a warm start); figures.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robur_opt.models.dynamics import N_BODY, N_COORDINATES, N_JOINTS
+from robur_opt.models.power import power_series
+from robur_opt.models.vehicle import total_mass
+from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
+from robur_opt.ocp.solver import NlpResult
+
+
+@dataclass
+class OCPSolution:
+    """Physical values of a solved (or failed) periodic wingbeat."""
+
+    ocp: PeriodicFlightOCP
+    result: NlpResult
+    period_s: float
+    morphology: np.ndarray
+    pitch_rad: float
+    start: np.ndarray          # N x nx
+    points: np.ndarray         # N x d x nx
+    controls: np.ndarray       # N x d x nu
+    mean_power_W: float
+    regularisation_W: float
+    dense: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def frequency_hz(self) -> float:
+        return 1.0 / self.period_s
+
+    @property
+    def total_mass_kg(self) -> float:
+        return float(total_mass(self.ocp.config, self.morphology[0]))
+
+    @property
+    def specific_power_W_per_kg(self) -> float:
+        return self.mean_power_W / self.total_mass_kg
+
+    def coordinates(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Q, Qdot, Qddot (n x 7) at normalised times ``s`` from the collocation polynomials."""
+        col = self.ocp.transcription
+        x = col.interpolate(self.start, self.points, s)
+        xdot = col.interpolate(self.start, self.points, s, derivative=1) / self.period_s
+        if self.ocp.free_flight:
+            Q, Qd = x[:, :N_COORDINATES], x[:, N_COORDINATES:]
+            Qdd = xdot[:, N_COORDINATES:]
+        else:
+            n = len(s)
+            speed = self.ocp.settings.speed_m_s
+            Q = np.column_stack([speed * self.period_s * np.asarray(s), np.zeros(n), np.full(n, self.pitch_rad),
+                                 x[:, :N_JOINTS]])
+            Qd = np.column_stack([np.full(n, speed), np.zeros((n, 2)), x[:, N_JOINTS:]])
+            Qdd = np.column_stack([np.zeros((n, 3)), xdot[:, N_JOINTS:]])
+        return Q, Qd, Qdd
+
+
+def decode(ocp: PeriodicFlightOCP, problem: Any, result: NlpResult, dense_per_interval: int = 20) -> OCPSolution:
+    """Unpack the decision vector and evaluate torques and powers on a dense grid over one period."""
+    col = ocp.transcription
+    N, d = col.intervals, col.degree
+    nx, nu, n_int = ocp.sizes()
+    w = result.w
+    start = problem.block_values(w, "X0").reshape(N, nx)
+    points = problem.block_values(w, "Xc").reshape(N, d, nx)
+    controls = problem.block_values(w, "Uc").reshape(N, d, nu)
+    integrals = problem.block_values(w, "I").reshape(N, n_int).sum(axis=0)
+    solution = OCPSolution(
+        ocp=ocp, result=result, period_s=float(problem.block_values(w, "T")[0]),
+        morphology=problem.block_values(w, "morphology"), pitch_rad=float(problem.block_values(w, "pitch")[0]),
+        start=start, points=points, controls=controls, mean_power_W=float(integrals[0]),
+        regularisation_W=float(integrals[1]),
+    )
+    s = np.linspace(0.0, 1.0, N * dense_per_interval + 1)
+    Q, Qd, Qdd = solution.coordinates(s)
+    reaction, tau, tau_aero, _ = (np.asarray(v) for v in ocp.model.inverse_dynamics.map(len(s))(
+        Q.T, Qd.T, Qdd.T, solution.morphology))
+    powers = power_series(tau.T, tau_aero.T, Qd[:, N_BODY:])
+    solution.dense = {
+        "t": s * solution.period_s, "x": Q[:, 0], "z": Q[:, 1], "pitch": Q[:, 2],
+        "xdot": Qd[:, 0], "zdot": Qd[:, 1], "pitchdot": Qd[:, 2],
+        "q": Q[:, N_BODY:], "qdot": Qd[:, N_BODY:], "qddot": Qdd[:, N_BODY:], "tau": tau.T, "tau_aero": tau_aero.T,
+        "power_abs_W": powers["abs"], "power_aero_W": powers["aero"], "power_positive_W": powers["positive"],
+        "body_reaction": reaction.T,
+    }
+    return solution
+
+
+def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verification: dict[str, Any],
+                    solver_settings: dict[str, Any]) -> dict[str, Any]:
+    """The ``solution.json`` content."""
+    r = solution.result
+    ocp = solution.ocp
+    tr = solution.dense
+    return {
+        "status": r.status, "converged": r.converged, "iterations": r.iterations,
+        "build_time_s": r.build_time_s, "solve_time_s": r.solve_time_s,
+        "speed_m_s": ocp.settings.speed_m_s, "frequency_Hz": solution.frequency_hz, "period_s": solution.period_s,
+        "mean_power_W": solution.mean_power_W, "specific_power_W_per_kg": solution.specific_power_W_per_kg,
+        "regularisation_W": solution.regularisation_W, "total_mass_kg": solution.total_mass_kg,
+        "dense_grid_mean_power_W": float(np.trapezoid(tr["power_abs_W"], tr["t"]) / solution.period_s),
+        "morphology": {"wing_area_m2": float(solution.morphology[0]), "aspect_ratio": float(solution.morphology[1])},
+        "mode": "wind_tunnel" if ocp.settings.wind_tunnel else "free_flight",
+        "folding": ocp.settings.folding, "free_morphology": ocp.settings.free_morphology,
+        "sinusoidal_joints": ocp.settings.sinusoidal_joints,
+        "pitch_rad": solution.pitch_rad if ocp.settings.wind_tunnel else None,
+        "amplitudes_deg": {name: math.degrees(0.5 * (np.max(tr["q"][:, k]) - np.min(tr["q"][:, k])))
+                           for k, name in enumerate(("dihedral", "shoulder_incidence", "wrist_sweep", "wrist_incidence"))},
+        "transcription": {"scheme": ocp.transcription.scheme, "degree": ocp.transcription.degree,
+                          "intervals": ocp.transcription.intervals},
+        "solver": {**solver_settings, "linear_solver_used": r.linear_solver},
+        "constraint_violations": r.violations,
+        "violated_groups": [g for g, v in r.violations.items() if v > 1e-4],
+        "seed": seed_info,
+        "verification": verification,
+        "objective": "mean of 2 sum_j |tau_j qdot_j| (both wings), split p+ - p- = tau qdot; "
+                     "plus rho mean(sum qddot^2) reported as regularisation_W",
+    }
+
+
+def write_solution(folder: Path, solution: OCPSolution, record: dict[str, Any], seed_dense: dict[str, np.ndarray] | None
+                   ) -> list[Path]:
+    """``solution.json``, ``trajectory.npz``, ``ocp_solution.npz`` and ``wingbeat.png``, each atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from robur_opt.io import save_figure, write_json, write_npz
+
+    folder.mkdir(parents=True, exist_ok=True)
+    r = solution.result
+    paths = [write_json(folder / "solution.json", record), write_npz(folder / "trajectory.npz", **solution.dense),
+             write_npz(folder / "ocp_solution.npz", w=r.w, lam_g=r.lam_g, lam_x=r.lam_x, converged=r.converged)]
+    tr = solution.dense
+    names = ("dihedral", "shoulder incidence", "wrist sweep", "wrist incidence")
+    figure, axes = plt.subplots(3, 4, figsize=(16, 9), sharex=True)
+    phase = tr["t"] / solution.period_s
+    for k in range(4):
+        axes[0, k].plot(phase, np.degrees(tr["q"][:, k]), label="OCP optimum")
+        axes[1, k].plot(phase, tr["tau"][:, k], label="OCP optimum")
+        axes[2, k].plot(phase, 2 * np.abs(tr["tau"][:, k] * tr["qdot"][:, k]), label="OCP optimum")
+        if seed_dense is not None:
+            sp = seed_dense["t"] / seed_dense["t"][-1]
+            axes[0, k].plot(sp, np.degrees(seed_dense["q"][:, k]), "--", label="seed sinusoid")
+            axes[1, k].plot(sp, seed_dense["tau"][:, k], "--", label="seed sinusoid")
+            axes[2, k].plot(sp, 2 * np.abs(seed_dense["tau"][:, k] * seed_dense["qdot"][:, k]), "--",
+                            label="seed sinusoid")
+        axes[0, k].set_title(names[k])
+        axes[2, k].set_xlabel("phase t / T")
+    axes[0, 0].set_ylabel("angle [deg]")
+    axes[1, 0].set_ylabel("torque, one wing [N m]")
+    axes[2, 0].set_ylabel("|power|, both wings [W]")
+    axes[0, 0].legend(fontsize=8)
+    for axis in axes.ravel():
+        axis.grid(True, alpha=0.3)
+    figure.suptitle(f"{'CONVERGED' if r.converged else 'NOT CONVERGED (' + r.status + ')'}: "
+                    f"V = {solution.ocp.settings.speed_m_s:g} m/s, f = {solution.frequency_hz:.2f} Hz, "
+                    f"{solution.specific_power_W_per_kg:.2f} W/kg")
+    figure.tight_layout()
+    paths.append(save_figure(folder / "wingbeat.png", figure, dpi=90))
+    plt.close(figure)
+    return paths

@@ -1,0 +1,107 @@
+"""Trust in an OCP answer: re-simulate its controls with an independent adaptive integrator.
+
+Free flight: the joints follow the collocation polynomials of the solution (angles, rates and accelerations);
+the body starts from the OCP's initial state and is integrated by scipy's DOP853 (rtol 1e-9, at most one step per collocation interval) through the
+forward dynamics of the flight model for ``periods`` periods.  Reported: the periodicity residual (the
+largest deviation, after each period, of pitch [rad], height [m] and body velocities [m/s, rad/s] from the
+start, and of the mean forward speed from the target), and the mean power re-computed along the
+re-simulated motion.  Wind tunnel: the cycle-mean body reaction and the power re-evaluated by a fine
+trapezoidal rule, independent of the collocation quadrature.  A solution passes when the residual is below
+``residual_tolerance`` and the re-computed power is within ``power_tolerance`` (relative) of the OCP's.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from robur_opt.models.dynamics import N_BODY
+from robur_opt.models.power import power_series
+from robur_opt.ocp.solution import OCPSolution
+
+
+def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 2e-2,
+           power_tolerance: float = 0.02, samples_per_period: int = 400) -> dict[str, Any]:
+    """Re-simulate and compare; returns the ``verification`` record."""
+    model = solution.ocp.model
+    period = solution.period_s
+    morphology = solution.morphology
+    speed = solution.ocp.settings.speed_m_s
+    if not solution.ocp.free_flight:
+        s = np.linspace(0.0, 1.0, 4001)
+        Q, Qd, Qdd = solution.coordinates(s)
+        reaction, tau, tau_aero, _ = (np.asarray(v) for v in model.inverse_dynamics.map(len(s))(Q.T, Qd.T, Qdd.T,
+                                                                                                   morphology))
+        mean_reaction = np.trapezoid(reaction, s, axis=1)
+        weight = solution.total_mass_kg * model.gravity
+        power = np.trapezoid(power_series(tau.T, tau_aero.T, Qd[:, N_BODY:])["abs"], s)
+        residual = float(np.max(np.abs(mean_reaction) / np.array([weight, weight, 0.2 * weight])))
+        return _record("cycle-mean body reaction by a 4000-interval trapezoidal rule (scaled by the weight)",
+                       residual, power, solution, residual_tolerance, power_tolerance, 1)
+
+    col = solution.ocp.transcription
+    n_q = solution.start.shape[1] // 2
+    joint = slice(N_BODY, n_q)
+    rate = slice(n_q + N_BODY, 2 * n_q)
+    polynomials = (col.polynomial(solution.start, solution.points)[:, :, joint],
+                   col.polynomial(solution.start, solution.points)[:, :, rate],
+                   col.polynomial(solution.start, solution.points, derivative=1)[:, :, rate] / period)
+
+    def joints(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        k, local = col.interval_of(np.array([(t / period) % 1.0]))
+        out = []
+        for coefficients in polynomials:
+            c = coefficients[k[0]]
+            out.append(np.polyval(c, local[0]) if c.ndim == 1 else (local[0] ** np.arange(c.shape[0] - 1, -1, -1)) @ c)
+        return out[0], out[1], out[2]
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        q, qd, qdd = joints(t)
+        body_acc = np.asarray(model.dynamics(np.concatenate([y[:3], q]), np.concatenate([y[3:6], qd]), qdd,
+                                             morphology)[0]).ravel()
+        return np.concatenate([y[3:6], body_acc])
+
+    Q0, Qd0, _ = solution.coordinates(np.array([0.0]))
+    y0 = np.concatenate([Q0[0, :N_BODY], Qd0[0, :N_BODY]])
+    t_eval = np.linspace(0.0, periods * period, periods * samples_per_period + 1)
+    simulation = solve_ivp(rhs, (0.0, periods * period), y0, method="DOP853", rtol=1e-9, atol=1e-9,
+                           t_eval=t_eval, max_step=period / solution.ocp.transcription.intervals)
+    if not simulation.success:
+        return {"passed": False, "periodicity_residual": float("inf"),
+                "resimulated_specific_power_W_per_kg": float("nan"), "message": simulation.message}
+    y = simulation.y.T
+    residual = 0.0
+    for k in range(1, periods + 1):
+        i = k * samples_per_period
+        expected = y0.copy()
+        expected[0] += speed * k * period
+        deviation = np.abs(y[i] - expected)
+        residual = max(residual, float(np.max(deviation[1:])), float(abs(y[i, 0] - expected[0]) / (k * period)))
+    Qs, Qds, Qdds = zip(*(joints(t) for t in t_eval))
+    Q = np.column_stack([y[:, :3], np.array(Qs)])
+    Qd = np.column_stack([y[:, 3:6], np.array(Qds)])
+    _, tau, tau_aero, _, _ = (np.asarray(v) for v in model.dynamics.map(len(t_eval))(Q.T, Qd.T, np.array(Qdds).T,
+                                                                                        morphology))
+    power = np.trapezoid(power_series(tau.T, tau_aero.T, Qd[:, N_BODY:])["abs"], t_eval) / (periods * period)
+    return _record("max over periods of |state(kT) - state(0)| (pitch rad, z m, velocities m/s and rad/s) and of "
+                   "the mean-speed error (m/s)", residual, power, solution, residual_tolerance, power_tolerance,
+                   periods)
+
+
+def _record(definition: str, residual: float, power: float, solution: OCPSolution, residual_tolerance: float,
+            power_tolerance: float, periods: int) -> dict[str, Any]:
+    specific = power / solution.total_mass_kg
+    power_error = abs(power - solution.mean_power_W) / max(solution.mean_power_W, 1e-9)
+    return {
+        "passed": bool(residual < residual_tolerance and power_error < power_tolerance),
+        "periodicity_residual": residual,
+        "periodicity_residual_definition": definition,
+        "resimulated_mean_power_W": power,
+        "resimulated_specific_power_W_per_kg": specific,
+        "power_relative_error": power_error,
+        "periods": periods,
+        "integrator": "scipy DOP853, rtol 1e-9" if solution.ocp.free_flight else "trapezoidal rule",
+        "tolerances": {"periodicity_residual": residual_tolerance, "power_relative_error": power_tolerance},
+    }
