@@ -6,7 +6,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from robur_opt.cli import demo, evolve, linkage, simulate, study
+from robur_opt.cli import demo, evolve, linkage, simulate, solve, study
 
 
 class UserInputError(ValueError):
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.register(subcommands)
     evolve.register(subcommands)
     study.register(subcommands)
+    solve.register(subcommands)
     return parser
 
 

@@ -7,6 +7,7 @@ every value against its allowed range, naming the parameter on failure.
 from __future__ import annotations
 
 import copy
+import json
 import math
 import tomllib
 from dataclasses import dataclass
@@ -62,6 +63,14 @@ def _check(config: dict[str, Any]) -> None:
 
 
 def _coerce(text: str) -> Any:
+    if text.strip().startswith("["):
+        try:
+            values = json.loads(text)
+        except json.JSONDecodeError as error:
+            raise ConfigError(f"override value {text!r} is not a JSON list of numbers") from error
+        if not all(isinstance(v, (int, float)) for v in values):
+            raise ConfigError(f"override value {text!r} must list numbers")
+        return [float(v) for v in values]
     lowered = text.strip().lower()
     if lowered in ("true", "false"):
         return lowered == "true"

@@ -20,8 +20,7 @@ the joints only, and the cycle-mean body reaction (force and moment the sting wo
 must vanish: mean lift = weight, mean thrust = drag, mean pitching moment = 0.
 
 Options: morphology (S, AR) fixed from the seed or free within the genome bounds; folding off pins the
-sweep to zero; ``sinusoidal_joints`` restricts the joints to the 12-gene sinusoidal family (the GA's), which
-gives the best sinusoid under exactly the same constraints.
+sweep to zero.
 """
 
 from __future__ import annotations
@@ -35,7 +34,7 @@ import numpy as np
 
 from robur_opt.models.dynamics import N_BODY, N_COORDINATES, N_JOINTS, FlightModel
 from robur_opt.models.vehicle import total_mass
-from robur_opt.models.wingbeat import gene_bounds, joint_motion, sample_joint_motion
+from robur_opt.models.wingbeat import gene_bounds, sample_joint_motion
 from robur_opt.ocp.collocation import Collocation, PointModel, TranscribedProblem, transcribe
 
 JOINT_RANGE_KEYS = ("dihedral_range_rad", "shoulder_incidence_range_rad", "wrist_sweep_range_rad",
@@ -61,7 +60,6 @@ class FlightOCPSettings:
     folding: bool = True
     free_morphology: bool = False
     pitch_rad: float | None = None
-    sinusoidal_joints: bool = False
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.speed_m_s <= 40.0:
@@ -182,12 +180,6 @@ class PeriodicFlightOCP:
         if self.free_flight:
             path.insert(0, reaction)
             scale.insert(0, np.array([weight, weight, 0.2 * weight]))
-        if self.settings.sinusoidal_joints:
-            genes = ca.vertcat(morphology, 1.0 / P[0], P[4:13])
-            q_s, qd_s, _ = joint_motion(t + P[0] / 4.0, genes)
-            offset = N_BODY if self.free_flight else 0
-            path += [x[offset:offset + 4] - q_s, (x[n_acc + offset:n_acc + offset + 4] - qd_s) / 10.0]
-            scale += [np.ones(4), np.ones(4)]
         integrands = [2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(u[n_acc - N_JOINTS:n_acc])]
         if not self.free_flight:
             integrands.append(reaction)
@@ -213,15 +205,7 @@ class PeriodicFlightOCP:
         pitch = problem.variable("pitch", 1, pitch_lower, pitch_upper,
                                  float(np.clip(seed.pitch_rad, pitch_lower, pitch_upper)), 0.1)
         params = ["T", "morphology", "pitch"]
-        if settings.sinusoidal_joints:
-            lower, upper = self.gene_lower.copy(), self.gene_upper.copy()
-            if not settings.folding:
-                lower[[5, 10]] = upper[[5, 10]] = 0.0
-            problem.variable("sinusoid_genes", 9, lower[3:], upper[3:], np.clip(seed.genes[3:], lower[3:], upper[3:]),
-                             np.maximum(np.abs(seed.genes[3:]), 0.1))
-            params.append("sinusoid_genes")
-        n_params = 4 + (9 if settings.sinusoidal_joints else 0)
-        model = self._point_model(n_params)
+        model = self._point_model(4)
         info = self._state_info()
         weight = float(total_mass(self.config, seed.genes[0])) * self.model.gravity
         integral_scale = np.array([5.0, 0.1] + ([] if self.free_flight else [weight, weight, 0.2 * weight]))
@@ -231,14 +215,15 @@ class PeriodicFlightOCP:
                              self._state_guess, self._point_guess, integral_scale,
                              constant_per_interval=joint_accelerations)
         X0, X_end, means = symbols["X0"][:, 0], symbols["X_end"], symbols["means"]
+        n_q = N_COORDINATES if self.free_flight else N_JOINTS
+        shift = ca.vertcat(settings.speed_m_s * period, ca.SX.zeros(2 * n_q - 1)) if self.free_flight \
+            else ca.SX.zeros(2 * n_q)
+        problem.constrain("periodicity", X_end - X0 - shift, 0.0, 0.0, info["scale"])
+        rate = 2 * n_q - N_JOINTS   # dihedral rate
+        problem.constrain("phase", X0[rate], 0.0, 0.0, info["scale"][rate])
         if self.free_flight:
-            shift = ca.vertcat(settings.speed_m_s * period, ca.SX.zeros(2 * N_COORDINATES - 1))
-            problem.constrain("periodicity", X_end - X0 - shift, 0.0, 0.0, info["scale"])
             problem.constrain("start position", X0[0], 0.0, 0.0, 1.0)
-            problem.constrain("phase", X0[N_COORDINATES + N_BODY], 0.0, 0.0, info["scale"][N_COORDINATES + N_BODY])
         else:
-            problem.constrain("periodicity", X_end - X0, 0.0, 0.0, info["scale"])
-            problem.constrain("phase", X0[N_JOINTS], 0.0, 0.0, info["scale"][N_JOINTS])
             problem.constrain("cycle-mean balance (lift = weight, thrust = drag, moment = 0)", means[2:5], 0.0, 0.0,
                               np.array([weight, weight, 0.2 * weight]))
         symbols.update({"T": period, "morphology": morphology, "pitch": pitch, "point_model": model})

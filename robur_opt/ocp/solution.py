@@ -118,7 +118,6 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
         "morphology": {"wing_area_m2": float(solution.morphology[0]), "aspect_ratio": float(solution.morphology[1])},
         "mode": "wind_tunnel" if ocp.settings.wind_tunnel else "free_flight",
         "folding": ocp.settings.folding, "free_morphology": ocp.settings.free_morphology,
-        "sinusoidal_joints": ocp.settings.sinusoidal_joints,
         "pitch_rad": solution.pitch_rad if ocp.settings.wind_tunnel else None,
         "amplitudes_deg": {name: math.degrees(0.5 * (np.max(tr["q"][:, k]) - np.min(tr["q"][:, k])))
                            for k, name in enumerate(("dihedral", "shoulder_incidence", "wrist_sweep", "wrist_incidence"))},

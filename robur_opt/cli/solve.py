@@ -1,0 +1,162 @@
+"""``robur-opt solve`` and ``robur-opt sweep``: periodic minimum-power wingbeats by direct collocation."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+
+from robur_opt.cli.simulate import add_config_arguments, load_config_from_args
+from robur_opt.io import save_figure, write_csv, write_json
+from robur_opt.models.dynamics import FlightModel
+from robur_opt.models.wingbeat import GENE_NAMES
+from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
+from robur_opt.ocp.run import solve_wingbeat, warm_start_from
+from robur_opt.ocp.seed import default_seed, seed_from_archive
+from robur_opt.ocp.solver import IpoptSettings
+
+
+def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
+    """Transcription, seed and solver options shared by solve and sweep."""
+    add_config_arguments(parser)
+    parser.add_argument("--seed-from", type=Path, default=None, help="a robur-opt evolve output folder")
+    parser.add_argument("--pick", default="min-power", help="min-power | knee | row index (default min-power)")
+    parser.add_argument("--wind-tunnel", action="store_true", help="body held at the speed; mean lift = weight etc.")
+    parser.add_argument("--pitch", type=float, default=None, help="wind-tunnel pitch [deg] (default: free trim)")
+    parser.add_argument("--no-folding", action="store_true", help="pin the wrist sweep at zero")
+    parser.add_argument("--free-morphology", action="store_true", help="optimise wing area and aspect ratio too")
+    parser.add_argument("--N", type=int, default=25, help="collocation intervals (default 25)")
+    parser.add_argument("--degree", type=int, default=3, help="collocation degree 1-5 (default 3)")
+    parser.add_argument("--scheme", choices=("radau", "legendre"), default="radau")
+    parser.add_argument("--linear-solver", default="mumps", help="mumps, or an HSL solver (ma27, ma57, ...) if present")
+    parser.add_argument("--max-iter", type=int, default=1500, help="IPOPT iteration limit")
+    parser.add_argument("--tol", type=float, default=1e-6, help="IPOPT tolerance")
+    parser.add_argument("--verbose", action="store_true", help="print IPOPT's iterations")
+
+
+def make_settings(args: argparse.Namespace, speed: float, folding: bool) -> tuple[FlightOCPSettings, Collocation, IpoptSettings]:
+    """Problem settings, transcription and solver options from the arguments (ranges checked)."""
+    if args.pitch is not None and not -45 <= args.pitch <= 45:
+        raise ValueError(f"--pitch={args.pitch} deg must lie in [-45, 45]")
+    if args.max_iter < 1 or not 0 < args.tol < 1:
+        raise ValueError("--max-iter must be >= 1 and --tol in (0, 1)")
+    settings = FlightOCPSettings(speed_m_s=float(speed), wind_tunnel=args.wind_tunnel, folding=folding,
+                                 free_morphology=args.free_morphology,
+                                 pitch_rad=None if args.pitch is None else math.radians(args.pitch))
+    return (settings, Collocation(args.N, args.degree, args.scheme),
+            IpoptSettings(linear_solver=args.linear_solver, tol=args.tol, max_iter=args.max_iter,
+                          print_level=5 if args.verbose else 0))
+
+
+def make_seed(args: argparse.Namespace, model: FlightModel, speed: float, folding: bool) -> Seed:
+    seed = seed_from_archive(model, args.seed_from, args.pick, speed) if args.seed_from else default_seed(model, speed)
+    if not folding:
+        genes = seed.genes.copy()
+        genes[GENE_NAMES.index("wrist_sweep_amplitude_rad")] = 0.0
+        seed = Seed(genes, seed.pitch_rad, seed.source + ", sweep pinned", seed.specific_power_W_per_kg)
+    return seed
+
+
+def register(subcommands: argparse._SubParsersAction) -> None:
+    """Add ``solve`` and ``sweep``."""
+    solve = subcommands.add_parser("solve", help="periodic minimum-power wingbeat (direct collocation, IPOPT)")
+    solve.add_argument("--speed", type=float, required=True, help="target speed [m/s]")
+    solve.add_argument("--warm-start", type=Path, default=None, help="a previous solve folder (primal + dual values)")
+    solve.add_argument("--out", type=Path, required=True, help="output folder")
+    add_ocp_arguments(solve)
+    solve.set_defaults(run=run_solve)
+    sweep = subcommands.add_parser("sweep", help="continuation over speed, with and without folding, GA beside OCP")
+    sweep.add_argument("--speeds", type=float, nargs="+", default=[6, 8, 10, 12, 16, 20], help="speeds [m/s]")
+    sweep.add_argument("--folding", choices=("both", "on", "off"), default="both")
+    sweep.add_argument("--out", type=Path, required=True, help="output folder")
+    add_ocp_arguments(sweep)
+    sweep.set_defaults(run=run_sweep)
+
+
+def run_solve(args: argparse.Namespace) -> int:
+    """Solve and write; exit 5 when IPOPT did not converge, 6 when the solution failed verification."""
+    if not 1 <= args.speed <= 40:
+        raise ValueError(f"--speed={args.speed} m/s must lie in [1, 40]")
+    model = FlightModel(load_config_from_args(args))
+    folding = not args.no_folding
+    settings, transcription, ipopt = make_settings(args, args.speed, folding)
+    seed = make_seed(args, model, args.speed, folding)
+    warm = warm_start_from(args.warm_start) if args.warm_start else None
+    solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, warm, args.out)
+    print(f"{record['status']}: {record['iterations']} iterations, build {record['build_time_s']:.1f} s, "
+          f"solve {record['solve_time_s']:.1f} s; {record['specific_power_W_per_kg']:.3f} W/kg at "
+          f"{record['frequency_Hz']:.2f} Hz (seed {record['seed']['specific_power_W_per_kg']:.3f} W/kg); "
+          f"verification {'passed' if record['verification']['passed'] else 'FAILED'}")
+    if record["violated_groups"]:
+        print("violated constraint groups: " + ", ".join(record["violated_groups"]))
+    print(f"wrote {args.out}/solution.json, trajectory.npz, ocp_solution.npz, wingbeat.png")
+    if not record["converged"]:
+        return 5
+    return 0 if record["verification"]["passed"] else 6
+
+
+SWEEP_COLUMNS = ["speed_m_s", "folding", "source", "specific_power_W_per_kg", "frequency_Hz", "wing_area_m2",
+                 "aspect_ratio", "converged", "verified"]
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    """Continuation over increasing speed: each solve warm-starts from the previous one's primal and dual
+    values (the seed is re-picked at each speed when a GA folder is given for it: a folder per speed
+    named ``v<speed>`` inside --seed-from, or the one folder for all)."""
+    model = FlightModel(load_config_from_args(args))
+    foldings = {"both": [True, False], "on": [True], "off": [False]}[args.folding]
+    rows = []
+    for folding in foldings:
+        warm = None
+        for speed in sorted(args.speeds):
+            if not 1 <= speed <= 40:
+                raise ValueError(f"--speeds: {speed} m/s must lie in [1, 40]")
+            settings, transcription, ipopt = make_settings(args, speed, folding)
+            seed_args = argparse.Namespace(**vars(args))
+            if args.seed_from and (args.seed_from / f"v{speed:g}").exists():
+                seed_args.seed_from = args.seed_from / f"v{speed:g}"
+            seed = make_seed(seed_args, model, speed, folding)
+            out = args.out / f"v{speed:g}_{'folding' if folding else 'nofolding'}"
+            try:
+                solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, warm, out)
+            except ValueError:
+                solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, None, out)
+            if not record["converged"] and warm is not None:   # continuation failed: try the cold seed
+                solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, None, out)
+            warm = {"w": solution.result.w, "lam_g": solution.result.lam_g, "lam_x": solution.result.lam_x} \
+                if record["converged"] else None
+            rows.append([speed, folding, "ga", seed.specific_power_W_per_kg, float(seed.genes[2]),
+                         float(seed.genes[0]), float(seed.genes[1]), True, False])
+            rows.append([speed, folding, "ocp", record["specific_power_W_per_kg"], record["frequency_Hz"],
+                         record["morphology"]["wing_area_m2"], record["morphology"]["aspect_ratio"],
+                         record["converged"], record["verification"]["passed"]])
+            print(f"v = {speed:g} m/s, folding {folding}: GA {seed.specific_power_W_per_kg:.2f} W/kg, "
+                  f"OCP {record['specific_power_W_per_kg']:.2f} W/kg ({record['status']}, "
+                  f"{record['iterations']} iterations, {record['solve_time_s']:.1f} s)")
+    write_csv(args.out / "sweep.csv", SWEEP_COLUMNS, rows)
+    _plot_sweep(args.out, rows)
+    write_json(args.out / "sweep.json", {"columns": SWEEP_COLUMNS, "rows": [dict(zip(SWEEP_COLUMNS, r)) for r in rows]})
+    return 0 if all(r[7] for r in rows) else 5
+
+
+def _plot_sweep(folder: Path, rows: list[list]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(7, 5))
+    for folding in (True, False):
+        for source, style in (("ga", "s--"), ("ocp", "o-")):
+            pts = sorted((r[0], r[3]) for r in rows if r[1] is folding and r[2] == source and np.isfinite(r[3]))
+            if pts:
+                axis.plot(*zip(*pts), style, label=f"{source.upper()}, {'folding' if folding else 'no folding'}")
+    axis.set_xlabel("speed [m/s]")
+    axis.set_ylabel("specific mechanical power [W/kg]")
+    axis.grid(True, alpha=0.3)
+    axis.legend()
+    save_figure(folder / "sweep_power.png", figure, dpi=110, bbox_inches="tight")
+    plt.close(figure)

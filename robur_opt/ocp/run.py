@@ -1,0 +1,77 @@
+"""One periodic solve from a seed to verified files: build, solve, decode, verify, record."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robur_opt.models.dynamics import FlightModel
+from robur_opt.models.wingbeat import genes_as_dict
+from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
+from robur_opt.ocp.solution import OCPSolution, decode, solution_record, write_solution
+from robur_opt.ocp.solver import IpoptSettings, solve_transcribed
+from robur_opt.ocp.verification import verify
+from robur_opt.simulation.wind_tunnel import wind_tunnel
+
+LOG = logging.getLogger(__name__)
+
+
+def seed_record(model: FlightModel, seed: Seed, speed: float) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """What the seed was and its power under the same model (flight simulation and, at its trim pitch,
+    the wind tunnel), and its one-period series for the figures."""
+    tunnel = wind_tunnel(model, seed.genes, speed, seed.pitch_rad)
+    mass = tunnel.weight_N / model.gravity
+    info = {"source": seed.source, "params": genes_as_dict(seed.genes), "pitch_rad": seed.pitch_rad,
+            "specific_power_W_per_kg": seed.specific_power_W_per_kg,
+            "wind_tunnel_specific_power_W_per_kg": tunnel.mean_power_W / mass,
+            "wind_tunnel_lift_to_weight": tunnel.lift_N / tunnel.weight_N}
+    series = dict(tunnel.series)
+    shift = int(round(len(series["t"]) / 4))  # the OCP puts t = 0 at the top of the stroke (a quarter period in)
+    for key in ("q", "qdot", "tau"):
+        series[key] = np.roll(series[key], -shift, axis=0)
+    return info, series
+
+
+def solve_wingbeat(
+    model: FlightModel, settings: FlightOCPSettings, transcription: Collocation, seed: Seed,
+    ipopt: IpoptSettings | None = None, warm_start: dict[str, np.ndarray] | None = None,
+    out: Path | None = None, verify_solution: bool = True,
+) -> tuple[OCPSolution, dict[str, Any]]:
+    """Solve one periodic wingbeat; write its files into ``out`` when given (also when it failed)."""
+    ipopt = ipopt or IpoptSettings()
+    ocp = PeriodicFlightOCP(model, settings, transcription, seed)
+    problem, objective, _ = ocp.build()
+    if warm_start is not None and len(warm_start["w"]) != problem.size:
+        raise ValueError(f"warm start has {len(warm_start['w'])} variables but this problem has {problem.size}: "
+                         "it must come from a solve with the same mode, N, degree and scheme")
+    result = solve_transcribed(problem, objective, ipopt, warm_start)
+    solution = decode(ocp, problem, result)
+    if result.converged and verify_solution:
+        verification = verify(solution)
+    else:
+        verification = {"passed": False, "periodicity_residual": float("nan"),
+                        "resimulated_specific_power_W_per_kg": float("nan"),
+                        "message": "not verified: the solve did not converge" if not result.converged else "skipped"}
+    seed_info, seed_series = seed_record(model, seed, settings.speed_m_s)
+    solver_settings = {**ipopt.as_dict(), "settings": asdict(settings)}
+    record = solution_record(solution, seed_info, verification, solver_settings)
+    if not result.converged:
+        LOG.warning("IPOPT did not converge (%s); last iterate saved, marked unconverged; violated: %s",
+                    result.status, ", ".join(record["violated_groups"]) or "none above 1e-4")
+    if out is not None:
+        write_solution(Path(out), solution, record, seed_series)
+    return solution, record
+
+
+def warm_start_from(folder: Path) -> dict[str, np.ndarray]:
+    """Primal and dual values saved by a previous solve (``ocp_solution.npz``)."""
+    path = Path(folder) / "ocp_solution.npz"
+    if not path.exists():
+        raise FileNotFoundError(f"{path} not found: --warm-start must name a robur-opt solve output folder")
+    with np.load(path) as data:
+        return {k: data[k] for k in ("w", "lam_g", "lam_x")}

@@ -1,0 +1,78 @@
+"""Initial guesses for the periodic OCP: a member of a GA archive, or the default sinusoid.
+
+``pick``: ``min-power`` (the lowest-power member whose horizontality is within ``tolerance_m``; if none, the
+most level member), ``knee`` (the member farthest from the straight line joining the two ends of the front,
+in objectives normalised by their ranges) or an integer row index of ``archive.csv``.  The body pitch of the
+guess is the wind-tunnel trim (cycle-mean lift = weight) of the seed wingbeat.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import brentq
+
+from robur_opt.models.dynamics import FlightModel
+from robur_opt.models.wingbeat import GENE_NAMES, default_genes
+from robur_opt.ocp.periodic_flight import Seed
+from robur_opt.simulation.flight import FlightSimulator
+from robur_opt.simulation.wind_tunnel import wind_tunnel
+
+
+def pick_member(rows: list[dict[str, str]], pick: str, tolerance_m: float = 1.0) -> int:
+    """Row index of the member chosen by ``pick``."""
+    if not rows:
+        raise ValueError("the archive is empty: no member to seed from")
+    h = np.array([float(r["horizontality_m"]) for r in rows])
+    p = np.array([float(r["specific_power_W_per_kg"]) for r in rows])
+    if pick == "min-power":
+        ok = np.flatnonzero(h <= tolerance_m)
+        return int(ok[np.argmin(p[ok])]) if ok.size else int(np.argmin(h))
+    if pick == "knee":
+        if len(rows) < 3:
+            return int(np.argmin(h))
+        hn = (h - h.min()) / max(np.ptp(h), 1e-12)
+        pn = (p - p.min()) / max(np.ptp(p), 1e-12)
+        a, b = np.array([hn[np.argmin(h)], pn[np.argmin(h)]]), np.array([hn[np.argmin(p)], pn[np.argmin(p)]])
+        direction = (b - a) / max(np.linalg.norm(b - a), 1e-12)
+        offsets = np.column_stack([hn, pn]) - a
+        return int(np.argmax(np.abs(offsets[:, 0] * direction[1] - offsets[:, 1] * direction[0])))
+    try:
+        index = int(pick)
+    except ValueError as error:
+        raise ValueError(f"--pick={pick!r} must be min-power, knee or a row index") from error
+    if not 0 <= index < len(rows):
+        raise ValueError(f"--pick={index} must lie in [0, {len(rows) - 1}] (the archive has {len(rows)} members)")
+    return index
+
+
+def trim_pitch(model: FlightModel, genes: np.ndarray, speed: float) -> float:
+    """Body pitch at which the wingbeat's cycle-mean lift equals the weight in a tunnel (0.05 rad if none)."""
+    def excess(pitch: float) -> float:
+        r = wind_tunnel(model, genes, speed, pitch, samples=96)
+        return r.lift_N - r.weight_N
+    try:
+        return float(brentq(excess, -0.3, 0.5, xtol=1e-4))
+    except ValueError:
+        return 0.05
+
+
+def seed_from_archive(model: FlightModel, folder: Path, pick: str, speed: float, tolerance_m: float = 1.0) -> Seed:
+    """The seed picked from ``folder/archive.csv`` (a ``robur-opt evolve`` output)."""
+    path = Path(folder) / "archive.csv"
+    if not path.exists():
+        raise FileNotFoundError(f"{path} not found: --seed-from must name the output folder of robur-opt evolve")
+    rows = list(csv.DictReader(path.open()))
+    index = pick_member(rows, pick, tolerance_m)
+    genes = np.array([float(rows[index][name]) for name in GENE_NAMES])
+    return Seed(genes, trim_pitch(model, genes, speed), f"{path} row {index} ({pick})",
+                float(rows[index]["specific_power_W_per_kg"]))
+
+
+def default_seed(model: FlightModel, speed: float) -> Seed:
+    """The default sinusoid of the vehicle config, with its simulated specific power."""
+    genes = default_genes(model.config)
+    result, _ = FlightSimulator(model, duration_s=model.config["flight"]["duration_s"]).run(genes[None, :], speed)
+    return Seed(genes, trim_pitch(model, genes, speed), "default sinusoid", float(result.specific_power_W_per_kg[0]))

@@ -1,0 +1,76 @@
+"""Direct collocation on a periodic problem with a known optimum: a forced linear oscillator."""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from robur_opt.ocp.collocation import Collocation, PointModel, TranscribedProblem, transcribe
+from robur_opt.ocp.solver import IpoptSettings, solve_transcribed
+
+OMEGA0, OMEGA, RHO = 3.0, 2.0, 0.1
+PERIOD = 2 * math.pi / OMEGA
+
+
+def exact_optimum() -> float:
+    """min mean((x - cos w t)^2 + rho u^2), x'' + w0^2 x = u, T-periodic: x = A cos(w t) with
+    A = 1/(1 + rho k^2), k = w0^2 - w^2, so the optimum is rho k^2 / (2 (1 + rho k^2))."""
+    k = OMEGA0**2 - OMEGA**2
+    return RHO * k**2 / (2 * (1 + RHO * k**2))
+
+
+def solve_oscillator(collocation: Collocation) -> tuple[float, np.ndarray, TranscribedProblem]:
+    x, u, t, P = ca.SX.sym("x", 2), ca.SX.sym("u", 1), ca.SX.sym("t"), ca.SX.sym("P", 1)
+    integrand = (x[0] - ca.cos(2 * math.pi * t / P[0])) ** 2 + RHO * u[0] ** 2
+    model = PointModel(ca.Function("oscillator", [x, u, t, P], [ca.vertcat(x[1], u - OMEGA0**2 * x[0]),
+                                                               ca.SX(0, 1), integrand]),
+                       np.zeros(0), np.zeros(0), np.zeros(0))
+    problem = TranscribedProblem()
+    problem.variable("T", 1, PERIOD, PERIOD, PERIOD, 1.0)
+    info = {"lower": -np.inf * np.ones(2), "upper": np.inf * np.ones(2), "scale": np.ones(2)}
+    control = {"lower": -np.inf * np.ones(1), "upper": np.inf * np.ones(1), "scale": np.ones(1)}
+    symbols = transcribe(problem, collocation, model, ("T",), info, control, lambda s: np.zeros((len(s), 2)),
+                         lambda s: np.zeros((len(s), 1)), np.ones(1))
+    problem.constrain("periodicity", symbols["X_end"] - symbols["X0"][:, 0], 0.0, 0.0)
+    result = solve_transcribed(problem, symbols["means"][0], IpoptSettings(tol=1e-10))
+    assert result.converged, result.status
+    return result.objective, problem.block_values(result.w, "X0").reshape(collocation.intervals, 2), problem
+
+
+@pytest.mark.parametrize("scheme", ["radau", "legendre"])
+def test_collocation_finds_the_known_periodic_optimum(scheme):
+    objective, start, _ = solve_oscillator(Collocation(20, 3, scheme))
+    assert objective == pytest.approx(exact_optimum(), rel=1e-6)
+    k = OMEGA0**2 - OMEGA**2
+    t = np.arange(20) * PERIOD / 20
+    np.testing.assert_allclose(start[:, 0], np.cos(OMEGA * t) / (1 + RHO * k**2), atol=1e-5)
+
+
+def test_objective_converges_as_n_grows():
+    errors = [abs(solve_oscillator(Collocation(n, 2, "radau"))[0] - exact_optimum()) for n in (4, 8, 16)]
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[1] / errors[2] > 4    # radau degree 2: third-order convergence of the state
+
+
+def test_collocation_coefficients_are_exact_on_polynomials():
+    for scheme in ("radau", "legendre"):
+        for degree in range(1, 6):
+            col = Collocation(4, degree, scheme)
+            C, D, W = col.coefficients
+            nodes = np.concatenate([[0.0], col.tau])
+            p = np.poly1d(np.arange(1, degree + 2, dtype=float))   # a polynomial of the basis' degree
+            np.testing.assert_allclose(C.T @ p(nodes), np.polyder(p)(col.tau), rtol=1e-9, atol=1e-9)
+            assert D @ p(nodes) == pytest.approx(p(1.0))
+            exactness = 2 * degree - 1 if scheme == "legendre" else 2 * degree - 2
+            q = np.poly1d(np.ones(exactness + 1))
+            assert W @ q(col.tau) == pytest.approx(np.polyint(q)(1.0), rel=1e-12)
+
+
+def test_bad_transcription_rejected():
+    with pytest.raises(ValueError, match="degree=6 must lie in"):
+        Collocation(10, 6)
+    with pytest.raises(ValueError, match="scheme='gauss'"):
+        Collocation(10, 3, "gauss")
