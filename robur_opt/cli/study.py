@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -46,16 +45,11 @@ def run(args: argparse.Namespace) -> int:
             for speed in args.speeds:
                 for run_index in range(args.runs):
                     folder = args.out / "runs" / f"v{speed:g}_run{run_index}_{'folding' if folding else 'nofolding'}"
-                    finished = (folder / "archive.json").exists() and json.loads(
-                        (folder / "archive.json").read_text())["generations"] >= args.generations
                     log = lambda line, tag=folder.name: print(f"[{tag}] {line}")  # noqa: E731
-                    if finished:
-                        result, _ = run_one(args, speed, run_index, folding, folder, resume=True, log=log,
-                                            executor=executor)
-                    else:
-                        resume = load_checkpoint_meta(folder) is not None
-                        result, _ = run_one(args, speed, run_index, folding, folder, resume=resume, log=log,
-                                            executor=executor)
+                    # a finished or killed run continues from its checkpoint (a finished one just reloads)
+                    resume = load_checkpoint_meta(folder) is not None
+                    result, _ = run_one(args, speed, run_index, folding, folder, resume=resume, log=log,
+                                        executor=executor)
                     best = best_member(result.archive_X, result.archive_F, args.horizontality_tolerance)
                     rows.append(study_row(speed, run_index, folding, best))
     finally:
