@@ -1,0 +1,57 @@
+"""Build time, IPOPT iterations and solve time of the periodic OCP at 10 m/s, cold from a seed and
+warm-started from its own solution, for several N; and the time of a continuation sweep over speed.
+
+    python benchmarks/ocp_speed.py [--N 25 50 100] [--seed-from EVOLVE_DIR] [--sweep-speeds 6 8 10 12 16 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from robur_opt.models.dynamics import default_flight_model
+from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.periodic_flight import FlightOCPSettings
+from robur_opt.ocp.run import solve_wingbeat
+from robur_opt.ocp.seed import default_seed, seed_from_archive
+from robur_opt.ocp.solver import IpoptSettings
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--N", type=int, nargs="+", default=[25, 50, 100])
+    parser.add_argument("--seed-from", type=Path, default=None)
+    parser.add_argument("--sweep-speeds", type=float, nargs="*", default=[6, 8, 10, 12, 16, 20])
+    args = parser.parse_args()
+    model = default_flight_model()
+    seed = seed_from_archive(model, args.seed_from, "min-power", 10.0) if args.seed_from else default_seed(model, 10.0)
+    print(f"seed: {seed.source}, {seed.specific_power_W_per_kg:.2f} W/kg")
+    print(f"{'N':>4s} {'start':>6s} {'status':>22s} {'iter':>5s} {'build [s]':>10s} {'solve [s]':>10s} "
+          f"{'ms/iter':>8s} {'W/kg':>8s} {'verified':>9s}")
+    for n in args.N:
+        settings = FlightOCPSettings(10.0)
+        solution, record = solve_wingbeat(model, settings, Collocation(n, 3, "radau"), seed, IpoptSettings())
+        warm = {"w": solution.result.w, "lam_g": solution.result.lam_g, "lam_x": solution.result.lam_x}
+        _, warm_record = solve_wingbeat(model, settings, Collocation(n, 3, "radau"), seed, IpoptSettings(), warm,
+                                        verify_solution=False)
+        for label, r in (("cold", record), ("warm", warm_record)):
+            per = 1000 * r["solve_time_s"] / max(r["iterations"], 1)
+            print(f"{n:4d} {label:>6s} {r['status']:>22s} {r['iterations']:5d} {r['build_time_s']:10.1f} "
+                  f"{r['solve_time_s']:10.1f} {per:8.1f} {r['specific_power_W_per_kg']:8.3f} "
+                  f"{str(r['verification']['passed']):>9s}")
+    if args.sweep_speeds:
+        start = time.perf_counter()
+        warm = None
+        for speed in sorted(args.sweep_speeds):
+            solution, record = solve_wingbeat(model, FlightOCPSettings(speed), Collocation(25, 3, "radau"), seed,
+                                              IpoptSettings(), warm, verify_solution=False)
+            warm = {"w": solution.result.w, "lam_g": solution.result.lam_g, "lam_x": solution.result.lam_x} \
+                if record["converged"] else None
+            print(f"  sweep v = {speed:g} m/s: {record['status']}, {record['iterations']} iterations, "
+                  f"{record['specific_power_W_per_kg']:.2f} W/kg")
+        print(f"continuation sweep over {len(args.sweep_speeds)} speeds (N = 25): {time.perf_counter() - start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
