@@ -50,25 +50,16 @@ class Collocation:
     @property
     def coefficients(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``C`` ((d+1) x d), ``D`` (d+1) and quadrature weights ``W`` (d)."""
-        nodes = np.concatenate([[0.0], self.tau])
-        d = self.degree
-        C = np.zeros((d + 1, d))
-        D = np.zeros(d + 1)
-        for j in range(d + 1):
-            basis = np.poly1d([1.0])
-            for m in range(d + 1):
-                if m != j:
-                    basis *= np.poly1d([1.0, -nodes[m]]) / (nodes[j] - nodes[m])
-            D[j] = basis(1.0)
-            derivative = np.polyder(basis)
-            C[j, :] = derivative(nodes[1:])
-        W = np.zeros(d)
-        for r in range(d):
-            basis = np.poly1d([1.0])
-            for m in range(d):
+        basis = [np.poly1d(row) for row in self.basis_coefficients]
+        C = np.array([np.polyder(b)(self.tau) for b in basis])
+        D = np.array([b(1.0) for b in basis])
+        W = np.zeros(self.degree)
+        for r in range(self.degree):
+            point_basis = np.poly1d([1.0])
+            for m in range(self.degree):
                 if m != r:
-                    basis *= np.poly1d([1.0, -self.tau[m]]) / (self.tau[r] - self.tau[m])
-            W[r] = np.polyint(basis)(1.0)
+                    point_basis *= np.poly1d([1.0, -self.tau[m]]) / (self.tau[r] - self.tau[m])
+            W[r] = np.polyint(point_basis)(1.0)
         return C, D, W
 
     def times(self) -> np.ndarray:

@@ -33,7 +33,6 @@ class IpoptSettings:
     mu_strategy: str = "adaptive"
     print_level: int = 0
     max_cpu_time: float = 1800.0
-    expand: bool = True
     extra: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
