@@ -1,5 +1,6 @@
 """The periodic minimum-power OCP on the flight model: the verified default case (better than its seed,
-above the drag power), warm starts, and infeasible requests reported as failures."""
+above the drag power), no worse than the best sinusoid under the same constraints, warm starts, and
+infeasible requests reported as failures."""
 
 from __future__ import annotations
 
@@ -9,6 +10,11 @@ import numpy as np
 import pytest
 
 from robur_opt.cli.main import main
+from robur_opt.models.dynamics import default_flight_model
+from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.periodic_flight import FlightOCPSettings
+from robur_opt.ocp.run import solve_wingbeat
+from robur_opt.ocp.seed import default_seed
 
 
 def test_default_case_solves_and_verifies(tmp_path):
@@ -39,6 +45,20 @@ def test_default_case_solves_and_verifies(tmp_path):
     assert warm["specific_power_W_per_kg"] == pytest.approx(record["specific_power_W_per_kg"], rel=1e-4)
 
 
+def test_optimum_is_no_worse_than_the_best_sinusoid_under_the_same_constraints():
+    """The sinusoids (joints = the GA's analytic family, genes free) are a subset of the wingbeats."""
+    model = default_flight_model()
+    seed = default_seed(model, 10.0)
+    transcription = Collocation(20, 3, "radau")
+    _, sinusoid = solve_wingbeat(model, FlightOCPSettings(10.0, sinusoidal_joints=True), transcription, seed)
+    _, general = solve_wingbeat(model, FlightOCPSettings(10.0), transcription, seed)
+    assert sinusoid["converged"] and general["converged"]
+    assert sinusoid["verification"]["passed"] and general["verification"]["passed"]
+    assert general["specific_power_W_per_kg"] <= sinusoid["specific_power_W_per_kg"] * (1 + 1e-3)
+    # and the best sinusoid beats the seed sinusoid, which does not even fly a periodic path
+    assert sinusoid["specific_power_W_per_kg"] < seed.specific_power_W_per_kg
+
+
 def test_infeasible_request_is_reported_as_failed(tmp_path):
     out = tmp_path / "rigid"
     status = main(["solve", "--speed", "10", "--wind-tunnel", "--N", "8", "--max-iter", "150",
@@ -58,3 +78,17 @@ def test_bad_solve_arguments_named(tmp_path, capsys):
     assert "--speed=100" in capsys.readouterr().err
     assert main(["solve", "--speed", "10", "--degree", "7", "--out", str(tmp_path)]) == 2
     assert "degree=7" in capsys.readouterr().err
+
+
+def test_sweep_continuation_writes_its_table(tmp_path):
+    status = main(["sweep", "--speeds", "9", "11", "--folding", "on", "--wind-tunnel", "--N", "8", "--out", str(tmp_path)])
+    assert status == 0
+    import csv
+
+    rows = list(csv.DictReader((tmp_path / "sweep.csv").open()))
+    assert [r["source"] for r in rows] == ["ga", "ocp", "ga", "ocp"]
+    for column in ("speed_m_s", "folding", "source", "specific_power_W_per_kg", "frequency_Hz", "wing_area_m2",
+                   "aspect_ratio", "converged", "verified"):
+        assert column in rows[0]
+    assert all(r["converged"] == "true" for r in rows if r["source"] == "ocp")
+    assert (tmp_path / "sweep_power.png").exists()

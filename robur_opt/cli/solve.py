@@ -28,6 +28,8 @@ def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pitch", type=float, default=None, help="wind-tunnel pitch [deg] (default: free trim)")
     parser.add_argument("--no-folding", action="store_true", help="pin the wrist sweep at zero")
     parser.add_argument("--free-morphology", action="store_true", help="optimise wing area and aspect ratio too")
+    parser.add_argument("--sinusoidal", action="store_true",
+                        help="restrict the joints to the GA's sinusoid family (free genes): the best sinusoid")
     parser.add_argument("--N", type=int, default=25, help="collocation intervals (default 25)")
     parser.add_argument("--degree", type=int, default=3, help="collocation degree 1-5 (default 3)")
     parser.add_argument("--scheme", choices=("radau", "legendre"), default="radau")
@@ -44,7 +46,7 @@ def make_settings(args: argparse.Namespace, speed: float, folding: bool) -> tupl
     if args.max_iter < 1 or not 0 < args.tol < 1:
         raise ValueError("--max-iter must be >= 1 and --tol in (0, 1)")
     settings = FlightOCPSettings(speed_m_s=float(speed), wind_tunnel=args.wind_tunnel, folding=folding,
-                                 free_morphology=args.free_morphology,
+                                 free_morphology=args.free_morphology, sinusoidal_joints=args.sinusoidal,
                                  pitch_rad=None if args.pitch is None else math.radians(args.pitch))
     return (settings, Collocation(args.N, args.degree, args.scheme),
             IpoptSettings(linear_solver=args.linear_solver, tol=args.tol, max_iter=args.max_iter,

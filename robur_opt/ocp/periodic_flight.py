@@ -20,7 +20,9 @@ the joints only, and the cycle-mean body reaction (force and moment the sting wo
 must vanish: mean lift = weight, mean thrust = drag, mean pitching moment = 0.
 
 Options: morphology (S, AR) fixed from the seed or free within the genome bounds; folding off pins the
-sweep to zero.
+sweep to zero; ``sinusoidal_joints`` (free flight) makes the joints the analytic sinusoids of
+:mod:`robur_opt.models.wingbeat` with free genes (frequency = 1/T), the states being the body's only: the
+best sinusoid under exactly the same constraints, against which the general optimum is compared.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ import numpy as np
 
 from robur_opt.models.dynamics import N_BODY, N_COORDINATES, N_JOINTS, FlightModel
 from robur_opt.models.vehicle import total_mass
-from robur_opt.models.wingbeat import gene_bounds, sample_joint_motion
+from robur_opt.models.wingbeat import gene_bounds, joint_motion, sample_joint_motion
 from robur_opt.ocp.collocation import Collocation, PointModel, TranscribedProblem, transcribe
 
 JOINT_RANGE_KEYS = ("dihedral_range_rad", "shoulder_incidence_range_rad", "wrist_sweep_range_rad",
@@ -60,10 +62,13 @@ class FlightOCPSettings:
     folding: bool = True
     free_morphology: bool = False
     pitch_rad: float | None = None
+    sinusoidal_joints: bool = False
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.speed_m_s <= 40.0:
             raise ValueError(f"speed_m_s={self.speed_m_s} must lie in [1, 40] m/s")
+        if self.sinusoidal_joints and self.wind_tunnel:
+            raise ValueError("sinusoidal_joints is a free-flight option (the wind tunnel has no body states)")
 
 
 class PeriodicFlightOCP:
@@ -89,12 +94,37 @@ class PeriodicFlightOCP:
     def free_flight(self) -> bool:
         return not self.settings.wind_tunnel
 
+    @property
+    def sinusoidal(self) -> bool:
+        return self.settings.sinusoidal_joints
+
     def sizes(self) -> tuple[int, int, int]:
         """Numbers of states, point variables and integrands."""
+        if self.sinusoidal:
+            return 2 * N_BODY, N_BODY + 8, 2
         n_acc = N_COORDINATES if self.free_flight else N_JOINTS
         return 2 * n_acc, n_acc + 8, 2 if self.free_flight else 5
 
+    BODY_STATES = np.array([0, 1, 2, N_COORDINATES, N_COORDINATES + 1, N_COORDINATES + 2])
+    BODY_POINTS = np.concatenate([np.arange(N_BODY), np.arange(N_COORDINATES, N_COORDINATES + 8)])
+
     def _state_info(self) -> dict[str, np.ndarray]:
+        info = self._full_state_info()
+        return {k: v[self.BODY_STATES] for k, v in info.items()} if self.sinusoidal else info
+
+    def _point_info(self) -> dict[str, np.ndarray]:
+        info = self._full_point_info()
+        return {k: v[self.BODY_POINTS] for k, v in info.items()} if self.sinusoidal else info
+
+    def _state_guess(self, s: np.ndarray) -> np.ndarray:
+        guess = self._full_state_guess(s)
+        return guess[:, self.BODY_STATES] if self.sinusoidal else guess
+
+    def _point_guess(self, s: np.ndarray) -> np.ndarray:
+        guess = self._full_point_guess(s)
+        return guess[:, self.BODY_POINTS] if self.sinusoidal else guess
+
+    def _full_state_info(self) -> dict[str, np.ndarray]:
         ocp = self.config["ocp"]
         rate = ocp["joint_rate_limit_rad_s"]
         omega = 2.0 * math.pi * self.seed.genes[2]
@@ -112,7 +142,7 @@ class PeriodicFlightOCP:
             scale = np.concatenate([np.ones(4), omega * np.ones(4)])
         return {"lower": lower, "upper": upper, "scale": scale}
 
-    def _point_info(self) -> dict[str, np.ndarray]:
+    def _full_point_info(self) -> dict[str, np.ndarray]:
         omega = 2.0 * math.pi * self.seed.genes[2]
         n_acc = N_COORDINATES if self.free_flight else N_JOINTS
         acc_scale = np.concatenate([[omega, omega, omega**2 * 0.1], omega**2 * np.ones(4)]) if self.free_flight \
@@ -135,7 +165,7 @@ class PeriodicFlightOCP:
         q = np.clip(q.T, self.joint_ranges[:, 0], self.joint_ranges[:, 1])
         return q, qd.T, qdd.T
 
-    def _state_guess(self, s: np.ndarray) -> np.ndarray:
+    def _full_state_guess(self, s: np.ndarray) -> np.ndarray:
         q, qd, _ = self._seed_motion(s)
         if not self.free_flight:
             return np.hstack([q, qd])
@@ -145,7 +175,7 @@ class PeriodicFlightOCP:
         body_rate = np.column_stack([np.full(n, v), np.zeros(n), np.zeros(n)])
         return np.hstack([body, q, body_rate, qd])
 
-    def _point_guess(self, s: np.ndarray) -> np.ndarray:
+    def _full_point_guess(self, s: np.ndarray) -> np.ndarray:
         q, qd, qdd = self._seed_motion(s)
         genes = self.seed.genes
         n = len(s)
@@ -160,11 +190,15 @@ class PeriodicFlightOCP:
     # -- the NLP --------------------------------------------------------------------------------
     def _point_model(self, n_params: int) -> PointModel:
         """The SX model of one collocation point: dynamics, path constraints, integrands."""
-        n_acc = N_COORDINATES if self.free_flight else N_JOINTS
-        nx = 2 * n_acc
-        x, u, t, P = ca.SX.sym("x", nx), ca.SX.sym("u", n_acc + 8), ca.SX.sym("t"), ca.SX.sym("P", n_params)
+        nx, nu, _ = self.sizes()
+        n_acc = nu - 8
+        x, u, t, P = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("t"), ca.SX.sym("P", n_params)
         morphology, pitch, speed = P[1:3], P[3], self.settings.speed_m_s
-        if self.free_flight:
+        if self.sinusoidal:
+            genes = ca.vertcat(morphology, 1.0 / P[0], P[4:13])
+            q_j, qd_j, qdd_j = joint_motion(t + P[0] / 4.0, genes)
+            Q, Qd, Qdd = ca.vertcat(x[:N_BODY], q_j), ca.vertcat(x[N_BODY:], qd_j), ca.vertcat(u[:N_BODY], qdd_j)
+        elif self.free_flight:
             Q, Qd, Qdd = x[:N_COORDINATES], x[N_COORDINATES:], u[:N_COORDINATES]
         else:
             Q = ca.vertcat(0.0, 0.0, pitch, x[:N_JOINTS])
@@ -180,11 +214,11 @@ class PeriodicFlightOCP:
         if self.free_flight:
             path.insert(0, reaction)
             scale.insert(0, np.array([weight, weight, 0.2 * weight]))
-        integrands = [2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(u[n_acc - N_JOINTS:n_acc])]
+        integrands = [2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(Qdd[N_BODY:])]
         if not self.free_flight:
             integrands.append(reaction)
         path_expr = ca.vertcat(*path)
-        function = ca.Function("flight_point", [x, u, t, P], [ca.vertcat(x[n_acc:], u[:n_acc]), path_expr,
+        function = ca.Function("flight_point", [x, u, t, P], [ca.vertcat(x[nx // 2:], u[:n_acc]), path_expr,
                                                               ca.vertcat(*integrands)])
         zeros = np.zeros(path_expr.shape[0])
         return PointModel(function, zeros, zeros, np.concatenate(scale))
@@ -205,7 +239,14 @@ class PeriodicFlightOCP:
         pitch = problem.variable("pitch", 1, pitch_lower, pitch_upper,
                                  float(np.clip(seed.pitch_rad, pitch_lower, pitch_upper)), 0.1)
         params = ["T", "morphology", "pitch"]
-        model = self._point_model(4)
+        if self.sinusoidal:
+            lower, upper = self.gene_lower.copy(), self.gene_upper.copy()
+            if not settings.folding:
+                lower[[5, 10]] = upper[[5, 10]] = 0.0
+            problem.variable("sinusoid_genes", 9, lower[3:], upper[3:], np.clip(seed.genes[3:], lower[3:], upper[3:]),
+                             np.maximum(np.abs(seed.genes[3:]), 0.1))
+            params.append("sinusoid_genes")
+        model = self._point_model(13 if self.sinusoidal else 4)
         info = self._state_info()
         weight = float(total_mass(self.config, seed.genes[0])) * self.model.gravity
         integral_scale = np.array([5.0, 0.1] + ([] if self.free_flight else [weight, weight, 0.2 * weight]))
@@ -213,14 +254,15 @@ class PeriodicFlightOCP:
         joint_accelerations = np.arange(n_acc - N_JOINTS, n_acc)
         symbols = transcribe(problem, self.transcription, model, tuple(params), info, self._point_info(),
                              self._state_guess, self._point_guess, integral_scale,
-                             constant_per_interval=joint_accelerations)
+                             constant_per_interval=None if self.sinusoidal else joint_accelerations)
         X0, X_end, means = symbols["X0"][:, 0], symbols["X_end"], symbols["means"]
-        n_q = N_COORDINATES if self.free_flight else N_JOINTS
+        n_q = self.sizes()[0] // 2
         shift = ca.vertcat(settings.speed_m_s * period, ca.SX.zeros(2 * n_q - 1)) if self.free_flight \
             else ca.SX.zeros(2 * n_q)
         problem.constrain("periodicity", X_end - X0 - shift, 0.0, 0.0, info["scale"])
-        rate = 2 * n_q - N_JOINTS   # dihedral rate
-        problem.constrain("phase", X0[rate], 0.0, 0.0, info["scale"][rate])
+        if not self.sinusoidal:   # the sinusoid's own phase has the top of the stroke at t = 0
+            rate = 2 * n_q - N_JOINTS   # dihedral rate
+            problem.constrain("phase", X0[rate], 0.0, 0.0, info["scale"][rate])
         if self.free_flight:
             problem.constrain("start position", X0[0], 0.0, 0.0, 1.0)
         else:

@@ -21,6 +21,7 @@ import numpy as np
 from robur_opt.models.dynamics import N_BODY, N_COORDINATES, N_JOINTS
 from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
+from robur_opt.models.wingbeat import sample_joint_motion
 from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
 from robur_opt.ocp.solver import NlpResult
 
@@ -40,6 +41,7 @@ class OCPSolution:
     mean_power_W: float
     regularisation_W: float
     dense: dict[str, np.ndarray] = field(default_factory=dict)
+    sinusoid_genes: np.ndarray | None = None   # all 12 genes when the joints are sinusoidal
 
     @property
     def frequency_hz(self) -> float:
@@ -58,6 +60,10 @@ class OCPSolution:
         col = self.ocp.transcription
         x = col.interpolate(self.start, self.points, s)
         xdot = col.interpolate(self.start, self.points, s, derivative=1) / self.period_s
+        if self.sinusoid_genes is not None:
+            q, qd, qdd = sample_joint_motion(np.asarray(s) * self.period_s + self.period_s / 4.0, self.sinusoid_genes)
+            return (np.hstack([x[:, :N_BODY], q.T]), np.hstack([x[:, N_BODY:], qd.T]),
+                    np.hstack([xdot[:, N_BODY:], qdd.T]))
         if self.ocp.free_flight:
             Q, Qd = x[:, :N_COORDINATES], x[:, N_COORDINATES:]
             Qdd = xdot[:, N_COORDINATES:]
@@ -87,6 +93,9 @@ def decode(ocp: PeriodicFlightOCP, problem: Any, result: NlpResult, dense_per_in
         start=start, points=points, controls=controls, mean_power_W=float(integrals[0]),
         regularisation_W=float(integrals[1]),
     )
+    if ocp.sinusoidal:
+        solution.sinusoid_genes = np.concatenate([solution.morphology, [1.0 / solution.period_s],
+                                                  problem.block_values(w, "sinusoid_genes")])
     s = np.linspace(0.0, 1.0, N * dense_per_interval + 1)
     Q, Qd, Qdd = solution.coordinates(s)
     reaction, tau, tau_aero, _ = (np.asarray(v) for v in ocp.model.inverse_dynamics.map(len(s))(
@@ -118,6 +127,7 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
         "morphology": {"wing_area_m2": float(solution.morphology[0]), "aspect_ratio": float(solution.morphology[1])},
         "mode": "wind_tunnel" if ocp.settings.wind_tunnel else "free_flight",
         "folding": ocp.settings.folding, "free_morphology": ocp.settings.free_morphology,
+        "sinusoidal_joints": ocp.settings.sinusoidal_joints,
         "pitch_rad": solution.pitch_rad if ocp.settings.wind_tunnel else None,
         "amplitudes_deg": {name: math.degrees(0.5 * (np.max(tr["q"][:, k]) - np.min(tr["q"][:, k])))
                            for k, name in enumerate(("dihedral", "shoulder_incidence", "wrist_sweep", "wrist_incidence"))},

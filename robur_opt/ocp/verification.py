@@ -50,6 +50,9 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
                    col.polynomial(solution.start, solution.points, derivative=1)[:, :, rate] / period)
 
     def joints(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if solution.sinusoid_genes is not None:   # analytic joints
+            Q, Qd, Qdd = solution.coordinates(np.array([(t / period) % 1.0]))
+            return Q[0, N_BODY:], Qd[0, N_BODY:], Qdd[0, N_BODY:]
         k, local = col.interval_of(np.array([(t / period) % 1.0]))
         out = []
         for coefficients in polynomials:
