@@ -6,7 +6,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from robur_opt.cli import demo, evolve, linkage, simulate, solve, study
+from robur_opt.cli import demo, evolve, export, linkage, simulate, solve, study
 
 
 class UserInputError(ValueError):
@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     evolve.register(subcommands)
     study.register(subcommands)
     solve.register(subcommands)
+    export.register(subcommands)
     return parser
 
 

@@ -1,0 +1,116 @@
+"""From a wingbeat to the four motors: angles, speeds, torques, currents, powers, and the feasibility report.
+
+The front mechanism makes the dihedral (``theta_front = dihedral``), the rear one, through the bevel gears,
+the shoulder incidence (``theta_rear = dihedral + incidence / k_g``).  The wing torques of *both* wings
+(twice the one-wing torques of the flight model) load the levers by virtual work::
+
+    T_front = tau_dihedral - k_g tau_incidence,     T_rear = k_g tau_incidence
+
+and each lever torque reaches the motors through ``tau_i = T dtheta/du_i`` (see ``linkage.py``); rotor
+inertia through the gearbox is added by :class:`robur_opt.models.motor.BrushlessMotor`.  Motor speeds and
+accelerations are periodic central differences of the motor angles on the uniform grid of the wingbeat.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from robur_opt.models.linkage import LinkageConfigurationError
+from robur_opt.models.linkage_trajectory import CrankTrajectory, crank_trajectory
+from robur_opt.models.motor import BrushlessMotor
+from robur_opt.models.wing_drive import WingDrive
+
+MOTORS = (("front", "u1"), ("front", "u2"), ("rear", "u3"), ("rear", "u4"))
+
+
+def periodic_derivative(t: np.ndarray, values: np.ndarray, period: float) -> np.ndarray:
+    """Central difference of samples on a uniform grid covering one period exactly (``t[-1] + dt = period``),
+    allowing the angle to gain whole turns per period (a revolving crank)."""
+    n = len(values)
+    dt = period / n
+    if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-12):
+        raise ValueError("periodic_derivative needs a uniform grid of one period without its end point")
+    extrapolated_end = 2 * values[-1] - values[-2]
+    drift = 2 * math.pi * round((extrapolated_end - values[0]) / (2 * math.pi))
+    following = np.append(values[1:], values[0] + drift)
+    preceding = np.insert(values[:-1], 0, values[-1] - drift)
+    return (following - preceding) / (2 * dt)
+
+
+@dataclass
+class MotorTrajectory:
+    """Everything about the four motors along one period (arrays of the grid length)."""
+
+    t: np.ndarray
+    period: float
+    cranks: dict[str, CrankTrajectory]
+    columns: dict[str, np.ndarray]
+    report: dict[str, Any]
+
+
+def _crank(link, t, theta, period) -> CrankTrajectory:
+    try:
+        return crank_trajectory(link, t, theta, period, mode="revolving")
+    except LinkageConfigurationError:
+        return crank_trajectory(link, t, theta, period, mode="oscillating")
+
+
+def drive_wingbeat(drive: WingDrive, motor: BrushlessMotor, t: np.ndarray, q: np.ndarray, tau_one_wing: np.ndarray,
+                   period: float) -> MotorTrajectory:
+    """Motors for joint angles ``q`` (n x 4) and one-wing torques (n x 4) on a uniform grid over one period."""
+    t = np.asarray(t, float)
+    theta_front, theta_rear = drive.mechanism_angles(q[:, 0], q[:, 1])
+    k = drive.bevel_ratio
+    lever = {"front": 2 * tau_one_wing[:, 0] - k * 2 * tau_one_wing[:, 1], "rear": k * 2 * tau_one_wing[:, 1]}
+    cranks = {"front": _crank(drive.front, t, theta_front, period), "rear": _crank(drive.rear, t, theta_rear, period)}
+    links = {"front": drive.front, "rear": drive.rear}
+    columns: dict[str, np.ndarray] = {"t_s": t}
+    report: dict[str, Any] = {"mechanisms": {}, "motors": {}}
+    for name in ("front", "rear"):
+        link, crank = links[name], cranks[name]
+        torques = link.motor_torques(crank.alpha, crank.phi, lever[name])
+        margins = link.configuration_margins(crank.alpha, crank.phi)
+        report["mechanisms"][name] = {
+            "crank_mode": crank.mode,
+            "rod_condition_margin": link.L / (math.sqrt(2) * link.b) - 1.0,
+            **{f"min_{key}_margin": _worst(t, values) for key, values in margins.items() if key != "dead_point"},
+            "lever_torque_max_N_m": float(np.max(np.abs(lever[name]))),
+        }
+        for i, label in enumerate(("u1", "u2") if name == "front" else ("u3", "u4")):
+            angle = crank.u1 if i == 0 else crank.u2
+            speed = periodic_derivative(t, angle, period)
+            acceleration = periodic_derivative(t, speed, period)
+            torque = torques[i]
+            point = motor.operating_point(torque, speed, acceleration)
+            columns[f"{label}_rad"] = angle
+            columns[f"{label}_rad_s"] = speed
+            columns[f"{label}_N_m"] = torque
+            columns[f"{label}_current_A"] = point["current_A"]
+            columns[f"{label}_electrical_W"] = point["electrical_power_W"]
+            report["motors"][label] = {
+                "current": _limit(t, np.abs(point["current_A"]), motor.max_current_A),
+                "speed": _limit(t, np.abs(speed), motor.max_output_speed_rad_s),
+                "electrical_power": _limit(t, point["electrical_power_W"], motor.max_electrical_power_W),
+                "mean_electrical_power_W": float(np.mean(point["electrical_power_W"])),
+                "mean_electrical_power_no_regeneration_W": float(np.mean(np.maximum(point["electrical_power_W"], 0))),
+            }
+    checks = [m["rod_condition_margin"] for m in report["mechanisms"].values()]
+    checks += [v["margin"] for m in report["mechanisms"].values() for key, v in m.items() if key.startswith("min_")]
+    checks += [v["margin"] for m in report["motors"].values() for v in (m["current"], m["speed"], m["electrical_power"])]
+    report["feasible"] = bool(all(c > 0 for c in checks))
+    report["mean_electrical_power_W"] = float(sum(m["mean_electrical_power_W"] for m in report["motors"].values()))
+    return MotorTrajectory(t, period, cranks, columns, report)
+
+
+def _worst(t: np.ndarray, values: np.ndarray) -> dict[str, float]:
+    i = int(np.argmin(values))
+    return {"margin": float(values[i]), "t_s": float(t[i])}
+
+
+def _limit(t: np.ndarray, values: np.ndarray, limit: float) -> dict[str, float]:
+    i = int(np.argmax(values))
+    return {"worst": float(values[i]), "limit": limit, "margin": float(1.0 - values[i] / limit), "t_s": float(t[i])}
