@@ -215,70 +215,76 @@ class TranscribedProblem:
     def constraint_groups(self) -> list[tuple[str, int]]:
         return self.local_groups + self.g_groups
 
-    def derivative_functions(self, objective: Any) -> dict[str, ca.Function]:
-        """``grad_f``, ``jac_g`` and ``hess_lag`` assembled from the per-interval derivatives."""
-        w = ca.vertcat(*self.symbols)
-        n = w.shape[0]
-        p = ca.SX.sym("p", 0)
-        g, _, _ = self.scaled_constraints()
-        n_local = sum(b.function.size1_out(0) for b in self.local_blocks)
-        # Jacobian: local blocks by triplets, globals by AD of their (small, linear) expressions
-        rows, cols, values = [], [], []
-        derivatives: dict[int, tuple[ca.Function, ca.Function]] = {}
-        offset = 0
-        h_rows, h_cols, h_values = [], [], []
-        shared: dict[tuple[int, int], Any] = {}
-        lam_g = ca.SX.sym("lam_g", g.shape[0])
-        for block in self.local_blocks:
-            key = id(block.function)
-            if key not in derivatives:
-                f = block.function
-                z, s0, pv = f.sx_in(0), f.sx_in(1), f.sx_in(2)
-                out = f(z, s0, pv)
-                zp = ca.vertcat(z, pv)
-                lam = ca.SX.sym("lam", out.shape[0])
-                jac = ca.Function("local_jac", [z, s0, pv], [ca.jacobian(out, zp)])
-                hess = ca.Function("local_hess", [z, s0, pv, lam], [ca.triu(ca.hessian(ca.dot(lam, out), zp)[0])])
-                derivatives[key] = (jac, hess)
-            jac, hess = derivatives[key]
-            local_index = np.concatenate([block.z_indices, block.p_indices])
-            args = (w[block.z_indices], block.s0, w[block.p_indices])
-            m = block.function.size1_out(0)
-            J = jac(*args)
-            r, c = jac.sparsity_out(0).get_triplet()
-            rows.extend(offset + np.asarray(r))
-            cols.extend(local_index[np.asarray(c)])
-            values.append(J.nz[:] if J.nnz() else ca.SX(0, 1))
-            H = hess(*args, lam_g[offset:offset + m])
-            hr, hc = hess.sparsity_out(0).get_triplet()
-            nz = H.nz[:]
-            nz_z = len(block.z_indices)
-            for k, (i, j) in enumerate(zip(hr, hc)):
-                gi, gj = local_index[i], local_index[j]
-                a, b = (gi, gj) if gi <= gj else (gj, gi)
-                if i >= nz_z and j >= nz_z:
-                    shared[(a, b)] = shared.get((a, b), 0) + nz[k]
-                else:
-                    h_rows.append(a)
-                    h_cols.append(b)
-                    h_values.append(nz[k])
-            offset += m
-        for (a, b), value in shared.items():
-            h_rows.append(a)
-            h_cols.append(b)
-            h_values.append(value)
-        J_local = ca.SX.triplet(rows, cols, ca.vertcat(*values), n_local, n)
-        global_g = g[n_local:]
-        J_global = ca.jacobian(global_g, w)
-        if ca.depends_on(J_global, w) or ca.depends_on(ca.jacobian(objective, w), w):
+    def mapped_nlp(self, objective: Any) -> tuple[dict[str, Any], dict[str, ca.Function]]:
+        """The NLP and its derivative functions as an MX graph that maps one interval Function, its Jacobian
+        and its Lagrangian Hessian over the intervals: derived once, never copied N times (building takes
+        under a second at any N).  The global constraints and the objective are linear and stay small SX
+        Functions.
+        """
+        blocks = self.local_blocks
+        f = blocks[0].function
+        if any(b.function is not f for b in blocks):
+            raise ValueError("mapped_nlp needs one shared interval Function")
+        n_blocks = len(blocks)
+        w_sx = ca.vertcat(*self.symbols)
+        n = w_sx.shape[0]
+        z, s0, p = f.sx_in(0), f.sx_in(1), f.sx_in(2)
+        c = f(z, s0, p)
+        zp = ca.vertcat(z, p)
+        lam = ca.SX.sym("lam", c.shape[0])
+        interval_jac = ca.Function(f"{f.name()}_jac", [z, s0, p], [ca.jacobian(c, zp)])
+        interval_hess = ca.Function(f"{f.name()}_hess", [z, s0, p, lam], [ca.triu(ca.hessian(ca.dot(lam, c), zp)[0])])
+        interval = f
+        m, n_z = c.shape[0], z.shape[0]
+        w = ca.MX.sym("w", n)
+        z_index = np.column_stack([b.z_indices for b in blocks])
+        local_index = np.vstack([z_index, np.tile(blocks[0].p_indices[:, None], (1, n_blocks))])
+        Z = ca.reshape(w[list(z_index.ravel(order="F"))], n_z, n_blocks)
+        P = w[list(blocks[0].p_indices)]
+        S0 = ca.DM([b.s0 for b in blocks]).T
+        g_local = ca.vec(interval.map(n_blocks)(Z, S0, P))
+        g_scale = np.concatenate(self.g_scale) if self.g else np.zeros(0)
+        global_g = ca.vertcat(*self.g) / ca.DM(g_scale) if self.g else ca.SX(0, 1)
+        if ca.depends_on(ca.jacobian(global_g, w_sx), w_sx) or ca.depends_on(ca.jacobian(objective, w_sx), w_sx):
             raise ValueError("global constraints and the objective must be linear in the decision variables")
-        H = ca.SX.triplet(h_rows, h_cols, ca.vertcat(*h_values), n, n) if h_values else ca.SX(n, n)
-        lam_f = ca.SX.sym("lam_f")
-        return {
-            "grad_f": ca.Function("grad_f", [w, p], [objective, ca.gradient(objective, w)]),
-            "jac_g": ca.Function("jac_g", [w, p], [g, ca.vertcat(J_local, J_global)]),
-            "hess_lag": ca.Function("hess_lag", [w, p, lam_f, lam_g], [H]),
+        g_global, j_global = ca.Function("global_constraints", [w_sx], [global_g, ca.jacobian(global_g, w_sx)])(w)
+        g = ca.vertcat(g_local, g_global)
+
+        def scatter(sparsity: ca.Sparsity, values: Any, shape: tuple[int, int], upper: bool) -> Any:
+            r, cc = (np.asarray(a) for a in sparsity.get_triplet())
+            rows, cols = [], []
+            for k in range(n_blocks):
+                gc = local_index[cc, k]
+                if upper:
+                    gr = local_index[r, k]
+                    rows.append(np.minimum(gr, gc))
+                    cols.append(np.maximum(gr, gc))
+                else:
+                    rows.append(r + k * m)
+                    cols.append(gc)
+            keys = np.concatenate(cols) * shape[0] + np.concatenate(rows)   # column-major order = CCS order
+            unique = np.unique(keys)
+            summation = ca.DM.triplet(list(np.searchsorted(unique, keys)), list(range(len(keys))),
+                                      ca.DM.ones(len(keys)), len(unique), len(keys))
+            pattern = ca.Sparsity.triplet(shape[0], shape[1], list(unique % shape[0]), list(unique // shape[0]))
+            result = ca.MX.zeros(pattern)
+            result.nz[:] = ca.mtimes(summation, values)   # sums the entries intervals share (parameters)
+            return result
+
+        J_local = scatter(interval_jac.sparsity_out(0), interval_jac.map(n_blocks)(Z, S0, P).nz[:],
+                          (m * n_blocks, n), False)
+        lam_g, lam_f = ca.MX.sym("lam_g", g.shape[0]), ca.MX.sym("lam_f")
+        LAM = ca.reshape(lam_g[: m * n_blocks], m, n_blocks)
+        H = scatter(interval_hess.sparsity_out(0), interval_hess.map(n_blocks)(Z, S0, P, LAM).nz[:], (n, n), True)
+        f_value, f_gradient = ca.Function("objective", [w_sx], [objective, ca.gradient(objective, w_sx)])(w)
+        p_empty = ca.MX.sym("p", 0)
+        nlp = {"x": w, "f": f_value, "g": g}
+        derivatives = {
+            "grad_f": ca.Function("grad_f", [w, p_empty], [f_value, f_gradient]),
+            "jac_g": ca.Function("jac_g", [w, p_empty], [g, ca.vertcat(J_local, j_global)]),
+            "hess_lag": ca.Function("hess_lag", [w, p_empty, lam_f, lam_g], [H]),
         }
+        return nlp, derivatives
 
 
 @dataclass(frozen=True)

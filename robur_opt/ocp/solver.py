@@ -77,12 +77,10 @@ def solve_transcribed(
     """Solve; ``warm_start`` may hold ``w``, ``lam_g``, ``lam_x`` of a previous solution (physical units)."""
     settings = settings or IpoptSettings()
     build_start = time.perf_counter()
-    w_scaled = ca.vertcat(*problem.symbols)
     w_scale = np.concatenate(problem.w_scale)
-    g, lbg, ubg = problem.scaled_constraints()
+    _, lbg, ubg = problem.scaled_constraints()
     g_scale = problem.constraint_scale()
-    derivatives = problem.derivative_functions(objective)
-    nlp = {"x": w_scaled, "f": objective, "g": g}
+    nlp, derivatives = problem.mapped_nlp(objective)
     linear_solver = settings.linear_solver
     if not linear_solver_available(linear_solver):
         LOG.warning("linear solver %s is not available here; falling back to MUMPS", linear_solver)
