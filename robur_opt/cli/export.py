@@ -17,7 +17,7 @@ import numpy as np
 
 from robur_opt.io import write_csv, write_json
 from robur_opt.models.motor import BrushlessMotor
-from robur_opt.models.motor_drive import drive_wingbeat
+from robur_opt.models.motor_drive import drive_wingbeat, turns_per_period
 from robur_opt.models.wing_drive import WingDrive
 
 
@@ -64,9 +64,7 @@ def run(args: argparse.Namespace) -> int:
         block["t_s"] = block["t_s"] + k * period
         for name in names:   # a revolving crank gains whole turns each period
             if name.endswith("_rad"):
-                drift = 2 * np.pi * round((2 * motors.columns[name][-1] - motors.columns[name][-2]
-                                           - motors.columns[name][0]) / (2 * np.pi))
-                block[name] = block[name] + k * drift
+                block[name] = block[name] + k * turns_per_period(motors.columns[name])
         blocks.append(block)
     rows = zip(*[np.concatenate([b[name] for b in blocks]) for name in names])
     write_csv(args.out, names, rows)

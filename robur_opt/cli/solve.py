@@ -122,10 +122,7 @@ def run_sweep(args: argparse.Namespace) -> int:
                 seed_args.seed_from = args.seed_from / f"v{speed:g}"
             seed = make_seed(seed_args, model, speed, folding)
             out = args.out / f"v{speed:g}_{'folding' if folding else 'nofolding'}"
-            try:
-                solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, warm, out)
-            except ValueError:
-                solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, None, out)
+            solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, warm, out)
             if not record["converged"] and warm is not None:   # continuation failed: try the cold seed
                 solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, None, out)
             warm = {"w": solution.result.w, "lam_g": solution.result.lam_g, "lam_x": solution.result.lam_x} \

@@ -27,6 +27,13 @@ from robur_opt.models.wing_drive import WingDrive
 MOTORS = (("front", "u1"), ("front", "u2"), ("rear", "u3"), ("rear", "u4"))
 
 
+def turns_per_period(values: np.ndarray) -> float:
+    """Angle gained per period [rad] by samples over one period without its end point: whole turns (a
+    revolving crank gains 2 pi, an oscillating one 0), from the linear extrapolation of the last step."""
+    extrapolated_end = 2 * values[-1] - values[-2]
+    return 2 * math.pi * round((extrapolated_end - values[0]) / (2 * math.pi))
+
+
 def periodic_derivative(t: np.ndarray, values: np.ndarray, period: float) -> np.ndarray:
     """Central difference of samples on a uniform grid covering one period exactly (``t[-1] + dt = period``),
     allowing the angle to gain whole turns per period (a revolving crank)."""
@@ -34,8 +41,7 @@ def periodic_derivative(t: np.ndarray, values: np.ndarray, period: float) -> np.
     dt = period / n
     if not np.allclose(np.diff(t), dt, rtol=1e-6, atol=1e-12):
         raise ValueError("periodic_derivative needs a uniform grid of one period without its end point")
-    extrapolated_end = 2 * values[-1] - values[-2]
-    drift = 2 * math.pi * round((extrapolated_end - values[0]) / (2 * math.pi))
+    drift = turns_per_period(values)
     following = np.append(values[1:], values[0] + drift)
     preceding = np.insert(values[:-1], 0, values[-1] - drift)
     return (following - preceding) / (2 * dt)

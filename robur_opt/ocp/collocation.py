@@ -198,19 +198,16 @@ class TranscribedProblem:
         self.local_groups.extend(groups)
 
     # -- the NLP as IPOPT sees it ----------------------------------------------------------------
-    def scaled_constraints(self) -> tuple[Any, np.ndarray, np.ndarray]:
-        """All constraints in scaled form with their scaled bounds: locals first, then globals."""
-        w = ca.vertcat(*self.symbols)
-        local = [b.function(w[b.z_indices], b.s0, w[b.p_indices]) for b in self.local_blocks]
-        g_scale = np.concatenate(self.g_scale) if self.g else np.zeros(0)
-        global_g = ca.vertcat(*self.g) / ca.DM(g_scale) if self.g else ca.SX(0, 1)
-        lower = np.concatenate(self.local_lower + [np.concatenate(self.g_lower) if self.g else np.zeros(0)])
-        upper = np.concatenate(self.local_upper + [np.concatenate(self.g_upper) if self.g else np.zeros(0)])
-        scale = np.concatenate(self.local_scale + [g_scale])
-        return ca.vertcat(*local, global_g), lower / scale, upper / scale
-
     def constraint_scale(self) -> np.ndarray:
+        """The scale each constraint is divided by: locals first, then globals."""
         return np.concatenate(self.local_scale + ([np.concatenate(self.g_scale)] if self.g else []))
+
+    def scaled_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds of the scaled constraints, in the order of :meth:`mapped_nlp`'s ``g``."""
+        lower = np.concatenate(self.local_lower + ([np.concatenate(self.g_lower)] if self.g else []))
+        upper = np.concatenate(self.local_upper + ([np.concatenate(self.g_upper)] if self.g else []))
+        scale = self.constraint_scale()
+        return lower / scale, upper / scale
 
     def constraint_groups(self) -> list[tuple[str, int]]:
         return self.local_groups + self.g_groups

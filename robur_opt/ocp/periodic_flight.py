@@ -270,12 +270,3 @@ class PeriodicFlightOCP:
                               np.array([weight, weight, 0.2 * weight]))
         symbols.update({"T": period, "morphology": morphology, "pitch": pitch, "point_model": model})
         return problem, means[0] + means[1], symbols
-
-    def names(self) -> dict[str, list[str]]:
-        """Names of the state and point variables."""
-        joints = ["dihedral", "shoulder_incidence", "wrist_sweep", "wrist_incidence"]
-        coords = (["x", "z", "pitch"] if self.free_flight else []) + joints
-        return {"state": coords + [c + "_rate" for c in coords],
-                "point": [c + "_acceleration" for c in coords] + [f"p_plus_{j}" for j in joints]
-                + [f"p_minus_{j}" for j in joints]}
-

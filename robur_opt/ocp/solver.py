@@ -78,7 +78,7 @@ def solve_transcribed(
     settings = settings or IpoptSettings()
     build_start = time.perf_counter()
     w_scale = np.concatenate(problem.w_scale)
-    _, lbg, ubg = problem.scaled_constraints()
+    lbg, ubg = problem.scaled_bounds()
     g_scale = problem.constraint_scale()
     nlp, derivatives = problem.mapped_nlp(objective)
     linear_solver = settings.linear_solver
