@@ -23,29 +23,34 @@ def main() -> None:
     parser.add_argument("--N", type=int, nargs="+", default=[25, 50, 100])
     parser.add_argument("--seed-from", type=Path, default=None)
     parser.add_argument("--sweep-speeds", type=float, nargs="*", default=[6, 8, 10, 12, 16, 20])
+    parser.add_argument("--compile", nargs="+", choices=("never", "cached", "always"), default=["never", "always"],
+                        help="how the interval functions run; the first 'always' build includes the compilation "
+                             "when the cache misses")
     args = parser.parse_args()
     model = default_flight_model()
     seed = seed_from_archive(model, args.seed_from, "min-power", 10.0) if args.seed_from else default_seed(model, 10.0)
     print(f"seed: {seed.source}, {seed.specific_power_W_per_kg:.2f} W/kg")
-    print(f"{'N':>4s} {'start':>6s} {'status':>22s} {'iter':>5s} {'build [s]':>10s} {'solve [s]':>10s} "
-          f"{'ms/iter':>8s} {'W/kg':>8s} {'verified':>9s}")
-    for n in args.N:
-        settings = FlightOCPSettings(10.0)
-        solution, record = solve_wingbeat(model, settings, Collocation(n, 3, "radau"), seed, IpoptSettings())
-        warm = {"w": solution.result.w, "lam_g": solution.result.lam_g, "lam_x": solution.result.lam_x}
-        _, warm_record = solve_wingbeat(model, settings, Collocation(n, 3, "radau"), seed, IpoptSettings(), warm,
-                                        verify_solution=False)
-        for label, r in (("cold", record), ("warm", warm_record)):
-            per = 1000 * r["solve_time_s"] / max(r["iterations"], 1)
-            print(f"{n:4d} {label:>6s} {r['status']:>22s} {r['iterations']:5d} {r['build_time_s']:10.1f} "
-                  f"{r['solve_time_s']:10.1f} {per:8.1f} {r['specific_power_W_per_kg']:8.3f} "
-                  f"{str(r['verification']['passed']):>9s}")
+    print(f"{'functions':>9s} {'N':>4s} {'start':>6s} {'status':>22s} {'iter':>5s} {'build [s]':>10s} "
+          f"{'solve [s]':>10s} {'ms/iter':>8s} {'W/kg':>8s} {'verified':>9s}")
+    for compile_policy in args.compile:
+        ipopt = IpoptSettings(compile=compile_policy)
+        for n in args.N:
+            settings = FlightOCPSettings(10.0)
+            solution, record = solve_wingbeat(model, settings, Collocation(n, 3, "radau"), seed, ipopt)
+            warm = {"w": solution.result.w, "lam_g": solution.result.lam_g, "lam_x": solution.result.lam_x}
+            _, warm_record = solve_wingbeat(model, settings, Collocation(n, 3, "radau"), seed, ipopt, warm,
+                                            verify_solution=False)
+            for label, r in (("cold", record), ("warm", warm_record)):
+                per = 1000 * r["solve_time_s"] / max(r["iterations"], 1)
+                print(f"{compile_policy:>9s} {n:4d} {label:>6s} {r['status']:>22s} {r['iterations']:5d} "
+                      f"{r['build_time_s']:10.1f} {r['solve_time_s']:10.1f} {per:8.1f} "
+                      f"{r['specific_power_W_per_kg']:8.3f} {str(r['verification']['passed']):>9s}", flush=True)
     if args.sweep_speeds:
         start = time.perf_counter()
         warm = None
         for speed in sorted(args.sweep_speeds):
             solution, record = solve_wingbeat(model, FlightOCPSettings(speed), Collocation(25, 3, "radau"), seed,
-                                              IpoptSettings(), warm, verify_solution=False)
+                                              IpoptSettings(compile=args.compile[-1]), warm, verify_solution=False)
             warm = {"w": solution.result.w, "lam_g": solution.result.lam_g, "lam_x": solution.result.lam_x} \
                 if record["converged"] else None
             print(f"  sweep v = {speed:g} m/s: {record['status']}, {record['iterations']} iterations, "

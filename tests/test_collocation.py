@@ -22,7 +22,7 @@ def exact_optimum() -> float:
     return RHO * k**2 / (2 * (1 + RHO * k**2))
 
 
-def solve_oscillator(collocation: Collocation) -> tuple[float, np.ndarray, TranscribedProblem]:
+def solve_oscillator(collocation: Collocation, compile: str = "never") -> tuple[float, np.ndarray, TranscribedProblem]:
     x, u, t, P = ca.SX.sym("x", 2), ca.SX.sym("u", 1), ca.SX.sym("t"), ca.SX.sym("P", 1)
     integrand = (x[0] - ca.cos(2 * math.pi * t / P[0])) ** 2 + RHO * u[0] ** 2
     model = PointModel(ca.Function("oscillator", [x, u, t, P], [ca.vertcat(x[1], u - OMEGA0**2 * x[0]),
@@ -35,7 +35,7 @@ def solve_oscillator(collocation: Collocation) -> tuple[float, np.ndarray, Trans
     symbols = transcribe(problem, collocation, model, ("T",), info, control, lambda s: np.zeros((len(s), 2)),
                          lambda s: np.zeros((len(s), 1)), np.ones(1))
     problem.constrain("periodicity", symbols["X_end"] - symbols["X0"][:, 0], 0.0, 0.0)
-    result = solve_transcribed(problem, symbols["means"][0], IpoptSettings(tol=1e-10))
+    result = solve_transcribed(problem, symbols["means"][0], IpoptSettings(tol=1e-10, compile=compile))
     assert result.converged, result.status
     return result.objective, problem.block_values(result.w, "X0").reshape(collocation.intervals, 2), problem
 
@@ -74,3 +74,44 @@ def test_bad_transcription_rejected():
         Collocation(10, 6)
     with pytest.raises(ValueError, match="scheme='gauss'"):
         Collocation(10, 3, "gauss")
+
+
+def test_compiled_interval_functions_solve_the_same_problem(tmp_path, monkeypatch):
+    """The interval Function, Jacobian and point-assembled Hessian compiled to C (into a fresh cache) give the
+    virtual machine's optimum, and a second build loads the cached library instead of compiling again."""
+    monkeypatch.setenv("ROBUR_OPT_CACHE", str(tmp_path))
+    monkeypatch.delenv("ROBUR_OPT_NO_COMPILE", raising=False)
+    reference, start_vm, _ = solve_oscillator(Collocation(12, 3, "radau"), compile="never")
+    objective, start_c, _ = solve_oscillator(Collocation(12, 3, "radau"), compile="always")
+    libraries = list(tmp_path.glob("collocation_interval_*.so"))
+    assert len(libraries) == 1
+    assert objective == pytest.approx(reference, rel=1e-10)
+    np.testing.assert_allclose(start_c, start_vm, atol=1e-9)
+    stamp = libraries[0].stat().st_mtime_ns
+    solve_oscillator(Collocation(30, 3, "radau"), compile="cached")   # another N: the same library serves it
+    assert [p.stat().st_mtime_ns for p in tmp_path.glob("collocation_interval_*.so")] == [stamp]
+
+
+def test_point_assembled_hessian_equals_the_interval_hessian():
+    """The Lagrangian Hessian summed from per-point Hessians equals CasADi's Hessian of the whole interval
+    (flight problem, free flight, degree 3) at a perturbed seed point."""
+    from robur_opt.models.dynamics import default_flight_model
+    from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
+    from robur_opt.ocp.seed import default_seed
+
+    model = default_flight_model()
+    ocp = PeriodicFlightOCP(model, FlightOCPSettings(10.0), Collocation(4, 3, "radau"), default_seed(model, 10.0))
+    problem, _, _ = ocp.build()
+    block = problem.local_blocks[1]
+    f = block.function
+    z, timing, p = f.sx_in(0), f.sx_in(1), f.sx_in(2)
+    c = f(z, timing, p)
+    lam = ca.SX.sym("lam", c.shape[0])
+    direct = ca.Function("direct", [z, timing, p, lam], [ca.triu(ca.hessian(ca.dot(lam, c), ca.vertcat(z, p))[0])])
+    rng = np.random.default_rng(3)
+    w = np.concatenate(problem.w_guess) / np.concatenate(problem.w_scale)
+    args = [w[block.z_indices] * (1 + 0.05 * rng.normal(size=len(block.z_indices))), list(block.timing),
+            w[block.p_indices], rng.normal(size=c.shape[0])]
+    expected = np.array(ca.densify(direct(*args)))
+    np.testing.assert_allclose(np.array(ca.densify(block.hessian(*args))), expected, rtol=1e-10,
+                               atol=1e-10 * np.max(np.abs(expected)))

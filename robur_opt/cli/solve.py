@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from robur_opt.cli.simulate import add_config_arguments, load_config_from_args
+from robur_opt.codegen import COMPILE_POLICIES
 from robur_opt.io import save_figure, write_csv, write_json
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.wingbeat import GENE_NAMES
@@ -37,6 +38,9 @@ def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-iter", type=int, default=1500, help="IPOPT iteration limit")
     parser.add_argument("--tol", type=float, default=1e-6, help="IPOPT tolerance")
     parser.add_argument("--verbose", action="store_true", help="print IPOPT's iterations")
+    parser.add_argument("--compile", choices=COMPILE_POLICIES, default="cached",
+                        help="interval functions as compiled C: never | cached (if in the cache, default) | always "
+                             "(compile on a miss: about a minute, once per problem kind)")
 
 
 def make_settings(args: argparse.Namespace, speed: float, folding: bool) -> tuple[FlightOCPSettings, Collocation, IpoptSettings]:
@@ -50,7 +54,7 @@ def make_settings(args: argparse.Namespace, speed: float, folding: bool) -> tupl
                                  pitch_rad=None if args.pitch is None else math.radians(args.pitch))
     return (settings, Collocation(args.N, args.degree, args.scheme),
             IpoptSettings(linear_solver=args.linear_solver, tol=args.tol, max_iter=args.max_iter,
-                          print_level=5 if args.verbose else 0))
+                          print_level=5 if args.verbose else 0, compile=args.compile))
 
 
 def make_seed(args: argparse.Namespace, model: FlightModel, speed: float, folding: bool) -> Seed:

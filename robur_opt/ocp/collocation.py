@@ -17,13 +17,24 @@ point variables (controls, algebraic variables, slacks) defined at the collocati
 from __future__ import annotations
 
 import functools
+import os
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
 
+from robur_opt.codegen import compiled_group
+
 SCHEMES = ("radau", "legendre")
+INTERVAL_COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_OCP_CFLAGS", "-O1").split()) + ("-fPIC", "-shared")
+"""gcc flags for the interval functions.  Measured here on the free-flight interval (degree 3): at -O1 the
+point-assembled Hessian (4 MB of C) compiles in 31 s and runs 4x faster than in CasADi's virtual machine,
+the Jacobian in 23 s and 5x; the Hessian derived of the whole interval (15 MB) took 175 s at -O1 and
+6.5 minutes at -O2, and -O0 ran only 1.5x faster than the virtual machine."""
+INTERVAL_DERIVATIVES_VERSION = "point-hessian-1"
+"""Part of the cache key of compiled interval functions: change it when the way the Jacobian or Hessian is
+built from the interval Function changes."""
 
 
 @dataclass(frozen=True)
@@ -121,10 +132,13 @@ class Collocation:
 class LocalBlock:
     """Nonlinear constraints that involve one interval's variables and the global parameters only."""
 
-    function: ca.Function       # (z_scaled, s0, p_scaled) -> constraint values (already divided by their scales)
+    function: ca.Function       # (z_scaled, timing, p_scaled) -> constraint values (divided by their scales)
     z_indices: np.ndarray       # global indices of z in w
     p_indices: np.ndarray       # global indices of p in w
-    s0: float
+    timing: tuple[float, float]  # (start, width) of the interval in normalised time: inputs, so that one
+                                 # Function (and its compiled library) serves every N
+    hessian: ca.Function | None = None  # (z, timing, p, lam) -> upper triangle of the Lagrangian's Hessian
+                                        # in (z, p); derived from ``function`` when None
 
 
 @dataclass
@@ -212,11 +226,15 @@ class TranscribedProblem:
     def constraint_groups(self) -> list[tuple[str, int]]:
         return self.local_groups + self.g_groups
 
-    def mapped_nlp(self, objective: Any) -> tuple[dict[str, Any], dict[str, ca.Function]]:
+    def mapped_nlp(self, objective: Any, compile: str = "never") -> tuple[dict[str, Any], dict[str, ca.Function]]:
         """The NLP and its derivative functions as an MX graph that maps one interval Function, its Jacobian
         and its Lagrangian Hessian over the intervals: derived once, never copied N times (building takes
         under a second at any N).  The global constraints and the objective are linear and stay small SX
         Functions.
+
+        ``compile`` (``never`` | ``cached`` | ``always``): run the three interval functions as compiled C
+        (see :func:`compiled_interval_functions`).  The NLP's own ``g`` keeps the SX interval Function, which
+        CasADi can differentiate; IPOPT's calls go through the given ``jac_g``/``hess_lag``/``grad_f``.
         """
         blocks = self.local_blocks
         f = blocks[0].function
@@ -225,21 +243,23 @@ class TranscribedProblem:
         n_blocks = len(blocks)
         w_sx = ca.vertcat(*self.symbols)
         n = w_sx.shape[0]
-        z, s0, p = f.sx_in(0), f.sx_in(1), f.sx_in(2)
-        c = f(z, s0, p)
+        z, timing, p = f.sx_in(0), f.sx_in(1), f.sx_in(2)
+        c = f(z, timing, p)
         zp = ca.vertcat(z, p)
         lam = ca.SX.sym("lam", c.shape[0])
-        interval_jac = ca.Function(f"{f.name()}_jac", [z, s0, p], [ca.jacobian(c, zp)])
-        interval_hess = ca.Function(f"{f.name()}_hess", [z, s0, p, lam], [ca.triu(ca.hessian(ca.dot(lam, c), zp)[0])])
-        interval = f
+        interval_jac = ca.Function(f"{f.name()}_jac", [z, timing, p], [ca.jacobian(c, zp)])
+        interval_hess = blocks[0].hessian or ca.Function(f"{f.name()}_hess", [z, timing, p, lam],
+                                                         [ca.triu(ca.hessian(ca.dot(lam, c), zp)[0])])
+        interval, interval_jac, interval_hess = compiled_interval_functions(f, interval_jac, interval_hess, compile)
         m, n_z = c.shape[0], z.shape[0]
         w = ca.MX.sym("w", n)
         z_index = np.column_stack([b.z_indices for b in blocks])
         local_index = np.vstack([z_index, np.tile(blocks[0].p_indices[:, None], (1, n_blocks))])
         Z = ca.reshape(w[list(z_index.ravel(order="F"))], n_z, n_blocks)
         P = w[list(blocks[0].p_indices)]
-        S0 = ca.DM([b.s0 for b in blocks]).T
+        S0 = ca.DM([list(b.timing) for b in blocks]).T
         g_local = ca.vec(interval.map(n_blocks)(Z, S0, P))
+        g_local_exact = ca.vec(f.map(n_blocks)(Z, S0, P))   # differentiable, for CasADi's own use
         g_scale = np.concatenate(self.g_scale) if self.g else np.zeros(0)
         global_g = ca.vertcat(*self.g) / ca.DM(g_scale) if self.g else ca.SX(0, 1)
         if ca.depends_on(ca.jacobian(global_g, w_sx), w_sx) or ca.depends_on(ca.jacobian(objective, w_sx), w_sx):
@@ -275,7 +295,7 @@ class TranscribedProblem:
         H = scatter(interval_hess.sparsity_out(0), interval_hess.map(n_blocks)(Z, S0, P, LAM).nz[:], (n, n), True)
         f_value, f_gradient = ca.Function("objective", [w_sx], [objective, ca.gradient(objective, w_sx)])(w)
         p_empty = ca.MX.sym("p", 0)
-        nlp = {"x": w, "f": f_value, "g": g}
+        nlp = {"x": w, "f": f_value, "g": ca.vertcat(g_local_exact, g_global)}
         derivatives = {
             "grad_f": ca.Function("grad_f", [w, p_empty], [f_value, f_gradient]),
             "jac_g": ca.Function("jac_g", [w, p_empty], [g, ca.vertcat(J_local, j_global)]),
@@ -309,6 +329,58 @@ class PointModel:
     @property
     def n_integrands(self) -> int:
         return self.function.size1_out(2)
+
+
+def compiled_interval_functions(interval: ca.Function, jacobian: ca.Function, hessian: ca.Function,
+                                policy: str) -> list[ca.Function]:
+    """The interval Function, its Jacobian and its Lagrangian Hessian as one compiled library, cached under
+    the interval Function's serialisation (which determines the other two), by ``policy`` (``never`` |
+    ``cached`` | ``always``, see :data:`robur_opt.codegen.COMPILE_POLICIES`)."""
+    key = f"{INTERVAL_DERIVATIVES_VERSION}:{interval.serialize()}"
+    return compiled_group(interval.name(), [interval, jacobian, hessian], key, policy, INTERVAL_COMPILE_FLAGS)
+
+
+def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, state_scale: np.ndarray,
+                                point_scale: np.ndarray, p_scale: np.ndarray, integral_scale: np.ndarray,
+                                n_z: int, n_constraints: int) -> ca.Function:
+    """The interval Lagrangian's Hessian assembled from one *point* Hessian called at each collocation point.
+
+    Of an interval's equations only the model terms are nonlinear, and each involves one collocation point
+    (its state, point variables and the parameters): ``-T f(x_r, u_r, t_r, P) / scale`` in the collocation
+    residuals, the path constraints, and ``-W_r h g(x_r, u_r, t_r, P) / scale`` in the lifted integral.  So
+    ``d^2(lam . c)`` is the sum over the points of the Hessian of the point Lagrangian in ``(x_r, u_r, P)``:
+    a Function a ``degree``-th the size of the interval's, which is what makes compiling it affordable
+    (gcc's time grows faster than linearly with a function's size).  Same inputs and meaning as the
+    Hessian :meth:`TranscribedProblem.mapped_nlp` derives directly (checked equal in the tests).
+    """
+    nx, nu, n_path, n_int, d = model.nx, model.nu, model.n_path, model.n_integrands, collocation.degree
+    n_p = len(p_scale)
+    _, _, W = collocation.coefficients
+    xs, us, ps = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", n_p)
+    sigma, weight = ca.SX.sym("sigma"), ca.SX.sym("weight")   # the point's normalised time, W_r h
+    mu_rate, mu_path, mu_integral = ca.SX.sym("mu_rate", nx), ca.SX.sym("mu_path", n_path), ca.SX.sym("mu_I", n_int)
+    P = ps * ca.DM(p_scale)
+    rate, path, integrand = model.function(xs * ca.DM(state_scale), us * ca.DM(point_scale), P[0] * sigma, P)
+    lagrangian = -P[0] * ca.dot(mu_rate, rate / ca.DM(state_scale)) - weight * ca.dot(mu_integral, integrand / ca.DM(integral_scale))
+    if n_path:
+        lagrangian += ca.dot(mu_path, path / ca.DM(model.path_scale))
+    y = ca.vertcat(xs, us, ps)
+    point_hessian = ca.Function("collocation_point_hess", [xs, us, ps, sigma, weight, mu_rate, mu_path, mu_integral],
+                                [ca.cse(ca.triu(ca.hessian(lagrangian, y)[0]))])
+    z, timing, p, lam = ca.MX.sym("z", n_z), ca.MX.sym("timing", 2), ca.MX.sym("p", n_p), ca.MX.sym("lam", n_constraints)
+    n_zp, n_y = n_z + n_p, nx + nu + n_p
+    hessian = ca.MX(n_zp, n_zp)
+    for r in range(d):
+        x_index = nx + r * nx + np.arange(nx)
+        u_index = nx + d * nx + r * nu + np.arange(nu)
+        index = np.concatenate([x_index, u_index, n_z + np.arange(n_p)])   # increasing: triu maps to triu
+        selection = ca.DM.triplet(list(index), list(range(n_y)), ca.DM.ones(n_y), n_zp, n_y)
+        H_r = point_hessian(z[list(x_index)], z[list(u_index)], p, timing[0] + collocation.tau[r] * timing[1],
+                            W[r] * timing[1], lam[r * nx:(r + 1) * nx],
+                            lam[d * nx + r * n_path:d * nx + (r + 1) * n_path],
+                            lam[d * (nx + n_path):d * (nx + n_path) + n_int])
+        hessian = hessian + ca.mtimes([selection, H_r, selection.T])
+    return ca.Function("collocation_interval_hess", [z, timing, p, lam], [hessian])
 
 
 def transcribe(
@@ -361,7 +433,8 @@ def transcribe(
                     n_int, N)
     # the local function of one interval, in scaled variables
     sx0, sxc, suc, sI = ca.SX.sym("x0", nx), ca.SX.sym("xc", nx, d), ca.SX.sym("uc", nu, d), ca.SX.sym("I", n_int)
-    s0 = ca.SX.sym("s0")
+    timing = ca.SX.sym("timing", 2)   # (start, width) of the interval: inputs, so one Function serves every N
+    s0, h = timing[0], timing[1]
     p_scale = np.concatenate([problem.w_scale[problem_index(problem, name)] for name in params])
     sp = ca.SX.sym("p", len(p_scale))
     x0 = sx0 * ca.DM(state_info["scale"])
@@ -383,7 +456,9 @@ def transcribe(
     holds = [suc[held, r] - suc[held, 0] for r in range(1, d)] if held.size else []
     local = ca.vertcat(*residuals, *paths, (sI * ca.DM(integral_scale) - integral) / ca.DM(integral_scale), *holds)
     z = ca.vertcat(sx0, ca.vec(sxc), ca.vec(suc), sI)
-    function = ca.Function("collocation_interval", [z, s0, sp], [ca.cse(local)])
+    function = ca.Function("collocation_interval", [z, timing, sp], [ca.cse(local)])
+    hessian = interval_lagrangian_hessian(model, collocation, state_info["scale"], point_info["scale"], p_scale,
+                                          integral_scale, z.shape[0], local.shape[0])
     p_indices = np.concatenate([problem.indices(name) for name in params])
     x0_idx, xc_idx, uc_idx, i_idx = (problem.indices(n) for n in ("X0", "Xc", "Uc", "I"))
     n_res, n_path = d * nx, d * model.n_path
@@ -397,7 +472,8 @@ def transcribe(
                                 np.ones(n_hold)])
         groups = [("collocation", n_res), ("path", n_path), ("interval integrals", n_int),
                   ("piecewise-constant controls", n_hold)]
-        problem.add_local(LocalBlock(function, z_indices, p_indices, float(starts[k])), lower, upper, scale,
+        problem.add_local(LocalBlock(function, z_indices, p_indices, (float(starts[k]), 1.0 / N), hessian),
+                          lower, upper, scale,
                           [g for g in groups if g[1]])
     x_end = []
     for k in range(N):

@@ -35,6 +35,7 @@ import casadi as ca
 import numpy as np
 
 from robur_opt.models.dynamics import N_BODY, N_COORDINATES, N_JOINTS, FlightModel
+from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
 from robur_opt.models.wingbeat import gene_bounds, joint_motion, sample_joint_motion
 from robur_opt.ocp.collocation import Collocation, PointModel, TranscribedProblem, transcribe
@@ -186,6 +187,52 @@ class PeriodicFlightOCP:
         power = np.asarray(tau).T * qd
         acc = Qdd if self.free_flight else qdd
         return np.hstack([acc, np.maximum(power, 0.0), np.maximum(-power, 0.0)])
+
+    # -- what a solution means ---------------------------------------------------------------------
+    objective_description = ("mean of 2 sum_j |tau_j qdot_j| (both wings), split p+ - p- = tau qdot; "
+                             "plus rho mean(sum qddot^2) reported as regularisation_W")
+
+    @property
+    def joints_are_states(self) -> bool:
+        """True when the joint angles are collocated states (not derived from other variables)."""
+        return not self.sinusoidal
+
+    def coordinates(self, solution: Any, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Q, Qdot, Qddot (n x 7) of ``solution`` at normalised times ``s`` from its collocation polynomials."""
+        col = self.transcription
+        x = col.interpolate(solution.start, solution.points, s)
+        xdot = col.interpolate(solution.start, solution.points, s, derivative=1) / solution.period_s
+        if solution.sinusoid_genes is not None:
+            q, qd, qdd = sample_joint_motion(s * solution.period_s + solution.period_s / 4.0, solution.sinusoid_genes)
+            return (np.hstack([x[:, :N_BODY], q.T]), np.hstack([x[:, N_BODY:], qd.T]),
+                    np.hstack([xdot[:, N_BODY:], qdd.T]))
+        if self.free_flight:
+            return x[:, :N_COORDINATES], x[:, N_COORDINATES:], xdot[:, N_COORDINATES:]
+        n = len(s)
+        speed = self.settings.speed_m_s
+        Q = np.column_stack([speed * solution.period_s * s, np.zeros(n), np.full(n, solution.pitch_rad),
+                             x[:, :N_JOINTS]])
+        Qd = np.column_stack([np.full(n, speed), np.zeros((n, 2)), x[:, N_JOINTS:]])
+        Qdd = np.column_stack([np.zeros((n, 3)), xdot[:, N_JOINTS:]])
+        return Q, Qd, Qdd
+
+    def instantaneous_power(self, solution: Any, s: np.ndarray, Qd: np.ndarray, Qdd: np.ndarray, tau: np.ndarray,
+                            tau_aero: np.ndarray) -> np.ndarray:
+        """The objective's power [W] at normalised times ``s`` for motion rates ``Qd`` (n x 7) and one-wing
+        joint torques ``tau`` (n x 4): here ``2 sum_j |tau_j qdot_j|``."""
+        return power_series(tau, tau_aero, Qd[:, N_BODY:])["abs"]
+
+    def extra_series(self, solution: Any, s: np.ndarray, tau: np.ndarray) -> dict[str, np.ndarray]:
+        """Further dense series of a mode (none here)."""
+        return {}
+
+    def verification_extras(self, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
+        """Further checks of a mode on the re-simulated motion (none here)."""
+        return {}
+
+    def extra_record(self, solution: Any) -> dict[str, Any]:
+        """Further ``solution.json`` entries of a mode (none here)."""
+        return {}
 
     # -- the NLP --------------------------------------------------------------------------------
     def _point_model(self, n_params: int) -> PointModel:

@@ -18,10 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from robur_opt.models.dynamics import N_BODY, N_COORDINATES, N_JOINTS
+from robur_opt.models.dynamics import N_BODY
 from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
-from robur_opt.models.wingbeat import sample_joint_motion
 from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
 from robur_opt.ocp.solver import NlpResult
 
@@ -56,25 +55,9 @@ class OCPSolution:
         return self.mean_power_W / self.total_mass_kg
 
     def coordinates(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Q, Qdot, Qddot (n x 7) at normalised times ``s`` from the collocation polynomials."""
-        col = self.ocp.transcription
-        x = col.interpolate(self.start, self.points, s)
-        xdot = col.interpolate(self.start, self.points, s, derivative=1) / self.period_s
-        if self.sinusoid_genes is not None:
-            q, qd, qdd = sample_joint_motion(np.asarray(s) * self.period_s + self.period_s / 4.0, self.sinusoid_genes)
-            return (np.hstack([x[:, :N_BODY], q.T]), np.hstack([x[:, N_BODY:], qd.T]),
-                    np.hstack([xdot[:, N_BODY:], qdd.T]))
-        if self.ocp.free_flight:
-            Q, Qd = x[:, :N_COORDINATES], x[:, N_COORDINATES:]
-            Qdd = xdot[:, N_COORDINATES:]
-        else:
-            n = len(s)
-            speed = self.ocp.settings.speed_m_s
-            Q = np.column_stack([speed * self.period_s * np.asarray(s), np.zeros(n), np.full(n, self.pitch_rad),
-                                 x[:, :N_JOINTS]])
-            Qd = np.column_stack([np.full(n, speed), np.zeros((n, 2)), x[:, N_JOINTS:]])
-            Qdd = np.column_stack([np.zeros((n, 3)), xdot[:, N_JOINTS:]])
-        return Q, Qd, Qdd
+        """Q, Qdot, Qddot (n x 7, the flight model's coordinates) at normalised times ``s`` (the OCP's mode
+        says how they follow from the collocation polynomials)."""
+        return self.ocp.coordinates(self, np.asarray(s, float))
 
 
 def decode(ocp: PeriodicFlightOCP, problem: Any, result: NlpResult, dense_per_interval: int = 20) -> OCPSolution:
@@ -101,7 +84,7 @@ def decode(ocp: PeriodicFlightOCP, problem: Any, result: NlpResult, dense_per_in
     reaction, tau, tau_aero, _ = (np.asarray(v) for v in ocp.model.inverse_dynamics.map(len(s))(
         Q.T, Qd.T, Qdd.T, solution.morphology))
     powers = power_series(tau.T, tau_aero.T, Qd[:, N_BODY:])
-    solution.dense = {
+    solution.dense = {**ocp.extra_series(solution, s, tau.T),
         "t": s * solution.period_s, "x": Q[:, 0], "z": Q[:, 1], "pitch": Q[:, 2],
         "xdot": Qd[:, 0], "zdot": Qd[:, 1], "pitchdot": Qd[:, 2],
         "q": Q[:, N_BODY:], "qdot": Qd[:, N_BODY:], "qddot": Qdd[:, N_BODY:], "tau": tau.T, "tau_aero": tau_aero.T,
@@ -138,8 +121,8 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
         "violated_groups": [g for g, v in r.violations.items() if v > 1e-4],
         "seed": seed_info,
         "verification": verification,
-        "objective": "mean of 2 sum_j |tau_j qdot_j| (both wings), split p+ - p- = tau qdot; "
-                     "plus rho mean(sum qddot^2) reported as regularisation_W",
+        "objective": ocp.objective_description,
+        **ocp.extra_record(solution),
     }
 
 

@@ -18,6 +18,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from robur_opt.codegen import COMPILE_POLICIES
 from robur_opt.ocp.collocation import TranscribedProblem
 
 LOG = logging.getLogger(__name__)
@@ -25,7 +26,9 @@ LOG = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class IpoptSettings:
-    """IPOPT options exposed to users (``extra`` is passed through as ``ipopt.<key>``)."""
+    """IPOPT options exposed to users (``extra`` is passed through as ``ipopt.<key>``), and ``compile``: how
+    the interval functions run (``never``: CasADi's virtual machine; ``cached``: compiled C when the cache has
+    it; ``always``: compile on a cache miss, about a minute for the free-flight problem, then reused)."""
 
     linear_solver: str = "mumps"
     tol: float = 1e-6
@@ -33,11 +36,17 @@ class IpoptSettings:
     mu_strategy: str = "adaptive"
     print_level: int = 0
     max_cpu_time: float = 1800.0
+    compile: str = "cached"
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.compile not in COMPILE_POLICIES:
+            raise ValueError(f"compile={self.compile!r} must be one of {', '.join(COMPILE_POLICIES)}")
 
     def as_dict(self) -> dict[str, Any]:
         return {"linear_solver": self.linear_solver, "tol": self.tol, "max_iter": self.max_iter,
-                "mu_strategy": self.mu_strategy, "max_cpu_time": self.max_cpu_time, **self.extra}
+                "mu_strategy": self.mu_strategy, "max_cpu_time": self.max_cpu_time, "compile": self.compile,
+                **self.extra}
 
 
 @functools.lru_cache(maxsize=8)
@@ -80,7 +89,7 @@ def solve_transcribed(
     w_scale = np.concatenate(problem.w_scale)
     lbg, ubg = problem.scaled_bounds()
     g_scale = problem.constraint_scale()
-    nlp, derivatives = problem.mapped_nlp(objective)
+    nlp, derivatives = problem.mapped_nlp(objective, settings.compile)
     linear_solver = settings.linear_solver
     if not linear_solver_available(linear_solver):
         LOG.warning("linear solver %s is not available here; falling back to MUMPS", linear_solver)

@@ -50,7 +50,7 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
                    col.polynomial(solution.start, solution.points, derivative=1)[:, :, rate] / period)
 
     def joints(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        if solution.sinusoid_genes is not None:   # analytic joints
+        if not solution.ocp.joints_are_states:   # analytic sinusoids, or joints made by the mechanism
             Q, Qd, Qdd = solution.coordinates(np.array([(t / period) % 1.0]))
             return Q[0, N_BODY:], Qd[0, N_BODY:], Qdd[0, N_BODY:]
         k, local = col.interval_of(np.array([(t / period) % 1.0]))
@@ -85,10 +85,14 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
     Qs, Qds, Qdds = zip(*(joints(t) for t in t_eval))
     Q = np.column_stack([y[:, :3], np.array(Qs)])
     Qd = np.column_stack([y[:, 3:6], np.array(Qds)])
-    _, tau, tau_aero, _, _ = (np.asarray(v) for v in model.dynamics.map(len(t_eval))(Q.T, Qd.T, np.array(Qdds).T,
+    Qdd = np.column_stack([np.zeros((len(t_eval), N_BODY)), np.array(Qdds)])
+    _, tau, tau_aero, _, _ = (np.asarray(v) for v in model.dynamics.map(len(t_eval))(Q.T, Qd.T, Qdd[:, N_BODY:].T,
                                                                                         morphology))
-    power = np.trapezoid(power_series(tau.T, tau_aero.T, Qd[:, N_BODY:])["abs"], t_eval) / (periods * period)
-    return _record("max over periods of |state(kT) - state(0)| (pitch rad, z m, velocities m/s and rad/s) and of "
+    s_eval = (t_eval / period) % 1.0
+    instantaneous = solution.ocp.instantaneous_power(solution, s_eval, Qd, Qdd, tau.T, tau_aero.T)
+    power = np.trapezoid(instantaneous, t_eval) / (periods * period)
+    extra = solution.ocp.verification_extras(solution, s_eval, Qd, tau.T)
+    return extra | _record("max over periods of |state(kT) - state(0)| (pitch rad, z m, velocities m/s and rad/s) and of "
                    "the mean-speed error (m/s)", residual, power, solution, residual_tolerance, power_tolerance,
                    periods)
 
