@@ -270,6 +270,26 @@ class PeriodicFlightOCP:
         zeros = np.zeros(path_expr.shape[0])
         return PointModel(function, zeros, zeros, np.concatenate(scale))
 
+    def _held_controls(self) -> np.ndarray | None:
+        """Point variables held constant over each interval: the joint accelerations (none for sinusoids)."""
+        if self.sinusoidal:
+            return None
+        n_acc = N_COORDINATES if self.free_flight else N_JOINTS
+        return np.arange(n_acc - N_JOINTS, n_acc)
+
+    def _periodic_shift(self, period: Any) -> Any:
+        """``X(T) - X(0)`` required: ``V T`` on the forward position in free flight, zero elsewhere."""
+        n_x = self.sizes()[0]
+        if self.free_flight:
+            return ca.vertcat(self.settings.speed_m_s * period, ca.SX.zeros(n_x - 1))
+        return ca.SX.zeros(n_x)
+
+    def _constrain_phase(self, problem: TranscribedProblem, X0: Any, scale: np.ndarray) -> None:
+        """Fix the time origin: the dihedral rate vanishes at t = 0 (the sinusoid's phase is its own)."""
+        if not self.sinusoidal:
+            rate = self.sizes()[0] - N_JOINTS   # dihedral rate
+            problem.constrain("phase", X0[rate], 0.0, 0.0, scale[rate])
+
     def build(self) -> tuple[TranscribedProblem, Any, dict[str, Any]]:
         """The transcribed problem, its objective and the symbols needed to decode a solution."""
         settings, seed = self.settings, self.seed
@@ -297,19 +317,12 @@ class PeriodicFlightOCP:
         info = self._state_info()
         weight = float(total_mass(self.config, seed.genes[0])) * self.model.gravity
         integral_scale = np.array([5.0, 0.1] + ([] if self.free_flight else [weight, weight, 0.2 * weight]))
-        n_acc = N_COORDINATES if self.free_flight else N_JOINTS
-        joint_accelerations = np.arange(n_acc - N_JOINTS, n_acc)
         symbols = transcribe(problem, self.transcription, model, tuple(params), info, self._point_info(),
                              self._state_guess, self._point_guess, integral_scale,
-                             constant_per_interval=None if self.sinusoidal else joint_accelerations)
+                             constant_per_interval=self._held_controls())
         X0, X_end, means = symbols["X0"][:, 0], symbols["X_end"], symbols["means"]
-        n_q = self.sizes()[0] // 2
-        shift = ca.vertcat(settings.speed_m_s * period, ca.SX.zeros(2 * n_q - 1)) if self.free_flight \
-            else ca.SX.zeros(2 * n_q)
-        problem.constrain("periodicity", X_end - X0 - shift, 0.0, 0.0, info["scale"])
-        if not self.sinusoidal:   # the sinusoid's own phase has the top of the stroke at t = 0
-            rate = 2 * n_q - N_JOINTS   # dihedral rate
-            problem.constrain("phase", X0[rate], 0.0, 0.0, info["scale"][rate])
+        problem.constrain("periodicity", X_end - X0 - self._periodic_shift(period), 0.0, 0.0, info["scale"])
+        self._constrain_phase(problem, X0, info["scale"])
         if self.free_flight:
             problem.constrain("start position", X0[0], 0.0, 0.0, 1.0)
         else:

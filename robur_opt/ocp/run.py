@@ -43,8 +43,15 @@ def solve_wingbeat(
     out: Path | None = None, verify_solution: bool = True,
 ) -> tuple[OCPSolution, dict[str, Any]]:
     """Solve one periodic wingbeat; write its files into ``out`` when given (also when it failed)."""
+    return solve_ocp(PeriodicFlightOCP(model, settings, transcription, seed), ipopt, warm_start, out, verify_solution)
+
+
+def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
+              warm_start: dict[str, np.ndarray] | None = None, out: Path | None = None,
+              verify_solution: bool = True) -> tuple[OCPSolution, dict[str, Any]]:
+    """Build, solve, decode, verify and record any periodic flight problem (free joints or mechanism)."""
     ipopt = ipopt or IpoptSettings()
-    ocp = PeriodicFlightOCP(model, settings, transcription, seed)
+    model, settings, seed = ocp.model, ocp.settings, ocp.seed
     problem, objective, _ = ocp.build()
     if warm_start is not None and len(warm_start["w"]) != problem.size:
         raise ValueError(f"warm start has {len(warm_start['w'])} variables but this problem has {problem.size}: "
