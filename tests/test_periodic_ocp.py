@@ -92,3 +92,10 @@ def test_sweep_continuation_writes_its_table(tmp_path):
         assert column in rows[0]
     assert all(r["converged"] == "true" for r in rows if r["source"] == "ocp")
     assert (tmp_path / "sweep_power.png").exists()
+    assert rows[1]["start"] == "seed" and rows[3]["start"] in ("seed", "continuation")
+    # the continuation's answer is never worse than a cold solve from the seed at the same speed
+    assert main(["solve", "--speed", "11", "--wind-tunnel", "--N", "8", "--out", str(tmp_path / "cold")]) == 0
+    cold = json.loads((tmp_path / "cold" / "solution.json").read_text())["specific_power_W_per_kg"]
+    assert float(rows[3]["specific_power_W_per_kg"]) <= cold * (1 + 1e-6)
+    swept = json.loads((tmp_path / "v11_folding" / "solution.json").read_text())
+    assert swept["start"] == rows[3]["start"]

@@ -15,7 +15,8 @@ from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.wingbeat import GENE_NAMES
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
-from robur_opt.ocp.run import solve_wingbeat, warm_start_from
+from robur_opt.ocp.run import seed_record, solve_wingbeat, warm_start_from
+from robur_opt.ocp.solution import write_solution
 from robur_opt.ocp.seed import default_seed, seed_from_archive
 from robur_opt.ocp.solver import IpoptSettings
 
@@ -105,7 +106,7 @@ def run_solve(args: argparse.Namespace) -> int:
 
 
 SWEEP_COLUMNS = ["speed_m_s", "folding", "source", "specific_power_W_per_kg", "frequency_Hz", "wing_area_m2",
-                 "aspect_ratio", "converged", "verified"]
+                 "aspect_ratio", "converged", "verified", "start"]
 
 
 def run_sweep(args: argparse.Namespace) -> int:
@@ -126,16 +127,23 @@ def run_sweep(args: argparse.Namespace) -> int:
                 seed_args.seed_from = args.seed_from / f"v{speed:g}"
             seed = make_seed(seed_args, model, speed, folding)
             out = args.out / f"v{speed:g}_{'folding' if folding else 'nofolding'}"
-            solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, warm, out)
-            if not record["converged"] and warm is not None:   # continuation failed: try the cold seed
-                solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, None, out)
+            solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, warm)
+            start = "continuation" if warm is not None else "seed"
+            if warm is not None:
+                # continuation can settle in a far worse local optimum than the seed leads to (measured:
+                # 65.9 against 11.8 W/kg at 10 m/s): solve from the seed too and keep the better answer
+                cold, cold_record = solve_wingbeat(model, settings, transcription, seed, ipopt, None)
+                if _better(cold_record, record):
+                    solution, record, start = cold, cold_record, "seed"
+            record["start"] = start
+            write_solution(out, solution, record, seed_record(model, seed, speed)[1])
             warm = {"w": solution.result.w, "lam_g": solution.result.lam_g, "lam_x": solution.result.lam_x} \
                 if record["converged"] else None
             rows.append([speed, folding, "ga", seed.specific_power_W_per_kg, float(seed.genes[2]),
-                         float(seed.genes[0]), float(seed.genes[1]), True, False])
+                         float(seed.genes[0]), float(seed.genes[1]), True, False, "seed"])
             rows.append([speed, folding, "ocp", record["specific_power_W_per_kg"], record["frequency_Hz"],
                          record["morphology"]["wing_area_m2"], record["morphology"]["aspect_ratio"],
-                         record["converged"], record["verification"]["passed"]])
+                         record["converged"], record["verification"]["passed"], start])
             print(f"v = {speed:g} m/s, folding {folding}: GA {seed.specific_power_W_per_kg:.2f} W/kg, "
                   f"OCP {record['specific_power_W_per_kg']:.2f} W/kg ({record['status']}, "
                   f"{record['iterations']} iterations, {record['solve_time_s']:.1f} s)")
@@ -143,6 +151,13 @@ def run_sweep(args: argparse.Namespace) -> int:
     _plot_sweep(args.out, rows)
     write_json(args.out / "sweep.json", {"columns": SWEEP_COLUMNS, "rows": [dict(zip(SWEEP_COLUMNS, r)) for r in rows]})
     return 0 if all(r[7] for r in rows) else 5
+
+
+def _better(candidate: dict, incumbent: dict) -> bool:
+    """Converged (and verified) beats not; then the lower power wins."""
+    def rank(r: dict) -> tuple:
+        return (not r["converged"], not r["verification"]["passed"], r["specific_power_W_per_kg"])
+    return rank(candidate) < rank(incumbent)
 
 
 def _plot_sweep(folder: Path, rows: list[list]) -> None:
