@@ -11,7 +11,7 @@ and hide the work in between; one value per interval closes that gap.)  At every
     p_plus_j - p_minus_j = tau_j qdot_j,  p_plus, p_minus >= 0
 
 Boundary conditions: every state periodic except ``x``, which advances by ``V T`` (mean forward speed = V);
-``x(0) = 0``; phase fixed by ``dihedral_rate(0) = 0`` (t = 0 at the top of the stroke).  Objective:
+``x(0) = z(0) = 0``; phase fixed by ``dihedral_rate(0) = 0`` (t = 0 at the top of the stroke).  Objective:
 ``mean(2 sum_j (p_plus_j + p_minus_j))`` = ``mean(2 sum_j |tau_j qdot_j|)`` exactly at the optimum, plus
 ``rho mean(sum_j qddot_j^2)`` (config ``ocp.acceleration_regularisation_W_s4``, reported separately).
 
@@ -324,7 +324,9 @@ class PeriodicFlightOCP:
         problem.constrain("periodicity", X_end - X0 - self._periodic_shift(period), 0.0, 0.0, info["scale"])
         self._constrain_phase(problem, X0, info["scale"])
         if self.free_flight:
-            problem.constrain("start position", X0[0], 0.0, 0.0, 1.0)
+            # x and z: nothing depends on where the beat starts (uniform air), so pin both; a free height
+            # leaves the KKT system a null direction along which IPOPT's steps can reach 1e14
+            problem.constrain("start position", X0[0:2], 0.0, 0.0, 1.0)
         else:
             problem.constrain("cycle-mean balance (lift = weight, thrust = drag, moment = 0)", means[2:5], 0.0, 0.0,
                               np.array([weight, weight, 0.2 * weight]))
