@@ -1,0 +1,89 @@
+"""The wing drive as CasADi expressions of the mechanisms' crank inputs: joint motion, motor motion and loads.
+
+Drive coordinates ``c = (alpha_front, phi_front, alpha_rear, phi_rear)`` [rad] (mean input angle and
+half-phase of each elementary mechanism, see :mod:`robur_opt.models.linkage`).  From ``c, cdot, cddot``::
+
+    dihedral = theta_front(c),  shoulder_incidence = k_g (theta_rear - theta_front)       (wing_drive.py)
+    u1, u2 = motor angles of the front mechanism, u3, u4 of the rear one                    (linkage.py)
+    rates and accelerations by automatic differentiation along the motion (d/dt = cdot d/dc + cddot d/dcdot)
+
+Loads (both wings, by virtual work, as in :mod:`robur_opt.models.motor_drive`)::
+
+    T_front = 2 tau_dihedral - 2 k_g tau_incidence,  T_rear = 2 k_g tau_incidence        (lever torques)
+    tau_u = T dtheta/du                                                   (output torque of each motor [N m])
+
+Motor (gear ratio n, efficiency eta, rotor inertia J_r, torque constant Kt, resistance R), with the output
+power split ``o_plus - o_minus = tau_u udot`` (``o_plus, o_minus >= 0``)::
+
+    current  i     = (tau_u / (n eta) + J_r n uddot) / Kt
+    P_elec         = R i^2 + o_plus / eta - eta o_minus + J_r n^2 uddot udot
+
+The rotor power is exact in both directions of power flow once the split is complementary (the optimum
+makes it so: a non-complementary split costs ``(1/eta - eta)`` per watt).  The *current* uses the driving
+reflection ``1/eta`` in both directions: when the load back-drives the motor it over-estimates the current
+by ``1/eta`` (an upper bound, so limits met here are met by :meth:`BrushlessMotor.operating_point`, which
+switches exactly) and the copper loss by ``1/eta^2``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+
+from robur_opt.models.motor import BrushlessMotor
+from robur_opt.models.wing_drive import WingDrive
+
+DRIVE_COORDINATES = ("alpha_front_rad", "phi_front_rad", "alpha_rear_rad", "phi_rear_rad")
+MOTOR_LABELS = ("u1", "u2", "u3", "u4")
+
+
+def _along(expression: Any, c: Any, cd: Any, cdd: Any | None = None) -> Any:
+    """Time derivative of ``expression(c)`` (or of ``expression(c, cd)`` when ``cdd`` is given)."""
+    if cdd is None:
+        return ca.jtimes(expression, c, cd)
+    return ca.jtimes(expression, ca.vertcat(c, cd), ca.vertcat(cd, cdd))
+
+
+def drive_kinematics(drive: WingDrive, c: Any, cd: Any, cdd: Any) -> dict[str, Any]:
+    """Joint and motor motion for SX drive coordinates ``c, cd, cdd`` (4 each).
+
+    Returns ``q, qd, qdd`` (dihedral and shoulder incidence), ``u, ud, udd`` (the 4 motor angles), ``theta``
+    (front, rear), ``dtheta_du`` (4: the front pair, then the rear pair) and per mechanism ``motor_jacobian``
+    (``1 + J_phi``), ``lever`` (``(L - lambda) / (2 a)``, the sine of the flapping angle).
+    """
+    outputs = {}
+    for name, link, (ia, ip) in (("front", drive.front, (0, 1)), ("rear", drive.rear, (2, 3))):
+        outputs[name] = link.symbolic(c[ia], c[ip])
+    theta = ca.vertcat(outputs["front"]["theta"], outputs["rear"]["theta"])
+    q = ca.vertcat(theta[0], drive.bevel_ratio * (theta[1] - theta[0]))
+    u = ca.vertcat(outputs["front"]["u1"], outputs["front"]["u2"], outputs["rear"]["u1"], outputs["rear"]["u2"])
+    qd, ud = _along(q, c, cd), _along(u, c, cd)
+    lever = ca.vertcat(*[(link.L - outputs[n]["lam"]) / (2.0 * link.a)
+                         for n, link in (("front", drive.front), ("rear", drive.rear))])
+    return {
+        "q": q, "qd": qd, "qdd": _along(qd, c, cd, cdd), "u": u, "ud": ud, "udd": _along(ud, c, cd, cdd),
+        "theta": theta,
+        "dtheta_du": ca.vertcat(outputs["front"]["dtheta_du1"], outputs["front"]["dtheta_du2"],
+                                outputs["rear"]["dtheta_du1"], outputs["rear"]["dtheta_du2"]),
+        "motor_jacobian": ca.vertcat(1.0 + outputs["front"]["J_phi"], 1.0 + outputs["rear"]["J_phi"]),
+        "lever": lever,
+    }
+
+
+def motor_loads(drive: WingDrive, motor: BrushlessMotor, kinematics: dict[str, Any], tau_dihedral: Any,
+                tau_incidence: Any, o_plus: Any, o_minus: Any) -> dict[str, Any]:
+    """Output torques, output power, current and electrical power of the 4 motors (see the module docstring)
+    from the one-wing torques of dihedral and shoulder incidence and the output-power split ``o_plus,
+    o_minus`` (4 each)."""
+    k = drive.bevel_ratio
+    lever_front = 2.0 * tau_dihedral - 2.0 * k * tau_incidence
+    lever_rear = 2.0 * k * tau_incidence
+    tau_u = kinematics["dtheta_du"] * ca.vertcat(lever_front, lever_front, lever_rear, lever_rear)
+    n, eta = motor.gear_ratio, motor.gear_efficiency
+    ud, udd = kinematics["ud"], kinematics["udd"]
+    current = (tau_u / (n * eta) + motor.rotor_inertia_kg_m2 * n * udd) / motor.torque_constant_N_m_per_A
+    electrical = (motor.winding_resistance_ohm * current**2 + o_plus / eta - eta * o_minus
+                  + motor.rotor_inertia_kg_m2 * n**2 * udd * ud)
+    return {"tau_u": tau_u, "output_power": tau_u * ud, "current": current, "electrical_power": electrical,
+            "lever_torques": ca.vertcat(lever_front, lever_rear)}
