@@ -92,6 +92,16 @@ class Collocation:
             rows.append(np.pad(basis.coeffs, (self.degree + 1 - len(basis.coeffs), 0)))
         return np.array(rows)
 
+    def check_point_basis(self) -> list[tuple[float, np.ndarray, np.ndarray]]:
+        """Where path constraints are checked between the collocation points: the interval's start (where
+        piecewise-constant controls jump: the right-hand values) and the midpoints of consecutive nodes
+        ``{0, tau_1..tau_d}``; with the basis values ``L_j`` and slopes ``L_j'`` there."""
+        nodes = np.concatenate([[0.0], self.tau])
+        basis = [np.poly1d(row) for row in self.basis_coefficients]
+        points = np.concatenate([[0.0], 0.5 * (nodes[:-1] + nodes[1:])])
+        return [(float(m), np.array([b(m) for b in basis]), np.array([np.polyder(b)(m) for b in basis]))
+                for m in points]
+
     @functools.lru_cache(maxsize=8)
     def _derivative_coefficients(self, derivative: int) -> np.ndarray:
         coefficients = self.basis_coefficients
@@ -313,6 +323,14 @@ class PointModel:
     path_lower: np.ndarray
     path_upper: np.ndarray
     path_scale: np.ndarray
+    check: ca.Function | None = None     # (x, dx/ds, t, P) -> values bounded *between* the collocation points
+    check_lower: np.ndarray | None = None
+    check_upper: np.ndarray | None = None
+    check_scale: np.ndarray | None = None
+
+    @property
+    def n_check(self) -> int:
+        return 0 if self.check is None else self.check.size1_out(0)
 
     @property
     def nx(self) -> int:
@@ -380,7 +398,39 @@ def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, sta
                             lam[d * nx + r * n_path:d * nx + (r + 1) * n_path],
                             lam[d * (nx + n_path):d * (nx + n_path) + n_int])
         hessian = hessian + ca.mtimes([selection, H_r, selection.T])
+    if model.n_check:
+        hessian = hessian + _check_hessian(model, collocation, state_scale, p_scale, z, timing, p, lam,
+                                           n_constraints - (d + 1) * model.n_check)
     return ca.Function("collocation_interval_hess", [z, timing, p, lam], [hessian])
+
+
+def _check_hessian(model: PointModel, collocation: Collocation, state_scale: np.ndarray, p_scale: np.ndarray,
+                   z: ca.MX, timing: ca.MX, p: ca.MX, lam: ca.MX, first: int) -> ca.MX:
+    """Hessian (upper triangle, in (z, p)) of the between-point checks' Lagrangian: each check is a function
+    of the interpolated state ``x = sum_j L_j X_j``, its slope ``sum_j L_j' X_j / h`` and the parameters,
+    all linear in the interval's start and collocation states, so its Hessian is ``M^T H_y M``."""
+    nx, d, n_check, n_p = model.nx, collocation.degree, model.n_check, len(p_scale)
+    xs, ds, ps, sigma = ca.SX.sym("x", nx), ca.SX.sym("dxds", nx), ca.SX.sym("p", n_p), ca.SX.sym("sigma")
+    mu = ca.SX.sym("mu", n_check)
+    P = ps * ca.DM(p_scale)
+    values = model.check(xs * ca.DM(state_scale), ds * ca.DM(state_scale), P[0] * sigma, P) / ca.DM(model.check_scale)
+    y = ca.vertcat(xs, ds, ps)
+    check_hessian = ca.Function("collocation_check_hess", [xs, ds, ps, sigma, mu],
+                                [ca.cse(ca.hessian(ca.dot(mu, values), y)[0])])
+    n_zp = z.shape[0] + n_p
+    total = ca.MX(n_zp, n_zp)
+    for e, (mid, basis, slopes) in enumerate(collocation.check_point_basis()):
+        rows = np.repeat(np.arange(nx), d + 1)   # node j's component i lies at z[j nx + i] (x0, then Xc)
+        cols = (np.arange(d + 1)[None, :] * nx + np.arange(nx)[:, None]).ravel()
+        value_map = ca.DM.triplet(list(rows), list(cols), ca.DM(np.tile(basis, nx)), nx, n_zp)
+        slope_map = ca.DM.triplet(list(rows), list(cols), ca.DM(np.tile(slopes, nx)), nx, n_zp)
+        p_map = ca.DM.triplet(list(range(n_p)), list(z.shape[0] + np.arange(n_p)), ca.DM.ones(n_p), n_p, n_zp)
+        M = ca.vertcat(value_map, slope_map / timing[1], p_map)
+        x_mid = ca.mtimes(value_map, ca.vertcat(z, p))
+        d_mid = ca.mtimes(slope_map, ca.vertcat(z, p)) / timing[1]
+        H_y = check_hessian(x_mid, d_mid, p, timing[0] + mid * timing[1], lam[first + e * n_check:first + (e + 1) * n_check])
+        total = total + ca.triu(ca.mtimes([M.T, H_y, M]))
+    return total
 
 
 def transcribe(
@@ -454,7 +504,15 @@ def transcribe(
         integral = integral + W[r] * h * integrand
     held = np.asarray(constant_per_interval if constant_per_interval is not None else [], dtype=int)
     holds = [suc[held, r] - suc[held, 0] for r in range(1, d)] if held.size else []
-    local = ca.vertcat(*residuals, *paths, (sI * ca.DM(integral_scale) - integral) / ca.DM(integral_scale), *holds)
+    checks = []
+    if model.n_check:
+        nodes = [x0] + [xc[:, j] for j in range(d)]
+        for mid, values, slopes in collocation.check_point_basis():
+            x_mid = sum(values[j] * nodes[j] for j in range(d + 1))
+            dxds_mid = sum(slopes[j] * nodes[j] for j in range(d + 1)) / h
+            checks.append(model.check(x_mid, dxds_mid, period * (s0 + mid * h), P) / ca.DM(model.check_scale))
+    local = ca.vertcat(*residuals, *paths, (sI * ca.DM(integral_scale) - integral) / ca.DM(integral_scale), *holds,
+                       *checks)
     z = ca.vertcat(sx0, ca.vec(sxc), ca.vec(suc), sI)
     function = ca.Function("collocation_interval", [z, timing, sp], [ca.cse(local)])
     hessian = interval_lagrangian_hessian(model, collocation, state_info["scale"], point_info["scale"], p_scale,
@@ -466,12 +524,17 @@ def transcribe(
         z_indices = np.concatenate([x0_idx[k * nx:(k + 1) * nx], xc_idx[k * d * nx:(k + 1) * d * nx],
                                     uc_idx[k * d * nu:(k + 1) * d * nu], i_idx[k * n_int:(k + 1) * n_int]])
         n_hold = held.size * (d - 1)
-        lower = np.concatenate([np.zeros(n_res), np.tile(model.path_lower, d), np.zeros(n_int + n_hold)])
-        upper = np.concatenate([np.zeros(n_res), np.tile(model.path_upper, d), np.zeros(n_int + n_hold)])
+        n_check = (d + 1) * model.n_check
+        check_bounds = [np.tile(b, d + 1) if model.n_check else np.zeros(0)
+                        for b in (model.check_lower, model.check_upper, model.check_scale)]
+        lower = np.concatenate([np.zeros(n_res), np.tile(model.path_lower, d), np.zeros(n_int + n_hold),
+                                check_bounds[0]])
+        upper = np.concatenate([np.zeros(n_res), np.tile(model.path_upper, d), np.zeros(n_int + n_hold),
+                                check_bounds[1]])
         scale = np.concatenate([np.tile(state_info["scale"], d), np.tile(model.path_scale, d), integral_scale,
-                                np.ones(n_hold)])
+                                np.ones(n_hold), check_bounds[2]])
         groups = [("collocation", n_res), ("path", n_path), ("interval integrals", n_int),
-                  ("piecewise-constant controls", n_hold)]
+                  ("piecewise-constant controls", n_hold), ("path between collocation points", n_check)]
         problem.add_local(LocalBlock(function, z_indices, p_indices, (float(starts[k]), 1.0 / N), hessian),
                           lower, upper, scale,
                           [g for g in groups if g[1]])

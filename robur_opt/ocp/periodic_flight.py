@@ -227,7 +227,8 @@ class PeriodicFlightOCP:
         return {}
 
     def verification_extras(self, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
-        """Further checks of a mode on the re-simulated motion (none here)."""
+        """Further checks of a mode on the re-simulated motion (none here); a ``checks_passed`` entry, when
+        present, must be true for the solution to pass."""
         return {}
 
     def extra_record(self, solution: Any) -> dict[str, Any]:

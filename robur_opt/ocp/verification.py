@@ -92,9 +92,11 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
     instantaneous = solution.ocp.instantaneous_power(solution, s_eval, Qd, Qdd, tau.T, tau_aero.T)
     power = np.trapezoid(instantaneous, t_eval) / (periods * period)
     extra = solution.ocp.verification_extras(solution, s_eval, Qd, tau.T)
-    return extra | _record("max over periods of |state(kT) - state(0)| (pitch rad, z m, velocities m/s and rad/s) and of "
+    record = extra | _record("max over periods of |state(kT) - state(0)| (pitch rad, z m, velocities m/s and rad/s) and of "
                    "the mean-speed error (m/s)", residual, power, solution, residual_tolerance, power_tolerance,
                    periods)
+    record["passed"] = bool(record["passed"] and extra.get("checks_passed", True))
+    return record
 
 
 def _record(definition: str, residual: float, power: float, solution: OCPSolution, residual_tolerance: float,
