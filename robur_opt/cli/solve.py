@@ -12,8 +12,11 @@ from robur_opt.cli.simulate import add_config_arguments, load_config_from_args
 from robur_opt.codegen import COMPILE_POLICIES
 from robur_opt.io import save_figure, write_csv, write_json
 from robur_opt.models.dynamics import FlightModel
+from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.wingbeat import GENE_NAMES
 from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.mechanism_flight import MechanismSettings
+from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
 from robur_opt.ocp.run import seed_record, solve_wingbeat, warm_start_from
 from robur_opt.ocp.solution import write_solution
@@ -73,6 +76,15 @@ def register(subcommands: argparse._SubParsersAction) -> None:
     solve.add_argument("--speed", type=float, required=True, help="target speed [m/s]")
     solve.add_argument("--warm-start", type=Path, default=None, help="a previous solve folder (primal + dual values)")
     solve.add_argument("--out", type=Path, required=True, help="output folder")
+    solve.add_argument("--mechanism", action="store_true",
+                       help="mechanism in the loop: dihedral and shoulder incidence made by the linkage from the "
+                            "crank inputs, motor limits as constraints, electrical power as objective (solves the "
+                            "free-joint optimum first, into OUT/free_joints, and reports the mechanism's cost)")
+    solve.add_argument("--front-crank", choices=("revolving", "oscillating", "auto"), default="auto",
+                       help="front crank mode with --mechanism (auto: both, keep the better; default)")
+    solve.add_argument("--rear-crank", choices=("revolving", "oscillating", "auto"), default="auto",
+                       help="rear crank mode with --mechanism (auto: both, keep the better; default)")
+    solve.add_argument("--motor", type=Path, default=None, help="motor TOML (default: the embedded motor.toml)")
     add_ocp_arguments(solve)
     solve.set_defaults(run=run_solve)
     sweep = subcommands.add_parser("sweep", help="continuation over speed, with and without folding, GA beside OCP")
@@ -92,7 +104,22 @@ def run_solve(args: argparse.Namespace) -> int:
     settings, transcription, ipopt = make_settings(args, args.speed, folding)
     seed = make_seed(args, model, args.speed, folding)
     warm = warm_start_from(args.warm_start) if args.warm_start else None
-    solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, warm, args.out)
+    if args.mechanism:
+        if args.wind_tunnel or args.sinusoidal or warm is not None:
+            raise ValueError("--mechanism is a free-flight problem: it excludes --wind-tunnel, --sinusoidal and "
+                             "--warm-start")
+        modes = {"auto": ("revolving", "oscillating"), "revolving": ("revolving",), "oscillating": ("oscillating",)}
+        mechanism = MechanismSettings(motor=BrushlessMotor.from_config(args.motor))
+        solution, record = solve_mechanism_wingbeat(model, settings, transcription, seed, mechanism, ipopt, args.out,
+                                                    modes[args.front_crank], modes[args.rear_crank])
+        cost = record["mechanism_cost"]
+        print(f"mechanism in the loop: {record['specific_power_W_per_kg']:.3f} W/kg electrical against "
+              f"{cost['free_joint_mechanical_specific_power_W_per_kg']:.3f} W/kg mechanical with free joints "
+              f"(x{cost['electrical_over_free_joint_mechanical']:.2f}); crank modes "
+              f"{record['mechanism_in_the_loop']['crank_modes']}; motor limits met on re-simulation: "
+              f"{record['verification'].get('motor_limits_met')}")
+    else:
+        solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, warm, args.out)
     print(f"{record['status']}: {record['iterations']} iterations, build {record['build_time_s']:.1f} s, "
           f"solve {record['solve_time_s']:.1f} s; {record['specific_power_W_per_kg']:.3f} W/kg at "
           f"{record['frequency_Hz']:.2f} Hz (seed {record['seed']['specific_power_W_per_kg']:.3f} W/kg); "

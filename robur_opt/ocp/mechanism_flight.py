@@ -1,0 +1,379 @@
+"""Mechanism in the loop: the periodic wingbeat with dihedral and shoulder incidence made by the linkage.
+
+The free-flight problem of :mod:`robur_opt.ocp.periodic_flight` with the two driven joints replaced by the
+mechanisms' crank inputs (:mod:`robur_opt.models.drive_model`).  States: body ``(x, z, pitch)``, drive
+coordinates ``(alpha_f, phi_f, alpha_r, phi_r)``, the wrist joints ``(sweep, incidence)``, and their rates.
+Controls: the six drive and wrist accelerations, piecewise constant per interval.  Point variables also hold
+the power splits: of the wrist joints' mechanical power (as in the free-joint problem), of each motor's
+output power ``o+ - o- = tau_u udot`` and of its electrical power ``e+ - e- = P_elec``.
+
+* Each crank either *revolves* (``alpha(T) = alpha(0) +- 2 pi``) or *oscillates* (``alpha`` periodic); the
+  choice is discrete, so it is a setting and :func:`solve_mechanism_modes` solves the combinations asked for
+  and keeps the best converged one: the optimum chooses.
+* Path constraints: the motors' current ``|i| <= i_max`` and output speed ``|udot| <= speed_max``, electrical
+  power ``e+ <= P_max`` (a bound), the distance to the parallel singularity ``1 + J_phi >= margin``, the
+  lever sine ``|(L - lambda)/(2 a)| <= max`` (keeps ``theta = asin(.)`` regular), and the joint ranges of
+  dihedral and shoulder incidence; the half-phase stays where every mean input angle assembles.
+* Objective: ``mean(sum_motors e+ + 2 sum_wrist |tau qdot|)``: the four motors' electrical power with no
+  regeneration (nothing on board stores energy), plus the wrist joints' mechanical power (their actuators
+  are not modelled), plus the same small acceleration regularisation on the four joints.
+* Phase: a revolving front crank starts at its seed angle; an oscillating one at rest (``alpha_f'(0) = 0``).
+* The limits are also checked *between* the collocation points (each interval's start, where the held
+  accelerations jump, and the midpoints of its nodes; see :class:`robur_opt.ocp.collocation.PointModel`):
+  with limits at the points only, the optimum put current peaks 28 % above the limit between them.
+
+Verification re-simulates the body with the joint motion the mechanism makes and checks, besides the
+periodicity and the power, the motor limits along the re-simulated motion with the exact motor model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import casadi as ca
+import numpy as np
+
+from robur_opt.models.dynamics import N_BODY, N_COORDINATES, FlightModel
+from robur_opt.models.drive_model import DRIVE_COORDINATES, MOTOR_LABELS, drive_kinematics, motor_loads
+from robur_opt.models.linkage import LinkageConfigurationError
+from robur_opt.models.linkage_trajectory import crank_trajectory
+from robur_opt.models.motor import BrushlessMotor
+from robur_opt.models.motor_drive import turns_per_period
+from robur_opt.models.power import power_series
+from robur_opt.models.vehicle import total_mass
+from robur_opt.models.wing_drive import WingDrive
+from robur_opt.ocp.collocation import Collocation, PointModel
+from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
+from robur_opt.periodic_signal import FourierSeries
+
+CRANK_MODES = ("revolving", "oscillating")
+GUESS_HARMONICS = 6   # the guess's crank inputs keep what a coarse collocation grid can follow
+N_DRIVE = 4
+N_Q = N_BODY + N_DRIVE + 2           # body, drive coordinates, wrist joints
+N_U = N_Q + 4 + 16                   # accelerations, wrist split (2 x 2), motor splits o+/o-/e+/e- (4 x 4)
+ACC, WRIST_PLUS, WRIST_MINUS = slice(0, N_Q), slice(N_Q, N_Q + 2), slice(N_Q + 2, N_Q + 4)
+O_PLUS, O_MINUS = slice(N_Q + 4, N_Q + 8), slice(N_Q + 8, N_Q + 12)
+E_PLUS, E_MINUS = slice(N_Q + 12, N_Q + 16), slice(N_Q + 16, N_Q + 20)
+
+
+@dataclass(frozen=True)
+class MechanismSettings:
+    """The drive, its motors, the crank modes and the configuration margins (see the module docstring)."""
+
+    drive: WingDrive = field(default_factory=WingDrive.from_config)
+    motor: BrushlessMotor = field(default_factory=BrushlessMotor.from_config)
+    front_crank: str = "revolving"
+    rear_crank: str = "revolving"
+    min_motor_jacobian: float = 0.05   # 1 + J_phi >= this
+    max_lever_sine: float = 0.98       # |sin theta| <= this (theta within +-78.5 deg)
+    limit_tolerance: float = 0.01      # re-simulated limits may exceed by this fraction between the points
+
+    def __post_init__(self) -> None:
+        for name in ("front_crank", "rear_crank"):
+            if getattr(self, name) not in CRANK_MODES:
+                raise ValueError(f"{name}={getattr(self, name)!r} must be one of {', '.join(CRANK_MODES)}")
+        if not 0 < self.min_motor_jacobian < 1:
+            raise ValueError(f"min_motor_jacobian={self.min_motor_jacobian} must lie in (0, 1)")
+        if not 0 < self.max_lever_sine < 1:
+            raise ValueError(f"max_lever_sine={self.max_lever_sine} must lie in (0, 1)")
+
+
+ReferenceMotion = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+"""``s -> (Q, Qdot, Qddot)`` (n x 7 each, the flight model's coordinates) at normalised times: what to start
+from (a free-joint solution's :meth:`OCPSolution.coordinates`, or the seed sinusoid in straight flight)."""
+
+
+class MechanismFlightOCP(PeriodicFlightOCP):
+    """Free flight with the linkage and motors in the loop (see the module docstring)."""
+
+    objective_description = ("mean of the four motors' electrical power without regeneration (sum e+, "
+                             "e+ - e- = R i^2 + rotor power) plus 2 sum |tau qdot| of the wrist joints; "
+                             "plus rho mean(sum qddot^2) reported as regularisation_W")
+
+    def __init__(self, model: FlightModel, settings: FlightOCPSettings, transcription: Collocation, seed: Seed,
+                 mechanism: MechanismSettings | None = None, reference: ReferenceMotion | None = None) -> None:
+        if settings.wind_tunnel or settings.sinusoidal_joints:
+            raise ValueError("the mechanism-in-the-loop problem is a free-flight problem with general joints: "
+                             "wind_tunnel and sinusoidal_joints must be off")
+        super().__init__(model, settings, transcription, seed)
+        self.mechanism = mechanism or MechanismSettings()
+        self.drive, self.motor = self.mechanism.drive, self.mechanism.motor
+        self.reference = reference or self._seed_reference
+        self._drive_guess = self._fit_drive_guess()
+        c, cd, cdd = (ca.SX.sym(n, N_DRIVE) for n in ("c", "cd", "cdd"))
+        tau = ca.SX.sym("tau", 2)
+        kin = drive_kinematics(self.drive, c, cd, cdd)
+        # numeric use: the output-power split taken complementary (what the optimum makes it)
+        out_power = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], 0, 0)["output_power"]
+        loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], ca.fmax(out_power, 0), ca.fmax(-out_power, 0))
+        self._motion = ca.Function("drive_motion", [c, cd, cdd, tau],
+                                   [kin["q"], kin["qd"], kin["qdd"], kin["u"], kin["ud"], kin["udd"], loads["tau_u"],
+                                    loads["current"], loads["electrical_power"], kin["motor_jacobian"], kin["lever"]],
+                                   ["c", "cd", "cdd", "tau"],
+                                   ["q", "qd", "qdd", "u", "ud", "udd", "tau_u", "current", "electrical_power",
+                                    "motor_jacobian", "lever"])
+
+    # -- sizes, bounds, scales -------------------------------------------------------------------
+    @property
+    def joints_are_states(self) -> bool:
+        return False
+
+    def sizes(self) -> tuple[int, int, int]:
+        return 2 * N_Q, N_U, 2
+
+    def _state_info(self) -> dict[str, np.ndarray]:
+        ocp = self.config["ocp"]
+        rate = ocp["joint_rate_limit_rad_s"]
+        omega = 2.0 * math.pi * self.seed.genes[2]
+        v = self.settings.speed_m_s
+        phi_max = [self.drive.front.max_half_phase(), self.drive.rear.max_half_phase()]
+        drive_lower = [-np.inf, -phi_max[0], -np.inf, -phi_max[1]]
+        drive_upper = [np.inf, phi_max[0], np.inf, phi_max[1]]
+        wrist = self.joint_ranges[2:]
+        lower = np.concatenate([[-np.inf, -np.inf, ocp["pitch_range_rad"][0]], drive_lower, wrist[:, 0],
+                                [0.0, -np.inf, -np.inf], -rate * np.ones(6)])
+        upper = np.concatenate([[np.inf, np.inf, ocp["pitch_range_rad"][1]], drive_upper, wrist[:, 1],
+                                [4.0 * v, np.inf, np.inf], rate * np.ones(6)])
+        scale = np.concatenate([[v / self.seed.genes[2], 0.1, 0.1], np.ones(6), [v, 1.0, 1.0], omega * np.ones(6)])
+        return {"lower": lower, "upper": upper, "scale": scale}
+
+    def _point_info(self) -> dict[str, np.ndarray]:
+        omega = 2.0 * math.pi * self.seed.genes[2]
+        lower = np.concatenate([-np.inf * np.ones(N_Q), np.zeros(20)])
+        upper = np.inf * np.ones(N_U)
+        upper[E_PLUS] = self.motor.max_electrical_power_W
+        if not self.settings.folding:
+            lower[N_Q - 2] = upper[N_Q - 2] = 0.0
+        scale = np.concatenate([[omega, omega, omega**2 * 0.1], omega**2 * np.ones(6), 5.0 * np.ones(20)])
+        return {"lower": lower, "upper": upper, "scale": scale}
+
+    # -- the initial guess ---------------------------------------------------------------------------
+    def _seed_reference(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        Q, Qd = np.hsplit(self._full_state_guess(s), 2)
+        _, _, qdd = self._seed_motion(s)
+        return Q, Qd, np.hstack([np.zeros((len(s), N_BODY)), qdd])
+
+    def _fit_drive_guess(self) -> dict[str, Any]:
+        """Crank inputs of the reference motion by the closed-form inverse kinematics in the chosen modes,
+        as Fourier series (smooth rates and accelerations for the guess)."""
+        n = 256
+        s = np.arange(n) / n
+        Q = self.reference(s)[0]
+        period = 1.0 / self.seed.genes[2]
+        theta_front, theta_rear = self.drive.mechanism_angles(Q[:, N_BODY], Q[:, N_BODY + 1])
+        series, turns = [], []
+        for link, theta, mode in ((self.drive.front, theta_front, self.mechanism.front_crank),
+                                  (self.drive.rear, theta_rear, self.mechanism.rear_crank)):
+            try:
+                crank = crank_trajectory(link, s * period, theta, period, mode=mode)
+            except LinkageConfigurationError:
+                # several reversals per half-stroke: start a revolving crank from the fundamental harmonic
+                fundamental = FourierSeries.from_samples(1.0, theta, harmonics=1).value(s)
+                try:
+                    crank = crank_trajectory(link, s * period, fundamental, period, mode=mode)
+                except LinkageConfigurationError as error:
+                    raise ValueError(f"the reference wingbeat cannot start a {mode} crank: {error}") from error
+            alpha = np.unwrap(crank.alpha)
+            gained = turns_per_period(alpha)
+            turns.append(gained)
+            series.append(FourierSeries.from_samples(1.0, alpha - gained * s, harmonics=GUESS_HARMONICS))
+            series.append(FourierSeries.from_samples(1.0, crank.phi, harmonics=GUESS_HARMONICS))
+        return {"series": series, "turns": np.array([turns[0], 0.0, turns[1], 0.0])}
+
+    def _drive_motion_guess(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Drive coordinates and their time derivatives at normalised times ``s`` (n x 4 each)."""
+        period = 1.0 / self.seed.genes[2]
+        series, turns = self._drive_guess["series"], self._drive_guess["turns"]
+        c = np.column_stack([f.value(s) for f in series]) + turns * s[:, None]
+        cd = (np.column_stack([f.derivative(s) for f in series]) + turns) / period
+        cdd = np.column_stack([f.derivative(s, 2) for f in series]) / period**2
+        return c, cd, cdd
+
+    def _state_guess(self, s: np.ndarray) -> np.ndarray:
+        Q, Qd, _ = self.reference(s)
+        c, cd, _ = self._drive_motion_guess(s)
+        return np.hstack([Q[:, :N_BODY], c, Q[:, N_BODY + 2:], Qd[:, :N_BODY], cd, Qd[:, N_BODY + 2:]])
+
+    def _point_guess(self, s: np.ndarray) -> np.ndarray:
+        Q, Qd, Qdd = self.reference(s)
+        c, cd, cdd = self._drive_motion_guess(s)
+        n = len(s)
+        motion = self._motion.map(n)(c.T, cd.T, cdd.T, np.zeros((2, n)))
+        q, qd, qdd = (np.asarray(v).T for v in motion[:3])
+        Qf = np.hstack([Q[:, :N_BODY], q, Q[:, N_BODY + 2:]])
+        Qdf = np.hstack([Qd[:, :N_BODY], qd, Qd[:, N_BODY + 2:]])
+        Qddf = np.hstack([Qdd[:, :N_BODY], qdd, Qdd[:, N_BODY + 2:]])
+        _, tau, _, _ = self.model.inverse_dynamics.map(n)(Qf.T, Qdf.T, Qddf.T, self.seed.genes[0:2])
+        tau = np.asarray(tau).T
+        loads = self._motion.map(n)(c.T, cd.T, cdd.T, tau[:, :2].T)
+        output_power = np.asarray(loads[6]).T * np.asarray(loads[4]).T
+        electrical = np.asarray(loads[8]).T
+        wrist_power = tau[:, 2:] * Qdf[:, N_BODY + 2:]
+        acc = np.hstack([Qdd[:, :N_BODY], cdd, Qdd[:, N_BODY + 2:]])
+        return np.hstack([acc, np.maximum(wrist_power, 0), np.maximum(-wrist_power, 0),
+                          np.maximum(output_power, 0), np.maximum(-output_power, 0),
+                          np.maximum(electrical, 0), np.maximum(-electrical, 0)])
+
+    # -- the NLP ---------------------------------------------------------------------------------------
+    def _joint_coordinates(self, x: Any, u: Any) -> tuple[Any, Any, Any, dict[str, Any]]:
+        """The flight model's Q, Qdot, Qddot and the drive kinematics for SX states and point variables."""
+        Q, Qd, acc = x[:N_Q], x[N_Q:], u[ACC]
+        drive = slice(N_BODY, N_BODY + N_DRIVE)
+        kin = drive_kinematics(self.drive, Q[drive], Qd[drive], acc[drive])
+        wrist = slice(N_BODY + N_DRIVE, N_Q)
+        return (ca.vertcat(Q[:N_BODY], kin["q"], Q[wrist]), ca.vertcat(Qd[:N_BODY], kin["qd"], Qd[wrist]),
+                ca.vertcat(acc[:N_BODY], kin["qdd"], acc[wrist]), kin)
+
+    def _point_model(self, n_params: int) -> PointModel:
+        x, u, t, P = ca.SX.sym("x", 2 * N_Q), ca.SX.sym("u", N_U), ca.SX.sym("t"), ca.SX.sym("P", n_params)
+        morphology = P[1:3]
+        Q, Qd, Qdd, kin = self._joint_coordinates(x, u)
+        reaction, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, morphology)
+        loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], u[O_PLUS], u[O_MINUS])
+        motor, mech = self.motor, self.mechanism
+        weight = float(total_mass(self.config, self.seed.genes[0])) * self.model.gravity
+        ranges = self.joint_ranges[:2]
+        pieces = [  # (expression, lower, upper, scale)
+            (reaction, 0.0, 0.0, np.array([weight, weight, 0.2 * weight])),
+            (u[WRIST_PLUS] - u[WRIST_MINUS] - tau[2:] * Qd[N_BODY + 2:], 0.0, 0.0, 5.0),
+            (u[O_PLUS] - u[O_MINUS] - loads["output_power"], 0.0, 0.0, 5.0),
+            (u[E_PLUS] - u[E_MINUS] - loads["electrical_power"], 0.0, 0.0, 5.0),
+            (loads["current"], -motor.max_current_A, motor.max_current_A, motor.max_current_A),
+            (kin["ud"], -motor.max_output_speed_rad_s, motor.max_output_speed_rad_s, motor.max_output_speed_rad_s),
+            (kin["motor_jacobian"], mech.min_motor_jacobian, np.inf, 1.0),
+            (kin["lever"], -mech.max_lever_sine, mech.max_lever_sine, 1.0),
+            (Q[N_BODY:N_BODY + 2], ranges[:, 0], ranges[:, 1], 1.0),
+        ]
+        path = ca.vertcat(*[p[0] for p in pieces])
+        bounds = [np.broadcast_to(np.asarray(p[i], float), (p[0].shape[0],)) for i in (1, 2, 3) for p in pieces]
+        k = len(pieces)
+        lower, upper, scale = (np.concatenate(bounds[i * k:(i + 1) * k]) for i in range(3))
+        integrands = ca.vertcat(ca.sum1(u[E_PLUS]) + 2.0 * ca.sum1(u[WRIST_PLUS] + u[WRIST_MINUS]),
+                                self.rho * ca.sumsqr(Qdd[N_BODY:]))
+        function = ca.Function("mechanism_point", [x, u, t, P], [ca.vertcat(x[N_Q:], u[ACC]), path, integrands])
+        check, check_bounds = self._limit_checks(n_params)
+        return PointModel(function, lower, upper, scale, check, *check_bounds)
+
+    def _limit_checks(self, n_params: int) -> tuple[ca.Function, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """The motor and linkage limits as a function of the interpolated state and its slope, checked
+        between the collocation points: with limits at the points only, the optimum put current peaks
+        28 % above the limit midway between them (N = 20).  The accelerations are the slope of the rate
+        polynomials (the held controls, for the drive), the output-power split is taken complementary."""
+        x, dxds, t, P = ca.SX.sym("x", 2 * N_Q), ca.SX.sym("dxds", 2 * N_Q), ca.SX.sym("t"), ca.SX.sym("P", n_params)
+        xdot = dxds / P[0]
+        u = ca.vertcat(xdot[N_Q:], ca.SX.zeros(N_U - N_Q))
+        Q, Qd, Qdd, kin = self._joint_coordinates(x, u)
+        _, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, P[1:3])
+        out_power = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], 0, 0)["output_power"]
+        loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], ca.fmax(out_power, 0), ca.fmax(-out_power, 0))
+        motor, mech = self.motor, self.mechanism
+        ranges = self.joint_ranges[:2]
+        pieces = [
+            (loads["current"], -motor.max_current_A, motor.max_current_A, motor.max_current_A),
+            (kin["ud"], -motor.max_output_speed_rad_s, motor.max_output_speed_rad_s, motor.max_output_speed_rad_s),
+            (loads["electrical_power"], -np.inf, motor.max_electrical_power_W, motor.max_electrical_power_W),
+            (kin["motor_jacobian"], mech.min_motor_jacobian, np.inf, 1.0),
+            (kin["lever"], -mech.max_lever_sine, mech.max_lever_sine, 1.0),
+            (Q[N_BODY:N_BODY + 2], ranges[:, 0], ranges[:, 1], 1.0),
+        ]
+        values = ca.vertcat(*[p[0] for p in pieces])
+        bounds = tuple(np.concatenate([np.broadcast_to(np.asarray(p[i], float), (p[0].shape[0],)) for p in pieces])
+                       for i in (1, 2, 3))
+        return ca.Function("mechanism_limits", [x, dxds, t, P], [values]), bounds
+
+    def _held_controls(self) -> np.ndarray:
+        return np.arange(N_BODY, N_Q)   # drive and wrist accelerations
+
+    def _periodic_shift(self, period: Any) -> Any:
+        turns = self._drive_guess["turns"]
+        return ca.vertcat(self.settings.speed_m_s * period, ca.SX.zeros(N_BODY - 1), ca.DM(turns),
+                          ca.SX.zeros(2 + N_Q))
+
+    def _constrain_phase(self, problem: Any, X0: Any, scale: np.ndarray) -> None:
+        if self.mechanism.front_crank == "revolving":
+            start = float(self._drive_motion_guess(np.array([0.0]))[0][0, 0])
+            problem.constrain("phase", X0[N_BODY], start, start, 1.0)
+        else:
+            problem.constrain("phase", X0[N_Q + N_BODY], 0.0, 0.0, scale[N_Q + N_BODY])
+
+    # -- what a solution means ---------------------------------------------------------------------
+    def _drive_at(self, solution: Any, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        col = self.transcription
+        x = col.interpolate(solution.start, solution.points, s)
+        xdot = col.interpolate(solution.start, solution.points, s, derivative=1) / solution.period_s
+        drive, rates = slice(N_BODY, N_BODY + N_DRIVE), slice(N_Q + N_BODY, N_Q + N_BODY + N_DRIVE)
+        return x[:, drive], x[:, rates], xdot[:, rates]
+
+    def coordinates(self, solution: Any, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        col = self.transcription
+        x = col.interpolate(solution.start, solution.points, s)
+        xdot = col.interpolate(solution.start, solution.points, s, derivative=1) / solution.period_s
+        c, cd, cdd = self._drive_at(solution, s)
+        q, qd, qdd = (np.asarray(v).T for v in self._motion.map(len(s))(c.T, cd.T, cdd.T, np.zeros((2, len(s))))[:3])
+        wrist, wrist_rate = slice(N_BODY + N_DRIVE, N_Q), slice(N_Q + N_BODY + N_DRIVE, 2 * N_Q)
+        Q = np.hstack([x[:, :N_BODY], q, x[:, wrist]])
+        Qd = np.hstack([x[:, N_Q:N_Q + N_BODY], qd, x[:, wrist_rate]])
+        Qdd = np.hstack([xdot[:, N_Q:N_Q + N_BODY], qdd, xdot[:, wrist_rate]])
+        return Q, Qd, Qdd
+
+    def motors(self, solution: Any, s: np.ndarray, tau: np.ndarray) -> dict[str, np.ndarray]:
+        """Motor angles, speeds, accelerations, output torques, currents (driving reflection, as in the OCP)
+        and electrical powers at normalised times ``s`` for one-wing joint torques ``tau`` (n x 4)."""
+        c, cd, cdd = self._drive_at(solution, s)
+        out = self._motion.map(len(s))(c.T, cd.T, cdd.T, tau[:, :2].T)
+        names = ("u", "ud", "udd", "tau_u", "current", "electrical_power", "motor_jacobian", "lever")
+        values = dict(zip(names, (np.asarray(v).T for v in out[3:])))
+        values["c"] = c
+        return values
+
+    def instantaneous_power(self, solution: Any, s: np.ndarray, Qd: np.ndarray, Qdd: np.ndarray, tau: np.ndarray,
+                            tau_aero: np.ndarray) -> np.ndarray:
+        electrical = self.motors(solution, s, tau)["electrical_power"]
+        wrist = 2.0 * np.sum(np.abs(tau[:, 2:] * Qd[:, N_BODY + 2:]), axis=1)
+        return np.sum(np.maximum(electrical, 0.0), axis=1) + wrist
+
+    def extra_series(self, solution: Any, s: np.ndarray, tau: np.ndarray) -> dict[str, np.ndarray]:
+        m = self.motors(solution, s, tau)
+        return {"drive_coordinates": m["c"], "motor_angle_rad": m["u"], "motor_speed_rad_s": m["ud"],
+                "motor_torque_N_m": m["tau_u"], "motor_current_A": m["current"],
+                "motor_electrical_W": m["electrical_power"]}
+
+    def _limit_margins(self, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray) -> dict[str, float]:
+        m = self.motors(solution, s, tau)
+        exact = self.motor.operating_point(m["tau_u"], m["ud"], m["udd"])
+        motor = self.motor
+        return {
+            "max_current_to_limit": float(np.max(np.abs(exact["current_A"])) / motor.max_current_A),
+            "max_speed_to_limit": float(np.max(np.abs(m["ud"])) / motor.max_output_speed_rad_s),
+            "max_electrical_power_to_limit": float(np.max(exact["electrical_power_W"]) / motor.max_electrical_power_W),
+            "min_motor_jacobian": float(np.min(m["motor_jacobian"])),
+            "max_lever_sine": float(np.max(np.abs(m["lever"]))),
+            "mean_electrical_power_no_regeneration_W": float(np.mean(np.sum(np.maximum(exact["electrical_power_W"], 0),
+                                                                            axis=1))),
+            "mean_wing_mechanical_power_W": float(np.mean(power_series(tau, tau, Qd[:, N_BODY:])["abs"])),
+        }
+
+    def verification_extras(self, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
+        margins = self._limit_margins(solution, s, Qd, tau)
+        tol = 1.0 + self.mechanism.limit_tolerance
+        met = (margins["max_current_to_limit"] <= tol and margins["max_speed_to_limit"] <= tol
+               and margins["max_electrical_power_to_limit"] <= tol)
+        return {"motor_limits": margins, "motor_limits_met": bool(met), "checks_passed": bool(met),
+                "motor_limits_definition": "exact motor model (operating_point) along the re-simulated motion, "
+                                           f"limits met within {self.mechanism.limit_tolerance:.0%}"}
+
+    def extra_record(self, solution: Any) -> dict[str, Any]:
+        tr = solution.dense
+        s = tr["t"] / solution.period_s
+        margins = self._limit_margins(solution, s, np.hstack([np.zeros((len(s), N_BODY)), tr["qdot"]]), tr["tau"])
+        turns = self._drive_guess["turns"]
+        return {"mechanism_in_the_loop": {
+            "crank_modes": {"front": self.mechanism.front_crank, "rear": self.mechanism.rear_crank},
+            "crank_turns_per_beat": {"front": float(turns[0] / (2 * math.pi)), "rear": float(turns[2] / (2 * math.pi))},
+            "front": self.drive.front.as_dict(), "rear": self.drive.rear.as_dict(),
+            "bevel_ratio": self.drive.bevel_ratio, "motor": dict(vars(self.motor)),
+            "dense_grid": margins,
+            "drive_coordinates": list(DRIVE_COORDINATES), "motors": list(MOTOR_LABELS),
+        }}

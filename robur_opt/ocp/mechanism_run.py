@@ -1,0 +1,109 @@
+"""Mechanism in the loop from a seed to verified files, and what the mechanism costs.
+
+1. the free-joint optimum at the same speed (the reference, written to ``OUT/free_joints``);
+2. the mechanism-in-the-loop problem started from it, for each crank-mode combination asked for (the
+   choice is discrete: the optimum is the best converged and verified one);
+3. the cost of the mechanism: its electrical power against the free-joint optimum's mechanical power and
+   against the electrical power the free-joint optimum would draw through the same drive (no limits).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robur_opt.models.dynamics import FlightModel
+from robur_opt.models.motor_drive import drive_wingbeat
+from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.mechanism_flight import CRANK_MODES, MechanismFlightOCP, MechanismSettings
+from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
+from robur_opt.ocp.run import seed_record, solve_ocp, solve_wingbeat
+from robur_opt.ocp.solution import OCPSolution, write_solution
+from robur_opt.ocp.solver import IpoptSettings
+
+LOG = logging.getLogger(__name__)
+
+
+def seed_from_solution(solution: OCPSolution) -> Seed:
+    """A seed carrying a solution's frequency, morphology and mean pitch (the genes set the scales)."""
+    genes = solution.ocp.seed.genes.copy()
+    genes[:2] = solution.morphology
+    genes[2] = solution.frequency_hz
+    return Seed(genes, float(np.mean(solution.dense["pitch"])), "free-joint optimum",
+                solution.specific_power_W_per_kg)
+
+
+def free_joint_electrical(solution: OCPSolution, mechanism: MechanismSettings, samples: int = 400) -> dict[str, Any]:
+    """The free-joint optimum driven through the mechanism and motors (closed-form crank inputs, exact motor
+    model, limits not enforced): mean electrical power and the feasibility report's verdict."""
+    period = solution.period_s
+    t = np.arange(samples) * period / samples
+    s = t / period
+    tau = np.column_stack([np.interp(t, solution.dense["t"], solution.dense["tau"][:, k]) for k in range(4)])
+    q = solution.coordinates(s)[0][:, 3:]
+    motors = drive_wingbeat(mechanism.drive, mechanism.motor, t, q, tau, period)
+    no_regeneration = sum(m["mean_electrical_power_no_regeneration_W"] for m in motors.report["motors"].values())
+    return {"mean_electrical_power_no_regeneration_W": float(no_regeneration), "feasible": motors.report["feasible"],
+            "max_current_A": float(max(m["current"]["worst"] for m in motors.report["motors"].values())),
+            "crank_modes": {k: v["crank_mode"] for k, v in motors.report["mechanisms"].items()}}
+
+
+def solve_mechanism_wingbeat(
+    model: FlightModel, settings: FlightOCPSettings, transcription: Collocation, seed: Seed,
+    mechanism: MechanismSettings | None = None, ipopt: IpoptSettings | None = None, out: Path | None = None,
+    front_modes: tuple[str, ...] = ("revolving",), rear_modes: tuple[str, ...] = ("revolving",),
+) -> tuple[OCPSolution, dict[str, Any]]:
+    """The mechanism-in-the-loop optimum over the crank-mode combinations asked for, with the cost report."""
+    mechanism = mechanism or MechanismSettings()
+    for mode in (*front_modes, *rear_modes):
+        if mode not in CRANK_MODES:
+            raise ValueError(f"crank mode {mode!r} must be one of {', '.join(CRANK_MODES)}")
+    free, free_record = solve_wingbeat(model, settings, transcription, seed, ipopt,
+                                       out=None if out is None else Path(out) / "free_joints")
+    if free_record["converged"]:
+        reference_seed, reference = seed_from_solution(free), free.coordinates
+    else:
+        LOG.warning("the free-joint reference did not converge (%s): starting the mechanism from the seed",
+                    free_record["status"])
+        reference_seed, reference = seed, None
+    attempts = []
+    for front, rear in itertools.product(front_modes, rear_modes):
+        options = dataclasses.replace(mechanism, front_crank=front, rear_crank=rear)
+        try:
+            ocp = MechanismFlightOCP(model, settings, transcription, reference_seed, options, reference)
+        except ValueError as error:
+            LOG.warning("crank modes front %s, rear %s skipped: %s", front, rear, error)
+            continue
+        solution, record = solve_ocp(ocp, ipopt)
+        attempts.append((solution, record))
+        LOG.info("crank modes front %s, rear %s: %s, %.3f W/kg", front, rear, record["status"],
+                 record["specific_power_W_per_kg"])
+    if not attempts:
+        raise ValueError("no crank-mode combination could start from the reference wingbeat")
+    good = [a for a in attempts if a[1]["converged"] and a[1]["verification"]["passed"]]
+    solution, record = min(good or attempts, key=lambda a: a[1]["mean_power_W"] if a[1]["converged"] else np.inf)
+    mass = solution.total_mass_kg
+    through_drive = free_joint_electrical(free, mechanism) if free_record["converged"] else None
+    record["mechanism_cost"] = {
+        "free_joint_mechanical_specific_power_W_per_kg": free_record["specific_power_W_per_kg"],
+        "free_joint_converged": free_record["converged"],
+        "free_joint_through_drive": through_drive,
+        "mechanism_electrical_specific_power_W_per_kg": record["specific_power_W_per_kg"],
+        "mechanism_wing_mechanical_specific_power_W_per_kg":
+            record["mechanism_in_the_loop"]["dense_grid"]["mean_wing_mechanical_power_W"] / mass,
+        "electrical_over_free_joint_mechanical":
+            record["specific_power_W_per_kg"] / free_record["specific_power_W_per_kg"],
+        "combinations": [{"front": r["mechanism_in_the_loop"]["crank_modes"]["front"],
+                          "rear": r["mechanism_in_the_loop"]["crank_modes"]["rear"], "status": r["status"],
+                          "verified": r["verification"]["passed"],
+                          "specific_power_W_per_kg": r["specific_power_W_per_kg"]} for _, r in attempts],
+    }
+    if out is not None:
+        _, seed_series = seed_record(model, seed, settings.speed_m_s)
+        write_solution(Path(out), solution, record, seed_series)
+    return solution, record

@@ -1,0 +1,87 @@
+"""The mechanism-in-the-loop OCP: its assembled Hessian, a converged solve that meets the motor limits on
+re-simulation, and what the mechanism costs against free joints."""
+
+from __future__ import annotations
+
+import json
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from robur_opt.cli.main import main
+from robur_opt.models.dynamics import default_flight_model
+from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.mechanism_flight import MechanismFlightOCP, MechanismSettings
+from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
+from robur_opt.ocp.periodic_flight import FlightOCPSettings
+from robur_opt.ocp.seed import default_seed
+
+MODEL = default_flight_model()
+
+
+def test_assembled_hessian_with_between_point_checks_equals_the_interval_hessian():
+    """Point Hessians plus the between-point limit checks (mapped through the interpolation) equal CasADi's
+    Hessian of the whole interval's Lagrangian."""
+    ocp = MechanismFlightOCP(MODEL, FlightOCPSettings(10.0), Collocation(4, 3, "radau"), default_seed(MODEL, 10.0),
+                             MechanismSettings(front_crank="oscillating", rear_crank="oscillating"))
+    problem, _, _ = ocp.build()
+    block = problem.local_blocks[1]
+    f = block.function
+    z, timing, p = f.sx_in(0), f.sx_in(1), f.sx_in(2)
+    c = f(z, timing, p)
+    lam = ca.SX.sym("lam", c.shape[0])
+    direct = ca.Function("direct", [z, timing, p, lam], [ca.triu(ca.hessian(ca.dot(lam, c), ca.vertcat(z, p))[0])])
+    rng = np.random.default_rng(3)
+    w = np.concatenate(problem.w_guess) / np.concatenate(problem.w_scale)
+    args = [w[block.z_indices] * (1 + 0.05 * rng.normal(size=len(block.z_indices))), list(block.timing),
+            w[block.p_indices], rng.normal(size=c.shape[0])]
+    expected = np.array(ca.densify(direct(*args)))
+    np.testing.assert_allclose(np.array(ca.densify(block.hessian(*args))), expected, rtol=1e-9,
+                               atol=1e-10 * np.max(np.abs(expected)))
+
+
+@pytest.fixture(scope="module")
+def mechanism_solution(tmp_path_factory):
+    out = tmp_path_factory.mktemp("mechanism")
+    solution, record = solve_mechanism_wingbeat(MODEL, FlightOCPSettings(10.0), Collocation(12, 3, "radau"),
+                                                default_seed(MODEL, 10.0), out=out,
+                                                front_modes=("oscillating",), rear_modes=("oscillating",))
+    return solution, record, out
+
+
+def test_mechanism_in_the_loop_converges_and_meets_its_limits_on_resimulation(mechanism_solution):
+    solution, record, out = mechanism_solution
+    assert record["converged"], record["status"]
+    verification = record["verification"]
+    assert verification["passed"], verification
+    limits = verification["motor_limits"]
+    for key in ("max_current_to_limit", "max_speed_to_limit", "max_electrical_power_to_limit"):
+        assert limits[key] <= 1.01, (key, limits[key])
+    assert limits["min_motor_jacobian"] >= 0.05 * 0.99
+    # the dense series honour the limits too (conservative current, as in the OCP)
+    motor = solution.ocp.motor
+    assert np.max(np.abs(solution.dense["motor_current_A"])) <= motor.max_current_A * 1.01
+    saved = json.loads((out / "solution.json").read_text())
+    assert saved["mechanism_in_the_loop"]["crank_modes"] == {"front": "oscillating", "rear": "oscillating"}
+    assert (out / "free_joints" / "solution.json").exists()
+
+
+def test_mechanism_cost_is_reported_against_the_free_joint_optimum(mechanism_solution):
+    solution, record, _ = mechanism_solution
+    cost = record["mechanism_cost"]
+    assert cost["free_joint_converged"]
+    # electrical power (no regeneration) covers at least the net mechanical power the motors deliver, and
+    # the free-joint optimum (no mechanism, no motor losses) needs less
+    s = solution.dense["t"] / solution.period_s
+    wing = solution.dense["tau"][:, :2] * solution.dense["qdot"][:, :2]
+    net_driven_power = 2 * np.trapezoid(wing.sum(axis=1), s)
+    assert solution.mean_power_W >= net_driven_power
+    assert cost["mechanism_electrical_specific_power_W_per_kg"] > cost["free_joint_mechanical_specific_power_W_per_kg"]
+    assert cost["electrical_over_free_joint_mechanical"] > 1.0
+
+
+def test_mechanism_option_rejects_wind_tunnel(tmp_path, capsys):
+    assert main(["solve", "--speed", "10", "--mechanism", "--wind-tunnel", "--out", str(tmp_path)]) == 2
+    assert "--mechanism is a free-flight problem" in capsys.readouterr().err
+    assert not (tmp_path / "solution.json").exists()
