@@ -11,7 +11,7 @@ from nbclient import NotebookClient
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 
 
-@pytest.mark.parametrize("name", ["linkage_singularities.ipynb", "ocp_walkthrough.ipynb"])
+@pytest.mark.parametrize("name", ["linkage_singularities.ipynb", "ocp_walkthrough.ipynb", "speed_study.ipynb"])
 def test_notebook_executes(name, tmp_path, monkeypatch):
     monkeypatch.setenv("MPLBACKEND", "Agg")
     notebook = nbformat.read(NOTEBOOKS / name, as_version=4)
