@@ -57,11 +57,11 @@ def test_mechanism_in_the_loop_converges_and_meets_its_limits_on_resimulation(me
     assert verification["passed"], verification
     limits = verification["motor_limits"]
     for key in ("max_current_to_limit", "max_speed_to_limit", "max_electrical_power_to_limit"):
-        assert limits[key] <= 1.01, (key, limits[key])
+        assert limits[key] <= 1.0, (key, limits[key])
     assert limits["min_motor_jacobian"] >= 0.05 * 0.99
     # the dense series honour the limits too (conservative current, as in the OCP)
     motor = solution.ocp.motor
-    assert np.max(np.abs(solution.dense["motor_current_A"])) <= motor.max_current_A * 1.01
+    assert np.max(np.abs(solution.dense["motor_current_A"])) <= motor.max_current_A
     saved = json.loads((out / "solution.json").read_text())
     assert saved["mechanism_in_the_loop"]["crank_modes"] == {"front": "oscillating", "rear": "oscillating"}
     assert (out / "free_joints" / "solution.json").exists()
@@ -85,3 +85,19 @@ def test_mechanism_option_rejects_wind_tunnel(tmp_path, capsys):
     assert main(["solve", "--speed", "10", "--mechanism", "--wind-tunnel", "--out", str(tmp_path)]) == 2
     assert "--mechanism is a free-flight problem" in capsys.readouterr().err
     assert not (tmp_path / "solution.json").exists()
+
+
+def test_export_of_a_mechanism_solution_uses_its_own_crank_inputs(mechanism_solution, tmp_path):
+    """The exported motor angles are the optimised ones (not a new inverse kinematics), and the feasibility
+    report agrees with the re-simulation: no refusal."""
+    solution, _, out = mechanism_solution
+    csv_path = tmp_path / "motors.csv"
+    assert main(["export", str(out), "--rate", "400", "--out", str(csv_path)]) == 0
+    sidecar = json.loads(csv_path.with_suffix(".json").read_text())
+    assert sidecar["feasibility"]["feasible"]
+    assert sidecar["source"]["crank_inputs"].startswith("the solution's own")
+    data = np.genfromtxt(csv_path, delimiter=",", names=True)
+    t = solution.dense["t"]
+    for k, name in enumerate(("u1_rad", "u2_rad", "u3_rad", "u4_rad")):
+        expected = np.interp(data["t_s"], t, solution.dense["motor_angle_rad"][:, k])
+        np.testing.assert_allclose(data[name], expected, atol=2e-3)

@@ -45,13 +45,20 @@ def run(args: argparse.Namespace) -> int:
     record = json.loads(record_path.read_text())
     with np.load(trajectory_path) as data:
         t_ocp, q_ocp, tau_ocp = data["t"], data["q"], data["tau"]
+        crank_ocp = data["drive_coordinates"] if "drive_coordinates" in data else None
     period = float(record["period_s"])
     n = max(8, int(round(period * args.rate)))
     t = np.arange(n) * period / n
     q = np.column_stack([np.interp(t, t_ocp, q_ocp[:, k]) for k in range(4)])
     tau = np.column_stack([np.interp(t, t_ocp, tau_ocp[:, k]) for k in range(4)])
+    # a mechanism-in-the-loop solution carries its own crank inputs: export those, not a new inverse
+    crank = None if crank_ocp is None else np.column_stack([np.interp(t, t_ocp, crank_ocp[:, k]) for k in range(4)])
     drive = WingDrive.from_config()
-    motors = drive_wingbeat(drive, BrushlessMotor.from_config(args.motor), t, q, tau, period)
+    if crank is not None and "mechanism_in_the_loop" in record:
+        mechanism = record["mechanism_in_the_loop"]
+        if (mechanism["front"], mechanism["rear"]) != (drive.front.as_dict(), drive.rear.as_dict()):
+            raise ValueError("the solution was optimised for other mechanism dimensions than mechanism.toml's")
+    motors = drive_wingbeat(drive, BrushlessMotor.from_config(args.motor), t, q, tau, period, crank)
     if not motors.report["feasible"] and not args.force:
         print(json.dumps(motors.report, indent=1))
         print(f"robur-opt export: refused: the trajectory is infeasible for the mechanism or motors (see above); "
@@ -74,7 +81,9 @@ def run(args: argparse.Namespace) -> int:
                   "uN_current_A": "A", "uN_electrical_W": "W"},
         "front": drive.front.as_dict(), "rear": drive.rear.as_dict(), "bevel_ratio": drive.bevel_ratio,
         "feasibility": motors.report, "source": {"solution": str(args.solution), "status": record["status"],
-                                                 "converged": record["converged"]},
+                                                 "converged": record["converged"],
+                                                 "crank_inputs": "the solution's own (mechanism in the loop)"
+                                                 if crank is not None else "closed-form inverse kinematics"},
     }
     write_json(args.out.with_suffix(".json"), sidecar)
     print(f"wrote {args.out} ({len(t) * args.periods} rows) and {args.out.with_suffix('.json')}; "

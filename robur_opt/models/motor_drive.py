@@ -65,14 +65,29 @@ def _crank(link, t, theta, period) -> CrankTrajectory:
         return crank_trajectory(link, t, theta, period, mode="oscillating")
 
 
+def _given_crank(link, t, alpha, phi) -> CrankTrajectory:
+    u1, u2 = link.motor_angles(alpha, phi)
+    mode = "revolving" if turns_per_period(alpha) != 0 else "oscillating"
+    return CrankTrajectory(t, link.theta(alpha, phi), alpha, phi, u1, u2, mode)
+
+
 def drive_wingbeat(drive: WingDrive, motor: BrushlessMotor, t: np.ndarray, q: np.ndarray, tau_one_wing: np.ndarray,
-                   period: float) -> MotorTrajectory:
-    """Motors for joint angles ``q`` (n x 4) and one-wing torques (n x 4) on a uniform grid over one period."""
+                   period: float, crank_inputs: np.ndarray | None = None) -> MotorTrajectory:
+    """Motors for joint angles ``q`` (n x 4) and one-wing torques (n x 4) on a uniform grid over one period.
+
+    The crank inputs come from the closed-form inverse kinematics (a revolving crank where the wingbeat
+    allows, else an oscillating one), or are given as ``crank_inputs`` (n x 4: ``alpha_f, phi_f, alpha_r,
+    phi_r``, e.g. a mechanism-in-the-loop solution's own), in which case ``q`` is not used."""
     t = np.asarray(t, float)
-    theta_front, theta_rear = drive.mechanism_angles(q[:, 0], q[:, 1])
     k = drive.bevel_ratio
     lever = {"front": 2 * tau_one_wing[:, 0] - k * 2 * tau_one_wing[:, 1], "rear": k * 2 * tau_one_wing[:, 1]}
-    cranks = {"front": _crank(drive.front, t, theta_front, period), "rear": _crank(drive.rear, t, theta_rear, period)}
+    if crank_inputs is None:
+        theta_front, theta_rear = drive.mechanism_angles(q[:, 0], q[:, 1])
+        cranks = {"front": _crank(drive.front, t, theta_front, period),
+                  "rear": _crank(drive.rear, t, theta_rear, period)}
+    else:
+        cranks = {"front": _given_crank(drive.front, t, crank_inputs[:, 0], crank_inputs[:, 1]),
+                  "rear": _given_crank(drive.rear, t, crank_inputs[:, 2], crank_inputs[:, 3])}
     links = {"front": drive.front, "rear": drive.rear}
     columns: dict[str, np.ndarray] = {"t_s": t}
     report: dict[str, Any] = {"mechanisms": {}, "motors": {}}

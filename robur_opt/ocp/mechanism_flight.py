@@ -20,7 +20,8 @@ output power ``o+ - o- = tau_u udot`` and of its electrical power ``e+ - e- = P_
 * Phase: a revolving front crank starts at its seed angle; an oscillating one at rest (``alpha_f'(0) = 0``).
 * The limits are also checked *between* the collocation points (each interval's start, where the held
   accelerations jump, and the midpoints of its nodes; see :class:`robur_opt.ocp.collocation.PointModel`):
-  with limits at the points only, the optimum put current peaks 28 % above the limit between them.
+  with limits at the points only, the optimum put current peaks 28 % above the limit between them.  The
+  OCP holds current, speed and power ``limit_margin`` (2 %) below the limits; re-simulation checks the limits.
 
 Verification re-simulates the body with the joint motion the mechanism makes and checks, besides the
 periodicity and the power, the motor limits along the re-simulated motion with the exact motor model.
@@ -68,7 +69,8 @@ class MechanismSettings:
     rear_crank: str = "revolving"
     min_motor_jacobian: float = 0.05   # 1 + J_phi >= this
     max_lever_sine: float = 0.98       # |sin theta| <= this (theta within +-78.5 deg)
-    limit_tolerance: float = 0.01      # re-simulated limits may exceed by this fraction between the points
+    limit_margin: float = 0.02         # the OCP holds current, speed and power this fraction below the limits
+                                       # (what the checked points cannot see); re-simulation checks the limits
 
     def __post_init__(self) -> None:
         for name in ("front_crank", "rear_crank"):
@@ -78,6 +80,14 @@ class MechanismSettings:
             raise ValueError(f"min_motor_jacobian={self.min_motor_jacobian} must lie in (0, 1)")
         if not 0 < self.max_lever_sine < 1:
             raise ValueError(f"max_lever_sine={self.max_lever_sine} must lie in (0, 1)")
+        if not 0 <= self.limit_margin < 0.5:
+            raise ValueError(f"limit_margin={self.limit_margin} must lie in [0, 0.5)")
+
+    def limits(self) -> tuple[float, float, float]:
+        """Current [A], output speed [rad/s] and electrical power [W] the OCP holds the motors to."""
+        keep = 1.0 - self.limit_margin
+        return (keep * self.motor.max_current_A, keep * self.motor.max_output_speed_rad_s,
+                keep * self.motor.max_electrical_power_W)
 
 
 ReferenceMotion = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -143,7 +153,7 @@ class MechanismFlightOCP(PeriodicFlightOCP):
         omega = 2.0 * math.pi * self.seed.genes[2]
         lower = np.concatenate([-np.inf * np.ones(N_Q), np.zeros(20)])
         upper = np.inf * np.ones(N_U)
-        upper[E_PLUS] = self.motor.max_electrical_power_W
+        upper[E_PLUS] = self.mechanism.limits()[2]
         if not self.settings.folding:
             lower[N_Q - 2] = upper[N_Q - 2] = 0.0
         scale = np.concatenate([[omega, omega, omega**2 * 0.1], omega**2 * np.ones(6), 5.0 * np.ones(20)])
@@ -232,7 +242,8 @@ class MechanismFlightOCP(PeriodicFlightOCP):
         Q, Qd, Qdd, kin = self._joint_coordinates(x, u)
         reaction, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, morphology)
         loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], u[O_PLUS], u[O_MINUS])
-        motor, mech = self.motor, self.mechanism
+        mech = self.mechanism
+        current, speed, _ = mech.limits()
         weight = float(total_mass(self.config, self.seed.genes[0])) * self.model.gravity
         ranges = self.joint_ranges[:2]
         pieces = [  # (expression, lower, upper, scale)
@@ -240,8 +251,8 @@ class MechanismFlightOCP(PeriodicFlightOCP):
             (u[WRIST_PLUS] - u[WRIST_MINUS] - tau[2:] * Qd[N_BODY + 2:], 0.0, 0.0, 5.0),
             (u[O_PLUS] - u[O_MINUS] - loads["output_power"], 0.0, 0.0, 5.0),
             (u[E_PLUS] - u[E_MINUS] - loads["electrical_power"], 0.0, 0.0, 5.0),
-            (loads["current"], -motor.max_current_A, motor.max_current_A, motor.max_current_A),
-            (kin["ud"], -motor.max_output_speed_rad_s, motor.max_output_speed_rad_s, motor.max_output_speed_rad_s),
+            (loads["current"], -current, current, current),
+            (kin["ud"], -speed, speed, speed),
             (kin["motor_jacobian"], mech.min_motor_jacobian, np.inf, 1.0),
             (kin["lever"], -mech.max_lever_sine, mech.max_lever_sine, 1.0),
             (Q[N_BODY:N_BODY + 2], ranges[:, 0], ranges[:, 1], 1.0),
@@ -268,12 +279,13 @@ class MechanismFlightOCP(PeriodicFlightOCP):
         _, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, P[1:3])
         out_power = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], 0, 0)["output_power"]
         loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], ca.fmax(out_power, 0), ca.fmax(-out_power, 0))
-        motor, mech = self.motor, self.mechanism
+        mech = self.mechanism
+        current, speed, power = mech.limits()
         ranges = self.joint_ranges[:2]
         pieces = [
-            (loads["current"], -motor.max_current_A, motor.max_current_A, motor.max_current_A),
-            (kin["ud"], -motor.max_output_speed_rad_s, motor.max_output_speed_rad_s, motor.max_output_speed_rad_s),
-            (loads["electrical_power"], -np.inf, motor.max_electrical_power_W, motor.max_electrical_power_W),
+            (loads["current"], -current, current, current),
+            (kin["ud"], -speed, speed, speed),
+            (loads["electrical_power"], -np.inf, power, power),
             (kin["motor_jacobian"], mech.min_motor_jacobian, np.inf, 1.0),
             (kin["lever"], -mech.max_lever_sine, mech.max_lever_sine, 1.0),
             (Q[N_BODY:N_BODY + 2], ranges[:, 0], ranges[:, 1], 1.0),
@@ -357,12 +369,12 @@ class MechanismFlightOCP(PeriodicFlightOCP):
 
     def verification_extras(self, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
         margins = self._limit_margins(solution, s, Qd, tau)
-        tol = 1.0 + self.mechanism.limit_tolerance
-        met = (margins["max_current_to_limit"] <= tol and margins["max_speed_to_limit"] <= tol
-               and margins["max_electrical_power_to_limit"] <= tol)
+        met = (margins["max_current_to_limit"] <= 1.0 and margins["max_speed_to_limit"] <= 1.0
+               and margins["max_electrical_power_to_limit"] <= 1.0)
         return {"motor_limits": margins, "motor_limits_met": bool(met), "checks_passed": bool(met),
                 "motor_limits_definition": "exact motor model (operating_point) along the re-simulated motion, "
-                                           f"limits met within {self.mechanism.limit_tolerance:.0%}"}
+                                           "against the motors' limits (the OCP holds them "
+                                           f"{self.mechanism.limit_margin:.0%} lower)"}
 
     def extra_record(self, solution: Any) -> dict[str, Any]:
         tr = solution.dense
