@@ -92,7 +92,7 @@ def test_compiled_interval_functions_solve_the_same_problem(tmp_path, monkeypatc
     assert [p.stat().st_mtime_ns for p in tmp_path.glob("collocation_interval_*.so")] == [stamp]
 
 
-def test_point_assembled_hessian_equals_the_interval_hessian():
+def test_point_assembled_hessian_equals_the_interval_hessian(interval_hessians):
     """The Lagrangian Hessian summed from per-point Hessians equals CasADi's Hessian of the whole interval
     (flight problem, free flight, degree 3) at a perturbed seed point."""
     from robur_opt.models.dynamics import default_flight_model
@@ -101,17 +101,5 @@ def test_point_assembled_hessian_equals_the_interval_hessian():
 
     model = default_flight_model()
     ocp = PeriodicFlightOCP(model, FlightOCPSettings(10.0), Collocation(4, 3, "radau"), default_seed(model, 10.0))
-    problem, _, _ = ocp.build()
-    block = problem.local_blocks[1]
-    f = block.function
-    z, timing, p = f.sx_in(0), f.sx_in(1), f.sx_in(2)
-    c = f(z, timing, p)
-    lam = ca.SX.sym("lam", c.shape[0])
-    direct = ca.Function("direct", [z, timing, p, lam], [ca.triu(ca.hessian(ca.dot(lam, c), ca.vertcat(z, p))[0])])
-    rng = np.random.default_rng(3)
-    w = np.concatenate(problem.w_guess) / np.concatenate(problem.w_scale)
-    args = [w[block.z_indices] * (1 + 0.05 * rng.normal(size=len(block.z_indices))), list(block.timing),
-            w[block.p_indices], rng.normal(size=c.shape[0])]
-    expected = np.array(ca.densify(direct(*args)))
-    np.testing.assert_allclose(np.array(ca.densify(block.hessian(*args))), expected, rtol=1e-10,
-                               atol=1e-10 * np.max(np.abs(expected)))
+    assembled, expected = interval_hessians(ocp.build()[0])
+    np.testing.assert_allclose(assembled, expected, rtol=1e-10, atol=1e-10 * np.max(np.abs(expected)))

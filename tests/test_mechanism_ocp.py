@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -20,25 +19,13 @@ from robur_opt.ocp.seed import default_seed
 MODEL = default_flight_model()
 
 
-def test_assembled_hessian_with_between_point_checks_equals_the_interval_hessian():
+def test_assembled_hessian_with_between_point_checks_equals_the_interval_hessian(interval_hessians):
     """Point Hessians plus the between-point limit checks (mapped through the interpolation) equal CasADi's
     Hessian of the whole interval's Lagrangian."""
     ocp = MechanismFlightOCP(MODEL, FlightOCPSettings(10.0), Collocation(4, 3, "radau"), default_seed(MODEL, 10.0),
                              MechanismSettings(front_crank="oscillating", rear_crank="oscillating"))
-    problem, _, _ = ocp.build()
-    block = problem.local_blocks[1]
-    f = block.function
-    z, timing, p = f.sx_in(0), f.sx_in(1), f.sx_in(2)
-    c = f(z, timing, p)
-    lam = ca.SX.sym("lam", c.shape[0])
-    direct = ca.Function("direct", [z, timing, p, lam], [ca.triu(ca.hessian(ca.dot(lam, c), ca.vertcat(z, p))[0])])
-    rng = np.random.default_rng(3)
-    w = np.concatenate(problem.w_guess) / np.concatenate(problem.w_scale)
-    args = [w[block.z_indices] * (1 + 0.05 * rng.normal(size=len(block.z_indices))), list(block.timing),
-            w[block.p_indices], rng.normal(size=c.shape[0])]
-    expected = np.array(ca.densify(direct(*args)))
-    np.testing.assert_allclose(np.array(ca.densify(block.hessian(*args))), expected, rtol=1e-9,
-                               atol=1e-10 * np.max(np.abs(expected)))
+    assembled, expected = interval_hessians(ocp.build()[0])
+    np.testing.assert_allclose(assembled, expected, rtol=1e-9, atol=1e-10 * np.max(np.abs(expected)))
 
 
 @pytest.fixture(scope="module")
