@@ -311,18 +311,20 @@ class MechanismFlightOCP(PeriodicFlightOCP):
             problem.constrain("phase", X0[N_Q + N_BODY], 0.0, 0.0, scale[N_Q + N_BODY])
 
     # -- what a solution means ---------------------------------------------------------------------
-    def _drive_at(self, solution: Any, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _states_at(self, solution: Any, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """States and their time derivatives at normalised times ``s`` (collocation polynomials)."""
         col = self.transcription
-        x = col.interpolate(solution.start, solution.points, s)
-        xdot = col.interpolate(solution.start, solution.points, s, derivative=1) / solution.period_s
+        return (col.interpolate(solution.start, solution.points, s),
+                col.interpolate(solution.start, solution.points, s, derivative=1) / solution.period_s)
+
+    @staticmethod
+    def _drive_of(x: np.ndarray, xdot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         drive, rates = slice(N_BODY, N_BODY + N_DRIVE), slice(N_Q + N_BODY, N_Q + N_BODY + N_DRIVE)
         return x[:, drive], x[:, rates], xdot[:, rates]
 
     def coordinates(self, solution: Any, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        col = self.transcription
-        x = col.interpolate(solution.start, solution.points, s)
-        xdot = col.interpolate(solution.start, solution.points, s, derivative=1) / solution.period_s
-        c, cd, cdd = self._drive_at(solution, s)
+        x, xdot = self._states_at(solution, s)
+        c, cd, cdd = self._drive_of(x, xdot)
         q, qd, qdd = (np.asarray(v).T for v in self._motion.map(len(s))(c.T, cd.T, cdd.T, np.zeros((2, len(s))))[:3])
         wrist, wrist_rate = slice(N_BODY + N_DRIVE, N_Q), slice(N_Q + N_BODY + N_DRIVE, 2 * N_Q)
         Q = np.hstack([x[:, :N_BODY], q, x[:, wrist]])
@@ -333,7 +335,7 @@ class MechanismFlightOCP(PeriodicFlightOCP):
     def motors(self, solution: Any, s: np.ndarray, tau: np.ndarray) -> dict[str, np.ndarray]:
         """Motor angles, speeds, accelerations, output torques, currents (driving reflection, as in the OCP)
         and electrical powers at normalised times ``s`` for one-wing joint torques ``tau`` (n x 4)."""
-        c, cd, cdd = self._drive_at(solution, s)
+        c, cd, cdd = self._drive_of(*self._states_at(solution, s))
         out = self._motion.map(len(s))(c.T, cd.T, cdd.T, tau[:, :2].T)
         names = ("u", "ud", "udd", "tau_u", "current", "electrical_power", "motor_jacobian", "lever")
         values = dict(zip(names, (np.asarray(v).T for v in out[3:])))
