@@ -19,8 +19,8 @@ from robur_opt.ocp.mechanism_flight import MechanismSettings
 from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
 from robur_opt.ocp.run import seed_record, solve_wingbeat, warm_start_from
-from robur_opt.ocp.solution import write_solution
 from robur_opt.ocp.seed import default_seed, seed_from_archive
+from robur_opt.ocp.solution import write_solution
 from robur_opt.ocp.solver import IpoptSettings
 
 

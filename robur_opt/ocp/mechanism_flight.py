@@ -342,7 +342,7 @@ class MechanismFlightOCP(PeriodicFlightOCP):
         values["c"] = c
         return values
 
-    def instantaneous_power(self, solution: Any, s: np.ndarray, Qd: np.ndarray, Qdd: np.ndarray, tau: np.ndarray,
+    def instantaneous_power(self, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray,
                             tau_aero: np.ndarray) -> np.ndarray:
         electrical = self.motors(solution, s, tau)["electrical_power"]
         wrist = 2.0 * np.sum(np.abs(tau[:, 2:] * Qd[:, N_BODY + 2:]), axis=1)

@@ -216,7 +216,7 @@ class PeriodicFlightOCP:
         Qdd = np.column_stack([np.zeros((n, 3)), xdot[:, N_JOINTS:]])
         return Q, Qd, Qdd
 
-    def instantaneous_power(self, solution: Any, s: np.ndarray, Qd: np.ndarray, Qdd: np.ndarray, tau: np.ndarray,
+    def instantaneous_power(self, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray,
                             tau_aero: np.ndarray) -> np.ndarray:
         """The objective's power [W] at normalised times ``s`` for motion rates ``Qd`` (n x 7) and one-wing
         joint torques ``tau`` (n x 4): here ``2 sum_j |tau_j qdot_j|``."""

@@ -85,11 +85,10 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
     Qs, Qds, Qdds = zip(*(joints(t) for t in t_eval))
     Q = np.column_stack([y[:, :3], np.array(Qs)])
     Qd = np.column_stack([y[:, 3:6], np.array(Qds)])
-    Qdd = np.column_stack([np.zeros((len(t_eval), N_BODY)), np.array(Qdds)])
-    _, tau, tau_aero, _, _ = (np.asarray(v) for v in model.dynamics.map(len(t_eval))(Q.T, Qd.T, Qdd[:, N_BODY:].T,
+    _, tau, tau_aero, _, _ = (np.asarray(v) for v in model.dynamics.map(len(t_eval))(Q.T, Qd.T, np.array(Qdds).T,
                                                                                         morphology))
     s_eval = (t_eval / period) % 1.0
-    instantaneous = solution.ocp.instantaneous_power(solution, s_eval, Qd, Qdd, tau.T, tau_aero.T)
+    instantaneous = solution.ocp.instantaneous_power(solution, s_eval, Qd, tau.T, tau_aero.T)
     power = np.trapezoid(instantaneous, t_eval) / (periods * period)
     extra = solution.ocp.verification_extras(solution, s_eval, Qd, tau.T)
     record = extra | _record("max over periods of |state(kT) - state(0)| (pitch rad, z m, velocities m/s and rad/s) and of "
