@@ -1,7 +1,10 @@
 """Build time, IPOPT iterations and solve time of the periodic OCP at 10 m/s, cold from a seed and
-warm-started from its own solution, for several N; and the time of a continuation sweep over speed.
+warm-started from its own solution, for several N; the mechanism-in-the-loop problem; and the time of a
+continuation sweep over speed.  Each in CasADi's virtual machine and compiled (the first compiled build of
+a problem kind includes gcc when the cache misses: about 50 s for free joints, 11 minutes for the mechanism).
 
-    python benchmarks/ocp_speed.py [--N 25 50 100] [--seed-from EVOLVE_DIR] [--sweep-speeds 6 8 10 12 16 20]
+    python benchmarks/ocp_speed.py [--N 25 50 100] [--mechanism-N 12] [--compile never always]
+                                   [--seed-from EVOLVE_DIR] [--sweep-speeds 6 8 10 12 16 20]
 """
 
 from __future__ import annotations
@@ -13,7 +16,9 @@ from pathlib import Path
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings
-from robur_opt.ocp.run import solve_wingbeat
+from robur_opt.ocp.mechanism_flight import MechanismFlightOCP, MechanismSettings
+from robur_opt.ocp.mechanism_run import seed_from_solution
+from robur_opt.ocp.run import solve_ocp, solve_wingbeat
 from robur_opt.ocp.seed import default_seed, seed_from_archive
 from robur_opt.ocp.solver import IpoptSettings
 
@@ -23,6 +28,8 @@ def main() -> None:
     parser.add_argument("--N", type=int, nargs="+", default=[25, 50, 100])
     parser.add_argument("--seed-from", type=Path, default=None)
     parser.add_argument("--sweep-speeds", type=float, nargs="*", default=[6, 8, 10, 12, 16, 20])
+    parser.add_argument("--mechanism-N", type=int, nargs="*", default=[12],
+                        help="also time the mechanism-in-the-loop problem (oscillating cranks) at these N")
     parser.add_argument("--compile", nargs="+", choices=("never", "cached", "always"), default=["never", "always"],
                         help="how the interval functions run; the first 'always' build includes the compilation "
                              "when the cache misses")
@@ -45,6 +52,18 @@ def main() -> None:
                 print(f"{compile_policy:>9s} {n:4d} {label:>6s} {r['status']:>22s} {r['iterations']:5d} "
                       f"{r['build_time_s']:10.1f} {r['solve_time_s']:10.1f} {per:8.1f} "
                       f"{r['specific_power_W_per_kg']:8.3f} {str(r['verification']['passed']):>9s}", flush=True)
+    for n in args.mechanism_N:
+        free, _ = solve_wingbeat(model, FlightOCPSettings(10.0), Collocation(n, 3, "radau"), seed, IpoptSettings())
+        for compile_policy in args.compile:
+            ocp = MechanismFlightOCP(model, FlightOCPSettings(10.0), Collocation(n, 3, "radau"),
+                                     seed_from_solution(free), MechanismSettings(front_crank="oscillating",
+                                                                                 rear_crank="oscillating"),
+                                     free.coordinates)
+            _, r = solve_ocp(ocp, IpoptSettings(compile=compile_policy))
+            per = 1000 * r["solve_time_s"] / max(r["iterations"], 1)
+            print(f"mechanism {compile_policy:>9s} {n:4d} {r['status']:>22s} {r['iterations']:5d} "
+                  f"{r['build_time_s']:10.1f} {r['solve_time_s']:10.1f} {per:8.1f} "
+                  f"{r['specific_power_W_per_kg']:8.3f} {str(r['verification']['passed']):>9s}", flush=True)
     if args.sweep_speeds:
         start = time.perf_counter()
         warm = None
