@@ -92,14 +92,19 @@ def test_compiled_interval_functions_solve_the_same_problem(tmp_path, monkeypatc
     assert [p.stat().st_mtime_ns for p in tmp_path.glob("collocation_interval_*.so")] == [stamp]
 
 
-def test_point_assembled_hessian_equals_the_interval_hessian(interval_hessians):
-    """The Lagrangian Hessian summed from per-point Hessians equals CasADi's Hessian of the whole interval
-    (flight problem, free flight, degree 3) at a perturbed seed point."""
+@pytest.mark.parametrize("mode", ["free_flight", "wind_tunnel", "sinusoid"])
+def test_point_assembled_derivatives_equal_the_interval_derivatives(interval_derivatives, mode):
+    """The Lagrangian Hessian and the Jacobian assembled from per-point derivatives equal CasADi's Hessian and
+    Jacobian of the whole interval (flight problem in each mode) at a perturbed seed point."""
     from robur_opt.models.dynamics import default_flight_model
     from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
     from robur_opt.ocp.seed import default_seed
 
     model = default_flight_model()
-    ocp = PeriodicFlightOCP(model, FlightOCPSettings(10.0), Collocation(4, 3, "radau"), default_seed(model, 10.0))
-    assembled, expected = interval_hessians(ocp.build()[0])
-    np.testing.assert_allclose(assembled, expected, rtol=1e-10, atol=1e-10 * np.max(np.abs(expected)))
+    settings = FlightOCPSettings(10.0, wind_tunnel=mode == "wind_tunnel", sinusoidal_joints=mode == "sinusoid")
+    transcription = Collocation(4, 2, "legendre") if mode == "wind_tunnel" else Collocation(4, 3, "radau")
+    ocp = PeriodicFlightOCP(model, settings, transcription, default_seed(model, 10.0))
+    values = interval_derivatives(ocp.build()[0])
+    for name in ("hessian", "jacobian"):
+        expected = values[f"direct_{name}"]
+        np.testing.assert_allclose(values[name], expected, rtol=1e-10, atol=1e-10 * np.max(np.abs(expected)))

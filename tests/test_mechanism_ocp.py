@@ -19,13 +19,15 @@ from robur_opt.ocp.seed import default_seed
 MODEL = default_flight_model()
 
 
-def test_assembled_hessian_with_between_point_checks_equals_the_interval_hessian(interval_hessians):
-    """Point Hessians plus the between-point limit checks (mapped through the interpolation) equal CasADi's
-    Hessian of the whole interval's Lagrangian."""
+def test_assembled_derivatives_with_between_point_checks_equal_the_interval_derivatives(interval_derivatives):
+    """Point Hessians and Jacobians plus the between-point limit checks (mapped through the interpolation)
+    equal CasADi's Hessian of the whole interval's Lagrangian and its Jacobian."""
     ocp = MechanismFlightOCP(MODEL, FlightOCPSettings(10.0), Collocation(4, 3, "radau"), default_seed(MODEL, 10.0),
                              MechanismSettings(front_crank="oscillating", rear_crank="oscillating"))
-    assembled, expected = interval_hessians(ocp.build()[0])
-    np.testing.assert_allclose(assembled, expected, rtol=1e-9, atol=1e-10 * np.max(np.abs(expected)))
+    values = interval_derivatives(ocp.build()[0])
+    for name in ("hessian", "jacobian"):
+        expected = values[f"direct_{name}"]
+        np.testing.assert_allclose(values[name], expected, rtol=1e-9, atol=1e-10 * np.max(np.abs(expected)))
 
 
 @pytest.fixture(scope="module")

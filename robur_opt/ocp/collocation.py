@@ -32,7 +32,7 @@ INTERVAL_COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_OCP_CFLAGS", "-O1").spl
 point-assembled Hessian (4 MB of C) compiles in 31 s and runs 4x faster than in CasADi's virtual machine,
 the Jacobian in 23 s and 5x; the Hessian derived of the whole interval (15 MB) took 175 s at -O1 and
 6.5 minutes at -O2, and -O0 ran only 1.5x faster than the virtual machine."""
-INTERVAL_DERIVATIVES_VERSION = "point-hessian-1"
+INTERVAL_DERIVATIVES_VERSION = "point-jacobian-hessian-2"
 """Part of the cache key of compiled interval functions: change it when the way the Jacobian or Hessian is
 built from the interval Function changes."""
 
@@ -149,6 +149,7 @@ class LocalBlock:
                                  # Function (and its compiled library) serves every N
     hessian: ca.Function | None = None  # (z, timing, p, lam) -> upper triangle of the Lagrangian's Hessian
                                         # in (z, p); derived from ``function`` when None
+    jacobian: ca.Function | None = None  # (z, timing, p) -> Jacobian in (z, p); derived when None
 
 
 @dataclass
@@ -257,7 +258,7 @@ class TranscribedProblem:
         c = f(z, timing, p)
         zp = ca.vertcat(z, p)
         lam = ca.SX.sym("lam", c.shape[0])
-        interval_jac = ca.Function(f"{f.name()}_jac", [z, timing, p], [ca.jacobian(c, zp)])
+        interval_jac = blocks[0].jacobian or ca.Function(f"{f.name()}_jac", [z, timing, p], [ca.jacobian(c, zp)])
         interval_hess = blocks[0].hessian or ca.Function(f"{f.name()}_hess", [z, timing, p, lam],
                                                          [ca.triu(ca.hessian(ca.dot(lam, c), zp)[0])])
         interval, interval_jac, interval_hess = compiled_interval_functions(f, interval_jac, interval_hess, compile)
@@ -404,12 +405,78 @@ def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, sta
     return ca.Function("collocation_interval_hess", [z, timing, p, lam], [hessian])
 
 
+def interval_constraint_jacobian(model: PointModel, collocation: Collocation, state_scale: np.ndarray,
+                                 point_scale: np.ndarray, p_scale: np.ndarray, integral_scale: np.ndarray,
+                                 n_z: int, linear_jacobian: ca.Function) -> ca.Function:
+    """The interval equations' Jacobian assembled like the Hessian (see :func:`interval_lagrangian_hessian`):
+    the linear part (``linear_jacobian``, a function of the interval's width only) plus, at each collocation
+    point, the Jacobian of its model terms in ``(x_r, u_r, P)`` and, at each check point, the check's
+    Jacobian mapped through the interpolation.  Checked equal to CasADi's Jacobian of the whole interval."""
+    nx, nu, n_path, n_int, d = model.nx, model.nu, model.n_path, model.n_integrands, collocation.degree
+    n_p, n_check = len(p_scale), model.n_check
+    _, _, W = collocation.coefficients
+    xs, us, ps = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", n_p)
+    sigma, weight = ca.SX.sym("sigma"), ca.SX.sym("weight")
+    P = ps * ca.DM(p_scale)
+    rate, path, integrand = model.function(xs * ca.DM(state_scale), us * ca.DM(point_scale), P[0] * sigma, P)
+    terms = ca.vertcat(-P[0] * rate / ca.DM(state_scale), path / ca.DM(model.path_scale) if n_path else ca.SX(0, 1),
+                       -weight * integrand / ca.DM(integral_scale))
+    point_jacobian = ca.Function("collocation_point_jac", [xs, us, ps, sigma, weight],
+                                 [ca.cse(ca.jacobian(terms, ca.vertcat(xs, us, ps)))])
+    m, n_zp, n_y, n_terms = linear_jacobian.size1_out(0), n_z + n_p, nx + nu + n_p, terms.shape[0]
+    z, timing, p = ca.MX.sym("z", n_z), ca.MX.sym("timing", 2), ca.MX.sym("p", n_p)
+    jacobian = linear_jacobian(timing)
+    for r in range(d):
+        x_index = nx + r * nx + np.arange(nx)
+        u_index = nx + d * nx + r * nu + np.arange(nu)
+        columns = ca.DM.triplet(list(range(n_y)), list(np.concatenate([x_index, u_index, n_z + np.arange(n_p)])),
+                                ca.DM.ones(n_y), n_y, n_zp)
+        rows = np.concatenate([r * nx + np.arange(nx), d * nx + r * n_path + np.arange(n_path),
+                               d * (nx + n_path) + np.arange(n_int)])
+        placement = ca.DM.triplet(list(rows), list(range(n_terms)), ca.DM.ones(n_terms), m, n_terms)
+        J_r = point_jacobian(z[list(x_index)], z[list(u_index)], p, timing[0] + collocation.tau[r] * timing[1],
+                             W[r] * timing[1])
+        jacobian = jacobian + ca.mtimes([placement, J_r, columns])
+    if n_check:
+        ds, check_sigma = ca.SX.sym("dxds", nx), ca.SX.sym("sigma")
+        values = model.check(xs * ca.DM(state_scale), ds * ca.DM(state_scale), P[0] * check_sigma, P) \
+            / ca.DM(model.check_scale)
+        check_jacobian = ca.Function("collocation_check_jac", [xs, ds, ps, check_sigma],
+                                     [ca.cse(ca.jacobian(values, ca.vertcat(xs, ds, ps)))])
+        first = m - (d + 1) * n_check
+        for e, (mid, M, x_mid, d_mid) in enumerate(_check_maps(collocation, nx, n_z, n_p, z, timing, p)):
+            placement = ca.DM.triplet(list(first + e * n_check + np.arange(n_check)), list(range(n_check)),
+                                      ca.DM.ones(n_check), m, n_check)
+            J_e = check_jacobian(x_mid, d_mid, p, timing[0] + mid * timing[1])
+            jacobian = jacobian + ca.mtimes([placement, J_e, M])
+    return ca.Function("collocation_interval_jac", [z, timing, p], [jacobian])
+
+
+def _check_maps(collocation: Collocation, nx: int, n_z: int, n_p: int, z: ca.MX, timing: ca.MX, p: ca.MX
+                ) -> list[tuple[float, ca.MX, ca.MX, ca.MX]]:
+    """Per check point: its local time, the linear map ``M`` from ``(z, p)`` to ``(x, dx/ds, p)`` there, and
+    the interpolated state and slope."""
+    d = collocation.degree
+    n_zp = n_z + n_p
+    rows = np.repeat(np.arange(nx), d + 1)   # node j's component i lies at z[j nx + i] (x0, then Xc)
+    cols = (np.arange(d + 1)[None, :] * nx + np.arange(nx)[:, None]).ravel()
+    p_map = ca.DM.triplet(list(range(n_p)), list(n_z + np.arange(n_p)), ca.DM.ones(n_p), n_p, n_zp)
+    maps = []
+    for mid, basis, slopes in collocation.check_point_basis():
+        value_map = ca.DM.triplet(list(rows), list(cols), ca.DM(np.tile(basis, nx)), nx, n_zp)
+        slope_map = ca.DM.triplet(list(rows), list(cols), ca.DM(np.tile(slopes, nx)), nx, n_zp)
+        zp = ca.vertcat(z, p)
+        maps.append((mid, ca.vertcat(value_map, slope_map / timing[1], p_map), ca.mtimes(value_map, zp),
+                     ca.mtimes(slope_map, zp) / timing[1]))
+    return maps
+
+
 def _check_hessian(model: PointModel, collocation: Collocation, state_scale: np.ndarray, p_scale: np.ndarray,
                    z: ca.MX, timing: ca.MX, p: ca.MX, lam: ca.MX, first: int) -> ca.MX:
     """Hessian (upper triangle, in (z, p)) of the between-point checks' Lagrangian: each check is a function
     of the interpolated state ``x = sum_j L_j X_j``, its slope ``sum_j L_j' X_j / h`` and the parameters,
     all linear in the interval's start and collocation states, so its Hessian is ``M^T H_y M``."""
-    nx, d, n_check, n_p = model.nx, collocation.degree, model.n_check, len(p_scale)
+    nx, n_check, n_p = model.nx, model.n_check, len(p_scale)
     xs, ds, ps, sigma = ca.SX.sym("x", nx), ca.SX.sym("dxds", nx), ca.SX.sym("p", n_p), ca.SX.sym("sigma")
     mu = ca.SX.sym("mu", n_check)
     P = ps * ca.DM(p_scale)
@@ -419,15 +486,7 @@ def _check_hessian(model: PointModel, collocation: Collocation, state_scale: np.
                                 [ca.cse(ca.hessian(ca.dot(mu, values), y)[0])])
     n_zp = z.shape[0] + n_p
     total = ca.MX(n_zp, n_zp)
-    for e, (mid, basis, slopes) in enumerate(collocation.check_point_basis()):
-        rows = np.repeat(np.arange(nx), d + 1)   # node j's component i lies at z[j nx + i] (x0, then Xc)
-        cols = (np.arange(d + 1)[None, :] * nx + np.arange(nx)[:, None]).ravel()
-        value_map = ca.DM.triplet(list(rows), list(cols), ca.DM(np.tile(basis, nx)), nx, n_zp)
-        slope_map = ca.DM.triplet(list(rows), list(cols), ca.DM(np.tile(slopes, nx)), nx, n_zp)
-        p_map = ca.DM.triplet(list(range(n_p)), list(z.shape[0] + np.arange(n_p)), ca.DM.ones(n_p), n_p, n_zp)
-        M = ca.vertcat(value_map, slope_map / timing[1], p_map)
-        x_mid = ca.mtimes(value_map, ca.vertcat(z, p))
-        d_mid = ca.mtimes(slope_map, ca.vertcat(z, p)) / timing[1]
+    for e, (mid, M, x_mid, d_mid) in enumerate(_check_maps(collocation, nx, z.shape[0], n_p, z, timing, p)):
         H_y = check_hessian(x_mid, d_mid, p, timing[0] + mid * timing[1], lam[first + e * n_check:first + (e + 1) * n_check])
         total = total + ca.triu(ca.mtimes([M.T, H_y, M]))
     return total
@@ -492,29 +551,38 @@ def transcribe(
     uc = suc * ca.repmat(ca.DM(point_info["scale"]), 1, d)
     P = sp * ca.DM(p_scale)
     period = P[0]
-    residuals, paths, integral = [], [], 0
-    for r in range(d):
-        slope = C[0, r] * x0
-        for j in range(d):
-            slope = slope + C[j + 1, r] * xc[:, j]
-        rate, path, integrand = model.function(xc[:, r], uc[:, r], period * (s0 + collocation.tau[r] * h), P)
-        residuals.append((slope / h - period * rate) / ca.DM(state_info["scale"]))
-        if model.n_path:
-            paths.append(path / ca.DM(model.path_scale))
-        integral = integral + W[r] * h * integrand
     held = np.asarray(constant_per_interval if constant_per_interval is not None else [], dtype=int)
-    holds = [suc[held, r] - suc[held, 0] for r in range(1, d)] if held.size else []
-    checks = []
-    if model.n_check:
-        nodes = [x0] + [xc[:, j] for j in range(d)]
-        for mid, values, slopes in collocation.check_point_basis():
-            x_mid = sum(values[j] * nodes[j] for j in range(d + 1))
-            dxds_mid = sum(slopes[j] * nodes[j] for j in range(d + 1)) / h
-            checks.append(model.check(x_mid, dxds_mid, period * (s0 + mid * h), P) / ca.DM(model.check_scale))
-    local = ca.vertcat(*residuals, *paths, (sI * ca.DM(integral_scale) - integral) / ca.DM(integral_scale), *holds,
-                       *checks)
+
+    def equations(with_model: bool) -> ca.SX:
+        """The interval's equations; without the model terms, what is left is linear in (z, p)."""
+        residuals, paths, integral, checks = [], [], 0, []
+        for r in range(d):
+            slope = C[0, r] * x0
+            for j in range(d):
+                slope = slope + C[j + 1, r] * xc[:, j]
+            rate, path, integrand = (model.function(xc[:, r], uc[:, r], period * (s0 + collocation.tau[r] * h), P)
+                                     if with_model else (0, ca.SX.zeros(model.n_path), 0))
+            residuals.append((slope / h - period * rate) / ca.DM(state_info["scale"]))
+            if model.n_path:
+                paths.append(path / ca.DM(model.path_scale))
+            integral = integral + W[r] * h * integrand
+        holds = [suc[held, r] - suc[held, 0] for r in range(1, d)] if held.size else []
+        if model.n_check:
+            nodes = [x0] + [xc[:, j] for j in range(d)]
+            for mid, values, slopes in collocation.check_point_basis():
+                x_mid = sum(values[j] * nodes[j] for j in range(d + 1))
+                dxds_mid = sum(slopes[j] * nodes[j] for j in range(d + 1)) / h
+                checks.append(model.check(x_mid, dxds_mid, period * (s0 + mid * h), P) / ca.DM(model.check_scale)
+                              if with_model else ca.SX.zeros(model.n_check))
+        return ca.vertcat(*residuals, *paths, (sI * ca.DM(integral_scale) - integral) / ca.DM(integral_scale),
+                          *holds, *checks)
+
+    local = equations(with_model=True)
     z = ca.vertcat(sx0, ca.vec(sxc), ca.vec(suc), sI)
     function = ca.Function("collocation_interval", [z, timing, sp], [ca.cse(local)])
+    linear_jacobian = ca.Function("collocation_linear_jac", [timing], [ca.jacobian(equations(False), ca.vertcat(z, sp))])
+    jacobian = interval_constraint_jacobian(model, collocation, state_info["scale"], point_info["scale"], p_scale,
+                                            integral_scale, z.shape[0], linear_jacobian)
     hessian = interval_lagrangian_hessian(model, collocation, state_info["scale"], point_info["scale"], p_scale,
                                           integral_scale, z.shape[0], local.shape[0])
     p_indices = np.concatenate([problem.indices(name) for name in params])
@@ -535,7 +603,7 @@ def transcribe(
                                 np.ones(n_hold), check_bounds[2]])
         groups = [("collocation", n_res), ("path", n_path), ("interval integrals", n_int),
                   ("piecewise-constant controls", n_hold), ("path between collocation points", n_check)]
-        problem.add_local(LocalBlock(function, z_indices, p_indices, (float(starts[k]), 1.0 / N), hessian),
+        problem.add_local(LocalBlock(function, z_indices, p_indices, (float(starts[k]), 1.0 / N), hessian, jacobian),
                           lower, upper, scale,
                           [g for g in groups if g[1]])
     x_end = []
