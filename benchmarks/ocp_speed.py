@@ -1,7 +1,7 @@
 """Build time, IPOPT iterations and solve time of the periodic OCP at 10 m/s, cold from a seed and
 warm-started from its own solution, for several N; the mechanism-in-the-loop problem; and the time of a
 continuation sweep over speed.  Each in CasADi's virtual machine and compiled (the first compiled build of
-a problem kind includes gcc when the cache misses: about 50 s for free joints, 11 minutes for the mechanism).
+a problem kind includes gcc when the cache misses: about 40 s for free joints, minutes for the mechanism).
 
     python benchmarks/ocp_speed.py [--N 25 50 100] [--mechanism-N 12] [--compile never always]
                                    [--seed-from EVOLVE_DIR] [--sweep-speeds 6 8 10 12 16 20]

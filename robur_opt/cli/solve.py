@@ -44,8 +44,8 @@ def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--verbose", action="store_true", help="print IPOPT's iterations")
     parser.add_argument("--compile", choices=COMPILE_POLICIES, default="cached",
                         help="interval functions as compiled C: never | cached (if in the cache, default) | always "
-                             "(compile on a miss, once per problem kind: about a minute for free joints, 11 minutes "
-                             "and 5 GB for --mechanism)")
+                             "(compile on a miss, once per problem kind: about 40 s for free joints, several minutes "
+                             "and GBs of memory for --mechanism)")
 
 
 def make_settings(args: argparse.Namespace, speed: float, folding: bool) -> tuple[FlightOCPSettings, Collocation, IpoptSettings]:
