@@ -359,6 +359,30 @@ def compiled_interval_functions(interval: ca.Function, jacobian: ca.Function, he
     return compiled_group(interval.name(), [interval, jacobian, hessian], key, policy, INTERVAL_COMPILE_FLAGS)
 
 
+def _point_terms(model: PointModel, state_scale: np.ndarray, point_scale: np.ndarray, p_scale: np.ndarray,
+                 integral_scale: np.ndarray) -> tuple[tuple[ca.SX, ...], ca.SX]:
+    """The nonlinear terms one collocation point puts into its interval's equations, on scaled symbols
+    ``(x, u, p, sigma, weight)`` (``sigma`` its normalised time, ``weight`` = ``W_r h``): ``-T f / scale``
+    (collocation residual), ``path / scale`` and ``-weight g / scale`` (lifted integral), in that order."""
+    xs, us, ps = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu), ca.SX.sym("p", len(p_scale))
+    sigma, weight = ca.SX.sym("sigma"), ca.SX.sym("weight")
+    P = ps * ca.DM(p_scale)
+    rate, path, integrand = model.function(xs * ca.DM(state_scale), us * ca.DM(point_scale), P[0] * sigma, P)
+    terms = ca.vertcat(-P[0] * rate / ca.DM(state_scale),
+                       path / ca.DM(model.path_scale) if model.n_path else ca.SX(0, 1),
+                       -weight * integrand / ca.DM(integral_scale))
+    return (xs, us, ps, sigma, weight), terms
+
+
+def _check_terms(model: PointModel, state_scale: np.ndarray, p_scale: np.ndarray) -> tuple[tuple[ca.SX, ...], ca.SX]:
+    """A check point's scaled values on scaled symbols ``(x, dx/ds, p, sigma)``."""
+    xs, ds, ps, sigma = ca.SX.sym("x", model.nx), ca.SX.sym("dxds", model.nx), ca.SX.sym("p", len(p_scale)), \
+        ca.SX.sym("sigma")
+    P = ps * ca.DM(p_scale)
+    values = model.check(xs * ca.DM(state_scale), ds * ca.DM(state_scale), P[0] * sigma, P) / ca.DM(model.check_scale)
+    return (xs, ds, ps, sigma), values
+
+
 def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, state_scale: np.ndarray,
                                 point_scale: np.ndarray, p_scale: np.ndarray, integral_scale: np.ndarray,
                                 n_z: int, n_constraints: int) -> ca.Function:
@@ -375,17 +399,11 @@ def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, sta
     nx, nu, n_path, n_int, d = model.nx, model.nu, model.n_path, model.n_integrands, collocation.degree
     n_p = len(p_scale)
     _, _, W = collocation.coefficients
-    xs, us, ps = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", n_p)
-    sigma, weight = ca.SX.sym("sigma"), ca.SX.sym("weight")   # the point's normalised time, W_r h
+    (xs, us, ps, sigma, weight), terms = _point_terms(model, state_scale, point_scale, p_scale, integral_scale)
     mu_rate, mu_path, mu_integral = ca.SX.sym("mu_rate", nx), ca.SX.sym("mu_path", n_path), ca.SX.sym("mu_I", n_int)
-    P = ps * ca.DM(p_scale)
-    rate, path, integrand = model.function(xs * ca.DM(state_scale), us * ca.DM(point_scale), P[0] * sigma, P)
-    lagrangian = -P[0] * ca.dot(mu_rate, rate / ca.DM(state_scale)) - weight * ca.dot(mu_integral, integrand / ca.DM(integral_scale))
-    if n_path:
-        lagrangian += ca.dot(mu_path, path / ca.DM(model.path_scale))
-    y = ca.vertcat(xs, us, ps)
+    lagrangian = ca.dot(ca.vertcat(mu_rate, mu_path, mu_integral), terms)
     point_hessian = ca.Function("collocation_point_hess", [xs, us, ps, sigma, weight, mu_rate, mu_path, mu_integral],
-                                [ca.cse(ca.triu(ca.hessian(lagrangian, y)[0]))])
+                                [ca.cse(ca.triu(ca.hessian(lagrangian, ca.vertcat(xs, us, ps))[0]))])
     z, timing, p, lam = ca.MX.sym("z", n_z), ca.MX.sym("timing", 2), ca.MX.sym("p", n_p), ca.MX.sym("lam", n_constraints)
     n_zp, n_y = n_z + n_p, nx + nu + n_p
     hessian = ca.MX(n_zp, n_zp)
@@ -415,12 +433,7 @@ def interval_constraint_jacobian(model: PointModel, collocation: Collocation, st
     nx, nu, n_path, n_int, d = model.nx, model.nu, model.n_path, model.n_integrands, collocation.degree
     n_p, n_check = len(p_scale), model.n_check
     _, _, W = collocation.coefficients
-    xs, us, ps = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", n_p)
-    sigma, weight = ca.SX.sym("sigma"), ca.SX.sym("weight")
-    P = ps * ca.DM(p_scale)
-    rate, path, integrand = model.function(xs * ca.DM(state_scale), us * ca.DM(point_scale), P[0] * sigma, P)
-    terms = ca.vertcat(-P[0] * rate / ca.DM(state_scale), path / ca.DM(model.path_scale) if n_path else ca.SX(0, 1),
-                       -weight * integrand / ca.DM(integral_scale))
+    (xs, us, ps, sigma, weight), terms = _point_terms(model, state_scale, point_scale, p_scale, integral_scale)
     point_jacobian = ca.Function("collocation_point_jac", [xs, us, ps, sigma, weight],
                                  [ca.cse(ca.jacobian(terms, ca.vertcat(xs, us, ps)))])
     m, n_zp, n_y, n_terms = linear_jacobian.size1_out(0), n_z + n_p, nx + nu + n_p, terms.shape[0]
@@ -438,11 +451,9 @@ def interval_constraint_jacobian(model: PointModel, collocation: Collocation, st
                              W[r] * timing[1])
         jacobian = jacobian + ca.mtimes([placement, J_r, columns])
     if n_check:
-        ds, check_sigma = ca.SX.sym("dxds", nx), ca.SX.sym("sigma")
-        values = model.check(xs * ca.DM(state_scale), ds * ca.DM(state_scale), P[0] * check_sigma, P) \
-            / ca.DM(model.check_scale)
-        check_jacobian = ca.Function("collocation_check_jac", [xs, ds, ps, check_sigma],
-                                     [ca.cse(ca.jacobian(values, ca.vertcat(xs, ds, ps)))])
+        (cx, cds, cps, check_sigma), values = _check_terms(model, state_scale, p_scale)
+        check_jacobian = ca.Function("collocation_check_jac", [cx, cds, cps, check_sigma],
+                                     [ca.cse(ca.jacobian(values, ca.vertcat(cx, cds, cps)))])
         first = m - (d + 1) * n_check
         for e, (mid, M, x_mid, d_mid) in enumerate(_check_maps(collocation, nx, n_z, n_p, z, timing, p)):
             placement = ca.DM.triplet(list(first + e * n_check + np.arange(n_check)), list(range(n_check)),
@@ -477,10 +488,8 @@ def _check_hessian(model: PointModel, collocation: Collocation, state_scale: np.
     of the interpolated state ``x = sum_j L_j X_j``, its slope ``sum_j L_j' X_j / h`` and the parameters,
     all linear in the interval's start and collocation states, so its Hessian is ``M^T H_y M``."""
     nx, n_check, n_p = model.nx, model.n_check, len(p_scale)
-    xs, ds, ps, sigma = ca.SX.sym("x", nx), ca.SX.sym("dxds", nx), ca.SX.sym("p", n_p), ca.SX.sym("sigma")
+    (xs, ds, ps, sigma), values = _check_terms(model, state_scale, p_scale)
     mu = ca.SX.sym("mu", n_check)
-    P = ps * ca.DM(p_scale)
-    values = model.check(xs * ca.DM(state_scale), ds * ca.DM(state_scale), P[0] * sigma, P) / ca.DM(model.check_scale)
     y = ca.vertcat(xs, ds, ps)
     check_hessian = ca.Function("collocation_check_hess", [xs, ds, ps, sigma, mu],
                                 [ca.cse(ca.hessian(ca.dot(mu, values), y)[0])])

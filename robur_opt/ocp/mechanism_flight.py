@@ -36,7 +36,7 @@ from typing import Any, Callable
 import casadi as ca
 import numpy as np
 
-from robur_opt.models.dynamics import N_BODY, N_COORDINATES, FlightModel
+from robur_opt.models.dynamics import N_BODY, FlightModel
 from robur_opt.models.drive_model import DRIVE_COORDINATES, MOTOR_LABELS, drive_kinematics, motor_loads
 from robur_opt.models.linkage import LinkageConfigurationError
 from robur_opt.models.linkage_trajectory import crank_trajectory
@@ -115,9 +115,7 @@ class MechanismFlightOCP(PeriodicFlightOCP):
         c, cd, cdd = (ca.SX.sym(n, N_DRIVE) for n in ("c", "cd", "cdd"))
         tau = ca.SX.sym("tau", 2)
         kin = drive_kinematics(self.drive, c, cd, cdd)
-        # numeric use: the output-power split taken complementary (what the optimum makes it)
-        out_power = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], 0, 0)["output_power"]
-        loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], ca.fmax(out_power, 0), ca.fmax(-out_power, 0))
+        loads = self._complementary_loads(kin, tau)
         self._motion = ca.Function("drive_motion", [c, cd, cdd, tau],
                                    [kin["q"], kin["qd"], kin["qdd"], kin["u"], kin["ud"], kin["udd"], loads["tau_u"],
                                     loads["current"], loads["electrical_power"], kin["motor_jacobian"], kin["lever"]],
@@ -257,10 +255,7 @@ class MechanismFlightOCP(PeriodicFlightOCP):
             (kin["lever"], -mech.max_lever_sine, mech.max_lever_sine, 1.0),
             (Q[N_BODY:N_BODY + 2], ranges[:, 0], ranges[:, 1], 1.0),
         ]
-        path = ca.vertcat(*[p[0] for p in pieces])
-        bounds = [np.broadcast_to(np.asarray(p[i], float), (p[0].shape[0],)) for i in (1, 2, 3) for p in pieces]
-        k = len(pieces)
-        lower, upper, scale = (np.concatenate(bounds[i * k:(i + 1) * k]) for i in range(3))
+        path, lower, upper, scale = _stack(pieces)
         integrands = ca.vertcat(ca.sum1(u[E_PLUS]) + 2.0 * ca.sum1(u[WRIST_PLUS] + u[WRIST_MINUS]),
                                 self.rho * ca.sumsqr(Qdd[N_BODY:]))
         function = ca.Function("mechanism_point", [x, u, t, P], [ca.vertcat(x[N_Q:], u[ACC]), path, integrands])
@@ -277,8 +272,7 @@ class MechanismFlightOCP(PeriodicFlightOCP):
         u = ca.vertcat(xdot[N_Q:], ca.SX.zeros(N_U - N_Q))
         Q, Qd, Qdd, kin = self._joint_coordinates(x, u)
         _, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, P[1:3])
-        out_power = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], 0, 0)["output_power"]
-        loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], ca.fmax(out_power, 0), ca.fmax(-out_power, 0))
+        loads = self._complementary_loads(kin, tau)
         mech = self.mechanism
         current, speed, power = mech.limits()
         ranges = self.joint_ranges[:2]
@@ -290,10 +284,14 @@ class MechanismFlightOCP(PeriodicFlightOCP):
             (kin["lever"], -mech.max_lever_sine, mech.max_lever_sine, 1.0),
             (Q[N_BODY:N_BODY + 2], ranges[:, 0], ranges[:, 1], 1.0),
         ]
-        values = ca.vertcat(*[p[0] for p in pieces])
-        bounds = tuple(np.concatenate([np.broadcast_to(np.asarray(p[i], float), (p[0].shape[0],)) for p in pieces])
-                       for i in (1, 2, 3))
-        return ca.Function("mechanism_limits", [x, dxds, t, P], [values]), bounds
+        values, *bounds = _stack(pieces)
+        return ca.Function("mechanism_limits", [x, dxds, t, P], [values]), tuple(bounds)
+
+    def _complementary_loads(self, kin: dict[str, Any], tau: Any) -> dict[str, Any]:
+        """Motor loads with the output-power split taken complementary (what the optimum makes it): for
+        numeric evaluation and the between-point checks, where the split is no variable."""
+        power = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], 0, 0)["output_power"]
+        return motor_loads(self.drive, self.motor, kin, tau[0], tau[1], ca.fmax(power, 0), ca.fmax(-power, 0))
 
     def _held_controls(self) -> np.ndarray:
         return np.arange(N_BODY, N_Q)   # drive and wrist accelerations
@@ -391,3 +389,11 @@ class MechanismFlightOCP(PeriodicFlightOCP):
             "dense_grid": margins,
             "drive_coordinates": list(DRIVE_COORDINATES), "motors": list(MOTOR_LABELS),
         }}
+
+
+def _stack(pieces: list[tuple[Any, Any, Any, Any]]) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
+    """``(expression, lower, upper, scale)`` pieces as one expression and its bound and scale vectors."""
+    expression = ca.vertcat(*[p[0] for p in pieces])
+    lower, upper, scale = (np.concatenate([np.broadcast_to(np.asarray(p[i], float), (p[0].shape[0],)) for p in pieces])
+                           for i in (1, 2, 3))
+    return expression, lower, upper, scale

@@ -45,9 +45,10 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
     n_q = solution.start.shape[1] // 2
     joint = slice(N_BODY, n_q)
     rate = slice(n_q + N_BODY, 2 * n_q)
-    polynomials = (col.polynomial(solution.start, solution.points)[:, :, joint],
-                   col.polynomial(solution.start, solution.points)[:, :, rate],
-                   col.polynomial(solution.start, solution.points, derivative=1)[:, :, rate] / period)
+    if solution.ocp.joints_are_states:   # the joint polynomials, once (else coordinates() derives the joints)
+        values = col.polynomial(solution.start, solution.points)
+        polynomials = (values[:, :, joint], values[:, :, rate],
+                       col.polynomial(solution.start, solution.points, derivative=1)[:, :, rate] / period)
 
     def joints(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if not solution.ocp.joints_are_states:   # analytic sinusoids, or joints made by the mechanism
