@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robur_opt.errors import UserInputError
+
 
 @dataclass(frozen=True)
 class FourierSeries:
@@ -29,9 +31,9 @@ class FourierSeries:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.period) and self.period > 0):
-            raise ValueError(f"period={self.period!r} s must be finite and > 0")
+            raise UserInputError(f"period={self.period!r} s must be finite and > 0")
         if len(self.cosine) != len(self.sine):
-            raise ValueError(
+            raise UserInputError(
                 f"cosine ({len(self.cosine)}) and sine ({len(self.sine)}) must have one coefficient per harmonic"
             )
 
@@ -53,7 +55,7 @@ class FourierSeries:
     def derivative(self, t: np.ndarray | float, order: int = 1) -> np.ndarray:
         """Time derivative of order ``order`` >= 1 at times ``t`` [signal units / s^order]."""
         if order < 1:
-            raise ValueError(f"order={order} must be >= 1")
+            raise UserInputError(f"order={order} must be >= 1")
         k, cos_phase, sin_phase = self._harmonics(np.asarray(t, float))
         wk = (k * self.angular_frequency) ** order
         c, s = np.asarray(self.cosine) * wk, np.asarray(self.sine) * wk
@@ -70,7 +72,7 @@ class FourierSeries:
         max_harmonics = (n - 1) // 2
         count = max_harmonics if harmonics is None else int(harmonics)
         if not 0 <= count <= max_harmonics:
-            raise ValueError(f"harmonics={harmonics} must lie in [0, {max_harmonics}] for {n} samples")
+            raise UserInputError(f"harmonics={harmonics} must lie in [0, {max_harmonics}] for {n} samples")
         spectrum = np.fft.rfft(values) / n
         return cls(
             period=float(period),

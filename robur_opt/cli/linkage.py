@@ -9,7 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from robur_opt.io import save_figure
+from robur_opt.cli.checks import finite_number
+from robur_opt.errors import UserInputError
+from robur_opt.io import output_file, save_figure
 from robur_opt.models.linkage import ParallelLinkage
 from robur_opt.models.linkage_feasibility import check_design
 from robur_opt.models.wing_drive import load_mechanism_config
@@ -17,9 +19,9 @@ from robur_opt.models.wing_drive import load_mechanism_config
 
 def _add_dimensions(parser: argparse.ArgumentParser) -> None:
     front = load_mechanism_config()["front"]
-    parser.add_argument("--a", type=float, default=front["a_m"], help="wing lever length [m] (default %(default)s)")
-    parser.add_argument("--b", type=float, default=front["b_m"], help="crank length [m] (default %(default)s)")
-    parser.add_argument("--L", type=float, default=front["L_m"], help="rod length [m] (default %(default)s)")
+    parser.add_argument("--a", type=finite_number, default=front["a_m"], help="wing lever length [m] (default %(default)s)")
+    parser.add_argument("--b", type=finite_number, default=front["b_m"], help="crank length [m] (default %(default)s)")
+    parser.add_argument("--L", type=finite_number, default=front["L_m"], help="rod length [m] (default %(default)s)")
 
 
 def register(subcommands: argparse._SubParsersAction) -> None:
@@ -29,13 +31,13 @@ def register(subcommands: argparse._SubParsersAction) -> None:
 
     check = actions.add_parser("check", help="feasibility, reachable amplitude, margins, nearest singularity")
     _add_dimensions(check)
-    check.add_argument("--theta-max", type=float, default=60.0, help="flapping amplitude [deg] (default 60)")
+    check.add_argument("--theta-max", type=finite_number, default=60.0, help="flapping amplitude [deg] (default 60)")
     check.add_argument("--json", action="store_true", help="print the report as JSON")
     check.set_defaults(run=run_check)
 
     plot = actions.add_parser("plot", help="theta over one crank revolution for several half-phases")
     _add_dimensions(plot)
-    plot.add_argument("--phi", type=float, nargs="+", default=None, help="half-phases [deg] (default: 5 values)")
+    plot.add_argument("--phi", type=finite_number, nargs="+", default=None, help="half-phases [deg] (default: 5 values)")
     plot.add_argument("--out", type=Path, default=Path("linkage_theta.png"), help="figure file (png/pdf/svg)")
     plot.set_defaults(run=run_plot)
 
@@ -44,7 +46,7 @@ def run_check(args: argparse.Namespace) -> int:
     """Print the feasibility report; exit status 1 when a margin is violated."""
     link = ParallelLinkage(a=args.a, b=args.b, L=args.L)
     if not (0.0 < args.theta_max < 90.0):
-        raise ValueError(f"--theta-max={args.theta_max} deg must lie in (0, 90)")
+        raise UserInputError(f"--theta-max={args.theta_max} deg must lie in (0, 90)")
     report = check_design(link, math.radians(args.theta_max))
     if args.json:
         print(json.dumps(report.as_dict(), indent=2))
@@ -68,13 +70,16 @@ def run_plot(args: argparse.Namespace) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    if args.out.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise UserInputError(f"--out {args.out} must end in .png, .pdf or .svg")
+    output_file(args.out)
     link = ParallelLinkage(a=args.a, b=args.b, L=args.L)
     phis = args.phi or list(np.linspace(10.0, math.degrees(link.max_half_phase()) - 1.0, 5))
     alpha = np.linspace(-math.pi, math.pi, 721)
     figure, axis = plt.subplots(figsize=(7, 4.5))
     for phi_deg in phis:
         if not 0 < phi_deg <= math.degrees(link.max_half_phase()):
-            raise ValueError(f"--phi={phi_deg} deg must lie in (0, {math.degrees(link.max_half_phase()):.3g}]")
+            raise UserInputError(f"--phi={phi_deg} deg must lie in (0, {math.degrees(link.max_half_phase()):.3g}]")
         axis.plot(np.degrees(alpha), np.degrees(link.theta(alpha, math.radians(phi_deg))), label=f"phi = {phi_deg:.1f} deg")
     axis.set_xlabel("mean input angle alpha [deg]")
     axis.set_ylabel("flapping angle theta [deg]")

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robur_opt.errors import UserInputError
 from robur_opt.models.linkage import ParallelLinkage
 from robur_opt.models.linkage_trajectory import crank_trajectory
 from robur_opt.periodic_signal import FourierSeries
@@ -66,7 +67,7 @@ class PseudoPeriodicController:
         }
         for name, (value, low, high) in checks.items():
             if not (math.isfinite(value) and low < value < high):
-                raise ValueError(f"{name}={value!r} must lie in ({low}, {high})")
+                raise UserInputError(f"{name}={value!r} must lie in ({low}, {high})")
 
 
 @dataclass(frozen=True)
@@ -127,11 +128,11 @@ def simulate_pseudo_periodic(
     """
     controller = controller or PseudoPeriodicController()
     if periods < 2:
-        raise ValueError(f"periods={periods} must be >= 2")
+        raise UserInputError(f"periods={periods} must be >= 2")
     if steps_per_period < 100:
-        raise ValueError(f"steps_per_period={steps_per_period} must be >= 100")
+        raise UserInputError(f"steps_per_period={steps_per_period} must be >= 100")
     if not (math.isfinite(actuator_time_constant_s) and actuator_time_constant_s >= 0):
-        raise ValueError(f"actuator_time_constant_s={actuator_time_constant_s!r} must be >= 0")
+        raise UserInputError(f"actuator_time_constant_s={actuator_time_constant_s!r} must be >= 0")
     period = target.period
     nominal_rate = 2.0 * math.pi / period
     grid, phi_table = _target_half_phase_table(link, target, controller.horizon_fraction, 2000)

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from robur_opt.errors import UserInputError
 from robur_opt.ga.archive import EpsilonArchive
 from robur_opt.ga.crossover import SBX
 from robur_opt.ga.mutation import PolynomialMutation
@@ -41,11 +42,11 @@ class EpsilonMOGA:
         self.lower = np.asarray(self.lower, dtype=float)
         self.upper = np.asarray(self.upper, dtype=float)
         if self.lower.shape != self.upper.shape or np.any(self.lower > self.upper):
-            raise ValueError("lower and upper bounds must have one entry per gene with lower <= upper")
+            raise UserInputError("lower and upper bounds must have one entry per gene with lower <= upper")
         if self.population_size < 4 or self.population_size % 2:
-            raise ValueError(f"population_size={self.population_size} must be even and >= 4")
+            raise UserInputError(f"population_size={self.population_size} must be even and >= 4")
         if not 0.0 <= self.archive_parent_probability <= 1.0:
-            raise ValueError(f"archive_parent_probability={self.archive_parent_probability} must lie in [0, 1]")
+            raise UserInputError(f"archive_parent_probability={self.archive_parent_probability} must lie in [0, 1]")
         self.rng = np.random.default_rng(self.seed)
         self.archive = EpsilonArchive(np.asarray(self.epsilon, float), self.archive_origin)
         self.X = np.zeros((0, self.lower.size))

@@ -19,6 +19,8 @@ from enum import Enum
 
 import numpy as np
 
+from robur_opt.errors import UserInputError
+
 
 class Outcome(str, Enum):
     """What :meth:`EpsilonArchive.add` did with a candidate."""
@@ -42,7 +44,7 @@ class EpsilonArchive:
     def __post_init__(self) -> None:
         self.epsilon = np.asarray(self.epsilon, dtype=float)
         if np.any(~np.isfinite(self.epsilon)) or np.any(self.epsilon <= 0):
-            raise ValueError(f"epsilon={self.epsilon.tolist()} must be finite and > 0 for every objective")
+            raise UserInputError(f"epsilon={self.epsilon.tolist()} must be finite and > 0 for every objective")
         self.origin = np.zeros_like(self.epsilon) if self.origin is None else np.asarray(self.origin, float)
 
     def box(self, f: np.ndarray) -> np.ndarray:
@@ -56,7 +58,7 @@ class EpsilonArchive:
         """Offer one feasible candidate; returns what happened."""
         f = np.asarray(f, dtype=float)
         if f.shape != self.epsilon.shape or not np.all(np.isfinite(f)):
-            raise ValueError(f"objective vector {f.tolist()} must be finite with {self.epsilon.size} entries")
+            raise UserInputError(f"objective vector {f.tolist()} must be finite with {self.epsilon.size} entries")
         box_c = self.box(f)
         if self.F:
             boxes = self._boxes()

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robur_opt.errors import UserInputError
+
 
 @dataclass(frozen=True)
 class SBX:
@@ -18,11 +20,11 @@ class SBX:
 
     def __post_init__(self) -> None:
         if self.eta < 0:
-            raise ValueError(f"SBX eta={self.eta} must be >= 0")
+            raise UserInputError(f"SBX eta={self.eta} must be >= 0")
         for name in ("probability", "variable_probability"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
-                raise ValueError(f"SBX {name}={value} must lie in [0, 1]")
+                raise UserInputError(f"SBX {name}={value} must lie in [0, 1]")
 
     def __call__(self, rng: np.random.Generator, parents_a: np.ndarray, parents_b: np.ndarray,
                  lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

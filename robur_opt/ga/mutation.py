@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robur_opt.errors import UserInputError
+
 
 @dataclass(frozen=True)
 class PolynomialMutation:
@@ -17,9 +19,9 @@ class PolynomialMutation:
 
     def __post_init__(self) -> None:
         if self.eta < 0:
-            raise ValueError(f"mutation eta={self.eta} must be >= 0")
+            raise UserInputError(f"mutation eta={self.eta} must be >= 0")
         if self.probability is not None and not 0.0 <= self.probability <= 1.0:
-            raise ValueError(f"mutation probability={self.probability} must lie in [0, 1]")
+            raise UserInputError(f"mutation probability={self.probability} must lie in [0, 1]")
 
     def __call__(self, rng: np.random.Generator, X: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
         X = X.copy()

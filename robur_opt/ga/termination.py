@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from robur_opt.errors import UserInputError
+
 
 @dataclass(frozen=True)
 class MaxEvaluations:
@@ -13,7 +15,7 @@ class MaxEvaluations:
 
     def __post_init__(self) -> None:
         if self.evaluations < 1:
-            raise ValueError(f"evaluations={self.evaluations} must be >= 1")
+            raise UserInputError(f"evaluations={self.evaluations} must be >= 1")
 
     def done(self, generation: int, evaluations: int) -> bool:
         return evaluations >= self.evaluations
@@ -27,7 +29,7 @@ class MaxGenerations:
 
     def __post_init__(self) -> None:
         if self.generations < 0:
-            raise ValueError(f"generations={self.generations} must be >= 0")
+            raise UserInputError(f"generations={self.generations} must be >= 0")
 
     def done(self, generation: int, evaluations: int) -> bool:
         return generation >= self.generations

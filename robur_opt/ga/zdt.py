@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robur_opt.errors import UserInputError
 from robur_opt.ga.problem import Evaluation
 
 # Hypervolume of each exact front with reference point (1.1, 1.1).
@@ -24,9 +25,9 @@ class ZDT:
 
     def __post_init__(self) -> None:
         if self.number not in (1, 2, 3):
-            raise ValueError(f"ZDT number={self.number} must be 1, 2 or 3")
+            raise UserInputError(f"ZDT number={self.number} must be 1, 2 or 3")
         if self.n_var < 2:
-            raise ValueError(f"n_var={self.n_var} must be >= 2")
+            raise UserInputError(f"n_var={self.n_var} must be >= 2")
 
     n_obj = 2
 

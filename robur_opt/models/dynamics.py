@@ -28,14 +28,7 @@ import casadi as ca
 
 from robur_opt.models.airfoil import AirfoilModel, flat_plate, s4083
 from robur_opt.models.strip_aero import StripAir, centre_of_pressure, strip_force
-from robur_opt.models.vehicle import (
-    WingGeometry,
-    load_vehicle_config,
-    tail_area,
-    tail_mass,
-    total_mass,
-    wing_mass,
-)
+from robur_opt.models.vehicle import WingGeometry, load_vehicle_config, tail_area, tail_mass, total_mass, wing_mass
 from robur_opt.models.wing import panel_inertia, rot_y, strip_stations, wing_panels
 
 N_BODY = 3

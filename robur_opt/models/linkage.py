@@ -39,6 +39,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from robur_opt.errors import UserInputError
+
 ROD_CONDITION_FACTOR = math.sqrt(2.0)
 """The published design condition is ``L > sqrt(2) b``: it keeps the closure square root real and
 ``lambda > 0`` for every mean input angle whenever the half-phase satisfies ``|phi| <= pi/4``."""
@@ -47,11 +49,11 @@ DESIGN_HALF_PHASE_LIMIT_RAD = math.pi / 4.0
 """Half-phase range assumed by the rod condition ``L > sqrt(2) b`` (cranks at most 90 degrees apart)."""
 
 
-class LinkageDesignError(ValueError):
+class LinkageDesignError(UserInputError):
     """Raised when mechanism dimensions a, b, L violate a design condition."""
 
 
-class LinkageConfigurationError(ValueError):
+class LinkageConfigurationError(UserInputError):
     """Raised when a requested configuration or trajectory is outside what the mechanism can reach."""
 
 

@@ -28,6 +28,7 @@ from typing import Literal
 
 import numpy as np
 
+from robur_opt.errors import UserInputError
 from robur_opt.models.linkage import LinkageConfigurationError, ParallelLinkage
 
 CrankMode = Literal["revolving", "oscillating"]
@@ -114,9 +115,9 @@ def crank_trajectory(
     t = np.asarray(t, dtype=float)
     theta = np.asarray(theta, dtype=float)
     if t.shape != theta.shape or t.ndim != 1 or t.size < 4:
-        raise ValueError("t and theta must be 1-D arrays of equal length >= 4")
+        raise UserInputError("t and theta must be 1-D arrays of equal length >= 4")
     if not (math.isfinite(period) and period > 0):
-        raise ValueError(f"period={period!r} s must be finite and > 0")
+        raise UserInputError(f"period={period!r} s must be finite and > 0")
     if mode == "oscillating":
         reach = link.max_amplitude()
         amplitude = float(np.max(np.abs(theta))) + oscillation_headroom_rad
@@ -157,6 +158,6 @@ def crank_trajectory(
         beats = np.floor((t - t_top) / period)
         alpha = alpha + 2.0 * math.pi * (beats - beats[0])
     else:
-        raise ValueError(f"mode={mode!r} must be 'revolving' or 'oscillating'")
+        raise UserInputError(f"mode={mode!r} must be 'revolving' or 'oscillating'")
     u1, u2 = link.motor_angles(alpha, phi)
     return CrankTrajectory(t=t, theta=theta, alpha=alpha, phi=phi, u1=u1, u2=u2, mode=mode)

@@ -20,6 +20,7 @@ from typing import Any
 
 import casadi as ca
 
+from robur_opt.errors import UserInputError
 from robur_opt.models.vehicle import WingGeometry
 
 JOINT_NAMES = ("dihedral", "shoulder_incidence", "wrist_sweep", "wrist_incidence")
@@ -46,7 +47,7 @@ def rot_z(angle: Any) -> ca.SX:
 def mirror(side: int) -> ca.DM:
     """``diag(1, side, 1)``: identity for the +y wing, the x-z mirror for the -y wing."""
     if side not in (1, -1):
-        raise ValueError(f"side={side!r} must be +1 (wing on +y) or -1 (wing on -y)")
+        raise UserInputError(f"side={side!r} must be +1 (wing on +y) or -1 (wing on -y)")
     return ca.DM(ca.diag(ca.DM([1.0, float(side), 1.0])))
 
 

@@ -27,6 +27,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from robur_opt.errors import UserInputError
+
 GENE_NAMES = (
     "wing_area_m2",
     "aspect_ratio",
@@ -44,7 +46,7 @@ GENE_NAMES = (
 N_GENES = len(GENE_NAMES)
 
 
-class GenomeError(ValueError):
+class GenomeError(UserInputError):
     """A gene is missing, unknown or outside its bounds."""
 
 

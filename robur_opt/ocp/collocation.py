@@ -25,6 +25,7 @@ import casadi as ca
 import numpy as np
 
 from robur_opt.codegen import compiled_group
+from robur_opt.errors import UserInputError
 
 SCHEMES = ("radau", "legendre")
 INTERVAL_COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_OCP_CFLAGS", "-O1").split()) + ("-fPIC", "-shared")
@@ -47,11 +48,11 @@ class Collocation:
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
-            raise ValueError(f"scheme={self.scheme!r} must be one of {', '.join(SCHEMES)}")
+            raise UserInputError(f"scheme={self.scheme!r} must be one of {', '.join(SCHEMES)}")
         if not 1 <= self.degree <= 5:
-            raise ValueError(f"degree={self.degree} must lie in [1, 5]")
+            raise UserInputError(f"degree={self.degree} must lie in [1, 5]")
         if not 2 <= self.intervals <= 2000:
-            raise ValueError(f"intervals N={self.intervals} must lie in [2, 2000]")
+            raise UserInputError(f"intervals N={self.intervals} must lie in [2, 2000]")
 
     @property
     def tau(self) -> np.ndarray:

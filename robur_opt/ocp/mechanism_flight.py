@@ -36,8 +36,9 @@ from typing import Any, Callable
 import casadi as ca
 import numpy as np
 
-from robur_opt.models.dynamics import N_BODY, FlightModel
+from robur_opt.errors import UserInputError
 from robur_opt.models.drive_model import DRIVE_COORDINATES, MOTOR_LABELS, drive_kinematics, motor_loads
+from robur_opt.models.dynamics import N_BODY, FlightModel
 from robur_opt.models.linkage import LinkageConfigurationError
 from robur_opt.models.linkage_trajectory import crank_trajectory
 from robur_opt.models.motor import BrushlessMotor
@@ -75,13 +76,13 @@ class MechanismSettings:
     def __post_init__(self) -> None:
         for name in ("front_crank", "rear_crank"):
             if getattr(self, name) not in CRANK_MODES:
-                raise ValueError(f"{name}={getattr(self, name)!r} must be one of {', '.join(CRANK_MODES)}")
+                raise UserInputError(f"{name}={getattr(self, name)!r} must be one of {', '.join(CRANK_MODES)}")
         if not 0 < self.min_motor_jacobian < 1:
-            raise ValueError(f"min_motor_jacobian={self.min_motor_jacobian} must lie in (0, 1)")
+            raise UserInputError(f"min_motor_jacobian={self.min_motor_jacobian} must lie in (0, 1)")
         if not 0 < self.max_lever_sine < 1:
-            raise ValueError(f"max_lever_sine={self.max_lever_sine} must lie in (0, 1)")
+            raise UserInputError(f"max_lever_sine={self.max_lever_sine} must lie in (0, 1)")
         if not 0 <= self.limit_margin < 0.5:
-            raise ValueError(f"limit_margin={self.limit_margin} must lie in [0, 0.5)")
+            raise UserInputError(f"limit_margin={self.limit_margin} must lie in [0, 0.5)")
 
     def limits(self) -> tuple[float, float, float]:
         """Current [A], output speed [rad/s] and electrical power [W] the OCP holds the motors to."""
@@ -105,7 +106,7 @@ class MechanismFlightOCP(PeriodicFlightOCP):
     def __init__(self, model: FlightModel, settings: FlightOCPSettings, transcription: Collocation, seed: Seed,
                  mechanism: MechanismSettings | None = None, reference: ReferenceMotion | None = None) -> None:
         if settings.wind_tunnel or settings.sinusoidal_joints:
-            raise ValueError("the mechanism-in-the-loop problem is a free-flight problem with general joints: "
+            raise UserInputError("the mechanism-in-the-loop problem is a free-flight problem with general joints: "
                              "wind_tunnel and sinusoidal_joints must be off")
         super().__init__(model, settings, transcription, seed)
         self.mechanism = mechanism or MechanismSettings()
@@ -182,7 +183,7 @@ class MechanismFlightOCP(PeriodicFlightOCP):
                 try:
                     crank = crank_trajectory(link, s * period, fundamental, period, mode=mode)
                 except LinkageConfigurationError as error:
-                    raise ValueError(f"the reference wingbeat cannot start a {mode} crank: {error}") from error
+                    raise UserInputError(f"the reference wingbeat cannot start a {mode} crank: {error}") from error
             alpha = np.unwrap(crank.alpha)
             gained = turns_per_period(alpha)
             turns.append(gained)

@@ -34,6 +34,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from robur_opt.errors import UserInputError
 from robur_opt.models.dynamics import N_BODY, N_COORDINATES, N_JOINTS, FlightModel
 from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
@@ -67,9 +68,9 @@ class FlightOCPSettings:
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.speed_m_s <= 40.0:
-            raise ValueError(f"speed_m_s={self.speed_m_s} must lie in [1, 40] m/s")
+            raise UserInputError(f"speed_m_s={self.speed_m_s} must lie in [1, 40] m/s")
         if self.sinusoidal_joints and self.wind_tunnel:
-            raise ValueError("sinusoidal_joints is a free-flight option (the wind tunnel has no body states)")
+            raise UserInputError("sinusoidal_joints is a free-flight option (the wind tunnel has no body states)")
 
 
 class PeriodicFlightOCP:

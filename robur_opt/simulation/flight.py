@@ -33,7 +33,8 @@ import casadi as ca
 import numpy as np
 
 from robur_opt.codegen import compiled
-from robur_opt.models.dynamics import N_BODY, FlightModel
+from robur_opt.errors import UserInputError
+from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.power import power_expressions
 from robur_opt.models.vehicle import total_mass
 from robur_opt.models.wingbeat import N_GENES, check_genes, joint_motion
@@ -113,13 +114,13 @@ class FlightSimulator:
         self.steps_per_wingbeat = int(flight["steps_per_wingbeat"] if steps_per_wingbeat is None else steps_per_wingbeat)
         self.duration = float(flight["duration_s"] if duration_s is None else duration_s)
         if not (1e-5 <= self.max_dt <= 0.01):
-            raise ValueError(f"max_time_step_s={self.max_dt:g} s must lie in [1e-5, 0.01]")
+            raise UserInputError(f"max_time_step_s={self.max_dt:g} s must lie in [1e-5, 0.01]")
         if not (10 <= self.steps_per_wingbeat <= 10000):
-            raise ValueError(f"steps_per_wingbeat={self.steps_per_wingbeat} must lie in [10, 10000]")
+            raise UserInputError(f"steps_per_wingbeat={self.steps_per_wingbeat} must lie in [10, 10000]")
         if not (0.01 <= self.duration <= 600.0):
-            raise ValueError(f"duration_s={self.duration:g} s must lie in [0.01, 600]")
+            raise UserInputError(f"duration_s={self.duration:g} s must lie in [0.01, 600]")
         if not (1 <= chunk_steps <= 100000):
-            raise ValueError(f"chunk_steps={chunk_steps} must lie in [1, 100000]")
+            raise UserInputError(f"chunk_steps={chunk_steps} must lie in [1, 100000]")
         self.chunk_steps = int(chunk_steps)
         self.compile_to_c = compile_to_c
         self.threads = threads or os.cpu_count() or 1
@@ -188,9 +189,9 @@ class FlightSimulator:
         """
         genes = np.atleast_2d(np.asarray(genes, dtype=float))
         if genes.shape[1] != N_GENES:
-            raise ValueError(f"genes must have {N_GENES} columns, got shape {genes.shape}")
+            raise UserInputError(f"genes must have {N_GENES} columns, got shape {genes.shape}")
         if not (0.5 <= speed <= 40.0):
-            raise ValueError(f"speed={speed!r} m/s must lie in [0.5, 40]")
+            raise UserInputError(f"speed={speed!r} m/s must lie in [0.5, 40]")
         for row in genes:
             check_genes(row, self.model.config)
         population = genes.shape[0]

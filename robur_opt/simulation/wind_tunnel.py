@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from robur_opt.errors import UserInputError
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
@@ -58,9 +59,9 @@ def wind_tunnel(
     genes = np.asarray(genes, dtype=float)
     check_genes(genes, model.config)
     if not (0.0 <= speed <= 40.0):
-        raise ValueError(f"speed={speed!r} m/s must lie in [0, 40]")
+        raise UserInputError(f"speed={speed!r} m/s must lie in [0, 40]")
     if samples < 16:
-        raise ValueError(f"samples={samples} must be >= 16")
+        raise UserInputError(f"samples={samples} must be >= 16")
     period = 1.0 / genes[2]
     t = np.arange(samples) * period / samples
     q_joint, qd_joint, qdd_joint = sample_joint_motion(t, genes)
