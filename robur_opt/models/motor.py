@@ -15,13 +15,15 @@ Negative ``P_elec`` is regeneration; with no storage on board it is reported but
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from robur_opt.config_schema import MOTOR_SCHEMA, check, parse_toml, read_text
+from robur_opt.errors import UserInputError
 
 
 @dataclass(frozen=True)
@@ -40,15 +42,19 @@ class BrushlessMotor:
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"motor {name}={value!r} must be finite and > 0")
+                raise UserInputError(f"motor {name}={value!r} must be finite and > 0")
         if self.gear_efficiency > 1:
-            raise ValueError(f"motor gear_efficiency={self.gear_efficiency} must lie in (0, 1]")
+            raise UserInputError(f"motor gear_efficiency={self.gear_efficiency} must lie in (0, 1]")
 
     @classmethod
     def from_config(cls, path: str | Path | None = None) -> "BrushlessMotor":
-        text = resources.files("robur_opt.data").joinpath("motor.toml").read_text() if path is None \
-            else Path(path).read_text()
-        return cls(**{k: float(v) for k, v in tomllib.loads(text).items()})
+        """The motor of a TOML file (the embedded ``motor.toml`` when ``path`` is None), checked against
+        :data:`robur_opt.config_schema.MOTOR_SCHEMA` (an error names the file and the key)."""
+        if path is None:
+            text, source = resources.files("robur_opt.data").joinpath("motor.toml").read_text(), "embedded motor.toml"
+        else:
+            text, source = read_text(path, "motor file"), str(path)
+        return cls(**check(parse_toml(text, source), MOTOR_SCHEMA, source))
 
     def operating_point(self, output_torque: Any, output_speed: Any, output_acceleration: Any) -> dict[str, np.ndarray]:
         """Motor torque, current and electrical power for output torque [N m], speed [rad/s], accel [rad/s^2]."""

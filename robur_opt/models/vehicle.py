@@ -1,65 +1,27 @@
 """Vehicle configuration: one TOML file (``robur_opt/data/vehicle.toml``) with units and sources.
 
 :func:`load_vehicle_config` reads it (or a user's file), applies ``section.key=value`` overrides and checks
-every value against its allowed range, naming the parameter on failure.
+every value against :data:`robur_opt.config_schema.VEHICLE_SCHEMA` (kind, unit, allowed range of every key),
+naming the file and the key on failure.
 """
 
 from __future__ import annotations
 
 import copy
 import json
-import math
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from robur_opt.config_schema import VEHICLE_SCHEMA, check, parse_toml, read_text
+from robur_opt.errors import ConfigError as BaseConfigError
+
 DEFAULT_VEHICLE_CONFIG = "vehicle.toml"
 
-_RANGES: dict[tuple[str, str], tuple[float, float]] = {
-    ("environment", "air_density_kg_m3"): (0.1, 2.0),
-    ("environment", "kinematic_viscosity_m2_s"): (1e-6, 1e-4),
-    ("environment", "gravity_m_s2"): (0.0, 30.0),
-    ("body", "mass_kg"): (0.01, 10.0),
-    ("body", "pitch_inertia_kg_m2"): (1e-6, 1.0),
-    ("body", "frontal_area_m2"): (0.0, 0.1),
-    ("body", "drag_coefficient"): (0.0, 2.0),
-    ("wing", "twist_axis_chord_fraction"): (0.0, 1.0),
-    ("wing", "areal_mass_coefficient_kg_m3"): (0.0, 20.0),
-    ("wing", "oswald_efficiency"): (0.3, 1.0),
-    ("wing", "strips_per_panel"): (5, 50),
-    ("tail", "area_ratio"): (0.0, 2.0),
-    ("tail", "lever_arm_m"): (0.0, 2.0),
-    ("tail", "aspect_ratio"): (0.5, 20.0),
-    ("tail", "incidence_rad"): (-0.5, 0.5),
-    ("tail", "strips"): (1, 50),
-    ("tail", "areal_mass_coefficient_kg_m3"): (0.0, 20.0),
-    ("flight", "speed_m_s"): (0.5, 40.0),
-    ("flight", "duration_s"): (0.01, 600.0),
-    ("flight", "max_time_step_s"): (1e-5, 0.01),
-    ("flight", "steps_per_wingbeat"): (10, 10000),
-    ("flight", "initial_pitch_rad"): (-1.0, 1.0),
-    ("ocp", "joint_rate_limit_rad_s"): (1.0, 10000.0),
-    ("ocp", "acceleration_regularisation_W_s4"): (0.0, 1.0),
-}
 
-
-class ConfigError(ValueError):
-    """A configuration value is missing or out of its allowed range."""
-
-
-def _check(config: dict[str, Any]) -> None:
-    for (section, key), (low, high) in _RANGES.items():
-        try:
-            value = config[section][key]
-        except KeyError as error:
-            raise ConfigError(f"vehicle config: missing {section}.{key}") from error
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (low <= value <= high):
-            raise ConfigError(f"vehicle config: {section}.{key}={value!r} must lie in [{low:g}, {high:g}]")
-    for name, bounds in config["genome"].items():
-        if len(bounds) != 2 or not (math.isfinite(bounds[0]) and math.isfinite(bounds[1]) and bounds[0] <= bounds[1]):
-            raise ConfigError(f"vehicle config: genome.{name}={bounds!r} must be [lower, upper] with lower <= upper")
+class ConfigError(BaseConfigError):
+    """A vehicle configuration value is missing or out of its allowed range (see ``VEHICLE_SCHEMA``)."""
 
 
 def _coerce(text: str) -> Any:
@@ -67,9 +29,9 @@ def _coerce(text: str) -> Any:
         try:
             values = json.loads(text)
         except json.JSONDecodeError as error:
-            raise ConfigError(f"override value {text!r} is not a JSON list of numbers") from error
+            raise ConfigError(f"--set value {text!r} is not a JSON list of numbers") from error
         if not all(isinstance(v, (int, float)) for v in values):
-            raise ConfigError(f"override value {text!r} must list numbers")
+            raise ConfigError(f"--set value {text!r} must list numbers")
         return [float(v) for v in values]
     lowered = text.strip().lower()
     if lowered in ("true", "false"):
@@ -81,23 +43,28 @@ def _coerce(text: str) -> Any:
     try:
         return float(text)
     except ValueError as error:
-        raise ConfigError(f"override value {text!r} is not a number or a boolean") from error
+        raise ConfigError(f"--set value {text!r} is not a number or a boolean") from error
 
 
 def load_vehicle_config(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """The vehicle config as a nested dict; ``overrides`` maps ``"section.key"`` to a value (or its text)."""
     if path is None:
+        source = f"embedded {DEFAULT_VEHICLE_CONFIG}"
         text = resources.files("robur_opt.data").joinpath(DEFAULT_VEHICLE_CONFIG).read_text()
     else:
-        text = Path(path).read_text()
-    config = copy.deepcopy(tomllib.loads(text))
-    for dotted, value in (overrides or {}).items():
-        section, _, key = dotted.partition(".")
-        if section not in config or key not in config[section]:
-            raise ConfigError(f"override {dotted!r}: no such vehicle config entry (sections: {', '.join(config)})")
-        config[section][key] = _coerce(value) if isinstance(value, str) else value
-    _check(config)
-    return config
+        source = str(path)
+        text = read_text(path, "vehicle config")
+    try:
+        config = check(copy.deepcopy(parse_toml(text, source)), VEHICLE_SCHEMA, source)
+        for dotted, value in (overrides or {}).items():
+            section, _, key = dotted.partition(".")
+            if section not in VEHICLE_SCHEMA or key not in VEHICLE_SCHEMA[section]:
+                raise ConfigError(f"--set {dotted}: no such vehicle config entry (sections: "
+                                  f"{', '.join(VEHICLE_SCHEMA)}; keys as in {DEFAULT_VEHICLE_CONFIG})")
+            config[section][key] = _coerce(value) if isinstance(value, str) else value
+        return check(config, VEHICLE_SCHEMA, f"{source} with --set")
+    except BaseConfigError as error:
+        raise ConfigError(str(error)) from None
 
 
 @dataclass(frozen=True)

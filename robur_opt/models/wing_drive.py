@@ -10,7 +10,6 @@ symmetric); the rear mechanism, through bevel gears, gives the shoulder incidenc
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -18,18 +17,22 @@ from typing import Any
 
 import numpy as np
 
+from robur_opt.config_schema import MECHANISM_SCHEMA, check, parse_toml, read_text
+from robur_opt.errors import UserInputError
 from robur_opt.models.linkage import ParallelLinkage
 
 DEFAULT_MECHANISM_CONFIG = "mechanism.toml"
 
 
 def load_mechanism_config(path: str | Path | None = None) -> dict[str, Any]:
-    """Read the mechanism TOML (the embedded default when ``path`` is None)."""
+    """Read the mechanism TOML (the embedded default when ``path`` is None), checked against
+    :data:`robur_opt.config_schema.MECHANISM_SCHEMA`."""
     if path is None:
         text = resources.files("robur_opt.data").joinpath(DEFAULT_MECHANISM_CONFIG).read_text()
+        source = f"embedded {DEFAULT_MECHANISM_CONFIG}"
     else:
-        text = Path(path).read_text()
-    return tomllib.loads(text)
+        text, source = read_text(path, "mechanism file"), str(path)
+    return check(parse_toml(text, source), MECHANISM_SCHEMA, source)
 
 
 @dataclass(frozen=True)
@@ -42,7 +45,7 @@ class WingDrive:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.bevel_ratio) and self.bevel_ratio != 0):
-            raise ValueError(f"bevel_ratio={self.bevel_ratio!r} must be finite and non-zero")
+            raise UserInputError(f"bevel_ratio={self.bevel_ratio!r} must be finite and non-zero")
 
     @classmethod
     def from_config(cls, config: dict[str, Any] | None = None) -> "WingDrive":
