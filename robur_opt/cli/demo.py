@@ -12,18 +12,19 @@
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from pathlib import Path
 
 import numpy as np
 
+from robur_opt.cli.checks import finite_number
+from robur_opt.errors import UserInputError
 from robur_opt.ga.executor import InProcessExecutor
 from robur_opt.ga.genome import flight_genome_bounds
 from robur_opt.ga.objectives import OBJECTIVE_NAMES, FlightProblemSpec
 from robur_opt.ga.outputs import write_run_outputs
 from robur_opt.ga.run import RunSettings, evolve
-from robur_opt.io import save_figure, write_csv, write_json
+from robur_opt.io import FileSet, RunFolderLock, output_folder
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.models.linkage import LinkageConfigurationError
 from robur_opt.models.linkage_trajectory import crank_trajectory
@@ -39,7 +40,7 @@ def register(subcommands: argparse._SubParsersAction) -> None:
     """Add the ``demo`` subcommand."""
     parser = subcommands.add_parser("demo", help="GA -> OCP -> motor angles on the embedded defaults")
     parser.add_argument("--out", type=Path, default=Path("robur_demo"), help="output folder (default robur_demo)")
-    parser.add_argument("--speed", type=float, default=10.0, help="flight speed [m/s] (default 10)")
+    parser.add_argument("--speed", type=finite_number, default=10.0, help="flight speed [m/s] (default 10)")
     parser.add_argument("--population", type=int, default=16, help="GA population (default 16)")
     parser.add_argument("--generations", type=int, default=6, help="GA generations (default 6)")
     parser.add_argument("--N", type=int, default=20, help="OCP collocation intervals (default 20)")
@@ -69,11 +70,16 @@ def run(args: argparse.Namespace) -> int:
     import matplotlib.pyplot as plt
 
     if not 4 <= args.population <= 200 or args.population % 2:
-        raise ValueError(f"--population={args.population} must be even and in [4, 200]")
+        raise UserInputError(f"--population={args.population} must be even and in [4, 200]")
     if not 0 <= args.generations <= 100 or not 4 <= args.N <= 200 or not 3 <= args.speed <= 25:
-        raise ValueError("--generations in [0, 100], --N in [4, 200] and --speed in [3, 25] m/s")
+        raise UserInputError("--generations in [0, 100], --N in [4, 200] and --speed in [3, 25] m/s")
+    out = output_folder(args.out)
+    with RunFolderLock(out):
+        return _run_demo(args, out, plt)
+
+
+def _run_demo(args: argparse.Namespace, out: Path, plt) -> int:
     start = time.perf_counter()
-    out = args.out
     ga_folder = out / "ga"
     spec = FlightProblemSpec(speed_m_s=args.speed, threads=2)
     executor = InProcessExecutor(spec)
@@ -91,7 +97,6 @@ def run(args: argparse.Namespace) -> int:
     tr = solution.dense
     columns, modes = motor_angles(drive, tr["t"][:-1], tr["q"][:-1], solution.period_s)
     names = list(columns)
-    write_csv(out / "motor_angles.csv", names, zip(*[columns[n] for n in names]))
     summary = {
         "speed_m_s": args.speed, "ga": {"evaluations": result.evaluations, "archive_size": len(result.archive_F),
                                         "seed": record["seed"], "wall_time_s": ga_time},
@@ -131,9 +136,13 @@ def run(args: argparse.Namespace) -> int:
                     f"{record['specific_power_W_per_kg']:.1f} W/kg at {record['frequency_Hz']:.2f} Hz "
                     f"({'verified' if record['verification']['passed'] else 'NOT verified'})")
     figure.tight_layout()
-    save_figure(out / "demo.png", figure, dpi=100)
-    plt.close(figure)
-    write_json(out / "demo.json", summary)
+    try:
+        with FileSet() as files:
+            files.write_csv(out / "motor_angles.csv", names, zip(*[columns[n] for n in names]))
+            files.save_figure(out / "demo.png", figure, dpi=100)
+            files.write_json(out / "demo.json", summary)
+    finally:
+        plt.close(figure)
     print(f"GA: {result.evaluations} flights in {ga_time:.0f} s, seed {seed.specific_power_W_per_kg:.2f} W/kg; "
           f"OCP: {record['status']}, {record['specific_power_W_per_kg']:.2f} W/kg at {record['frequency_Hz']:.2f} Hz, "
           f"verification {'passed' if record['verification']['passed'] else 'FAILED'}; "

@@ -10,21 +10,23 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
 
+from robur_opt.errors import UserInputError
 from robur_opt.models.dynamics import FlightModel
-from robur_opt.models.wingbeat import GENE_NAMES, default_genes
+from robur_opt.models.wingbeat import GENE_NAMES, check_genes, default_genes
 from robur_opt.ocp.periodic_flight import Seed
 from robur_opt.simulation.flight import FlightSimulator
 from robur_opt.simulation.wind_tunnel import wind_tunnel
 
 
-def pick_member(rows: list[dict[str, str]], pick: str, tolerance_m: float = 1.0) -> int:
+def pick_member(rows: list[dict[str, Any]], pick: str, tolerance_m: float = 1.0) -> int:
     """Row index of the member chosen by ``pick``."""
     if not rows:
-        raise ValueError("the archive is empty: no member to seed from")
+        raise UserInputError("--seed-from: the archive is empty: no member to seed from")
     h = np.array([float(r["horizontality_m"]) for r in rows])
     p = np.array([float(r["specific_power_W_per_kg"]) for r in rows])
     if pick == "min-power":
@@ -42,9 +44,9 @@ def pick_member(rows: list[dict[str, str]], pick: str, tolerance_m: float = 1.0)
     try:
         index = int(pick)
     except ValueError as error:
-        raise ValueError(f"--pick={pick!r} must be min-power, knee or a row index") from error
+        raise UserInputError(f"--pick={pick!r} must be min-power, knee or a row index") from error
     if not 0 <= index < len(rows):
-        raise ValueError(f"--pick={index} must lie in [0, {len(rows) - 1}] (the archive has {len(rows)} members)")
+        raise UserInputError(f"--pick={index} must lie in [0, {len(rows) - 1}] (the archive has {len(rows)} members)")
     return index
 
 
@@ -59,16 +61,46 @@ def trim_pitch(model: FlightModel, genes: np.ndarray, speed: float) -> float:
         return 0.05
 
 
+def read_archive(path: Path) -> list[dict[str, float]]:
+    """The rows of an ``archive.csv`` as numbers; a missing file or column, or a cell that is not a finite
+    number, is reported as one line naming the file (and row and column)."""
+    needed = (*GENE_NAMES, "horizontality_m", "specific_power_W_per_kg")
+    try:
+        with open(path, newline="", encoding="utf-8") as handle:
+            reader = csv.DictReader(handle)
+            missing = [name for name in needed if name not in (reader.fieldnames or ())]
+            if missing:
+                raise UserInputError(f"{path}: lacks the column(s) {', '.join(missing)} (an archive.csv of robur-opt "
+                                     "evolve)")
+            rows = []
+            for number, row in enumerate(reader):
+                values = {}
+                for name in needed:
+                    try:
+                        values[name] = float(row[name])
+                    except (TypeError, ValueError):
+                        raise UserInputError(f"{path}: row {number}, column {name}={row[name]!r} is not a number") \
+                            from None
+                    if not np.isfinite(values[name]):
+                        raise UserInputError(f"{path}: row {number}, column {name}={row[name]!r} is not finite")
+                rows.append(values)
+    except FileNotFoundError:
+        raise UserInputError(f"{path} not found: --seed-from must name the output folder of robur-opt evolve") \
+            from None
+    except (UnicodeDecodeError, csv.Error) as error:
+        raise UserInputError(f"{path}: not a readable CSV file ({error})") from None
+    return rows
+
+
 def seed_from_archive(model: FlightModel, folder: Path, pick: str, speed: float, tolerance_m: float = 1.0) -> Seed:
     """The seed picked from ``folder/archive.csv`` (a ``robur-opt evolve`` output)."""
     path = Path(folder) / "archive.csv"
-    if not path.exists():
-        raise FileNotFoundError(f"{path} not found: --seed-from must name the output folder of robur-opt evolve")
-    rows = list(csv.DictReader(path.open()))
+    rows = read_archive(path)
     index = pick_member(rows, pick, tolerance_m)
-    genes = np.array([float(rows[index][name]) for name in GENE_NAMES])
+    genes = np.array([rows[index][name] for name in GENE_NAMES])
+    check_genes(genes, model.config)
     return Seed(genes, trim_pitch(model, genes, speed), f"{path} row {index} ({pick})",
-                float(rows[index]["specific_power_W_per_kg"]))
+                rows[index]["specific_power_W_per_kg"])
 
 
 def default_seed(model: FlightModel, speed: float) -> Seed:

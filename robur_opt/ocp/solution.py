@@ -11,6 +11,8 @@ Output contract (``robur-opt solve --out DIR``): ``DIR/solution.json`` with ``st
 
 from __future__ import annotations
 
+import json
+import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +25,8 @@ from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
 from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
 from robur_opt.ocp.solver import NlpResult
+
+LOG = logging.getLogger(__name__)
 
 
 @dataclass
@@ -126,20 +130,46 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
     }
 
 
+SOLUTION_FILES = ("solution.json", "trajectory.npz", "ocp_solution.npz", "wingbeat.png")
+FAILED_ATTEMPT_FOLDER = "failed_attempt"
+
+
+def is_verified(record: dict[str, Any]) -> bool:
+    """A record of a converged solve whose re-simulation verified it: an answer a user may act on."""
+    return bool(record.get("converged")) and bool(record.get("verification", {}).get("passed"))
+
+
+def holds_verified_solution(folder: Path) -> bool:
+    """Whether ``folder`` already holds a verified solve (its solution.json says converged and verified)."""
+    try:
+        return is_verified(json.loads((Path(folder) / "solution.json").read_text()))
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def write_solution(folder: Path, solution: OCPSolution, record: dict[str, Any], seed_dense: dict[str, np.ndarray] | None
                    ) -> list[Path]:
-    """``solution.json``, ``trajectory.npz``, ``ocp_solution.npz`` and ``wingbeat.png``, each atomically."""
+    """``solution.json``, ``trajectory.npz``, ``ocp_solution.npz`` and ``wingbeat.png``, replaced together.
+
+    A failed answer (unconverged, or not verified) never replaces a verified one: if ``folder`` holds a
+    verified solve, the failed attempt is written to ``folder/failed_attempt`` instead (logged).  Returns
+    the paths written."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from robur_opt.io import save_figure, write_json, write_npz
+    from robur_opt.io import FileSet
 
+    folder = Path(folder)
+    if not is_verified(record) and holds_verified_solution(folder):
+        LOG.warning("this solve failed (%s, verification %s): the verified solution in %s is kept; the failed "
+                    "attempt is written to %s", record["status"],
+                    "passed" if record["verification"]["passed"] else "failed", folder,
+                    folder / FAILED_ATTEMPT_FOLDER)
+        folder = folder / FAILED_ATTEMPT_FOLDER
     folder.mkdir(parents=True, exist_ok=True)
     r = solution.result
-    paths = [write_json(folder / "solution.json", record), write_npz(folder / "trajectory.npz", **solution.dense),
-             write_npz(folder / "ocp_solution.npz", w=r.w, lam_g=r.lam_g, lam_x=r.lam_x, converged=r.converged)]
     tr = solution.dense
     names = ("dihedral", "shoulder incidence", "wrist sweep", "wrist incidence")
     figure, axes = plt.subplots(3, 4, figsize=(16, 9), sharex=True)
@@ -166,6 +196,12 @@ def write_solution(folder: Path, solution: OCPSolution, record: dict[str, Any], 
                     f"V = {solution.ocp.settings.speed_m_s:g} m/s, f = {solution.frequency_hz:.2f} Hz, "
                     f"{solution.specific_power_W_per_kg:.2f} W/kg")
     figure.tight_layout()
-    paths.append(save_figure(folder / "wingbeat.png", figure, dpi=90))
-    plt.close(figure)
-    return paths
+    try:
+        with FileSet() as files:
+            files.write_json(folder / "solution.json", record)
+            files.write_npz(folder / "trajectory.npz", **solution.dense)
+            files.write_npz(folder / "ocp_solution.npz", w=r.w, lam_g=r.lam_g, lam_x=r.lam_x, converged=r.converged)
+            files.save_figure(folder / "wingbeat.png", figure, dpi=90)
+    finally:
+        plt.close(figure)
+    return [folder / name for name in SOLUTION_FILES]

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from robur_opt.io import save_figure, write_json, write_npz
+from robur_opt.io import FileSet
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.power import power_series
 from robur_opt.models.wing import JOINT_NAMES
@@ -138,12 +138,16 @@ def plot_flight(result: FlightResult, cycles: int = 3) -> Any:
 
 
 def write_flight_result(result: FlightResult, folder: str | Path) -> list[Path]:
-    """Write ``result.json``, ``trajectory.npz`` and ``flight.png`` (each atomically) into ``folder``."""
+    """Write ``result.json``, ``trajectory.npz`` and ``flight.png`` into ``folder``, replaced together."""
     import matplotlib.pyplot as plt
 
     folder = Path(folder)
-    paths = [write_json(folder / "result.json", result.as_dict()), write_npz(folder / "trajectory.npz", **result.trajectory)]
     figure = plot_flight(result)
-    paths.append(save_figure(folder / "flight.png", figure, dpi=100))
-    plt.close(figure)
+    try:
+        with FileSet() as files:
+            paths = [files.write_json(folder / "result.json", result.as_dict()),
+                     files.write_npz(folder / "trajectory.npz", **result.trajectory),
+                     files.save_figure(folder / "flight.png", figure, dpi=100)]
+    finally:
+        plt.close(figure)
     return paths
