@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import platform
 from pathlib import Path
 from typing import Any
 
+from robur_opt.cli.checks import finite_number
 from robur_opt.cli.simulate import add_config_arguments, parse_assignments
+from robur_opt.errors import UserInputError
 from robur_opt.ga.executor import make_executor
 from robur_opt.ga.genome import flight_genome_bounds
 from robur_opt.ga.objectives import OBJECTIVE_NAMES, FlightProblemSpec
-from robur_opt.ga.outputs import write_run_outputs
+from robur_opt.ga.outputs import run_files, write_run_outputs
 from robur_opt.ga.run import RunResult, RunSettings, evolve
+from robur_opt.io import RunFolderLock, output_folder
 from robur_opt.models.vehicle import load_vehicle_config
 from robur_opt.models.wingbeat import GENE_NAMES
 
@@ -25,7 +29,7 @@ def add_ga_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-folding", action="store_true", help="pin the wrist sweep at zero (no folding)")
     parser.add_argument("--mechanism-check", action="store_true",
                         help="infeasible when the linkage cannot produce the wingbeat")
-    parser.add_argument("--epsilon", type=float, nargs=2, default=(0.05, 0.5), metavar=("EPS_H_M", "EPS_P_W_PER_KG"),
+    parser.add_argument("--epsilon", type=finite_number, nargs=2, default=(0.05, 0.5), metavar=("EPS_H_M", "EPS_P_W_PER_KG"),
                         help="archive box size per objective: horizontality [m], power [W/kg] (default 0.05 0.5)")
     parser.add_argument("--executor", choices=("process", "inprocess", "dask"), default="process",
                         help="where batches are evaluated (default: a process pool over the cores)")
@@ -40,14 +44,25 @@ def problem_spec(args: argparse.Namespace, speed: float, folding: bool) -> Fligh
                              config_path=str(args.config) if args.config else None, overrides=overrides)
 
 
+def config_fingerprint(path: str | None) -> str:
+    """SHA-256 of the vehicle config's contents ("embedded" for the default): a resumed run must use the
+    same contents, wherever the file lies; an edited file is a different run."""
+    if path is None:
+        return "embedded"
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as error:
+        raise UserInputError(f"--config {path}: cannot be read ({error.strerror})") from None
+
+
 def check_budget(args: argparse.Namespace) -> None:
     """Reject a budget outside its range, naming the argument."""
     if args.population < 4 or args.population % 2 or args.population > 10000:
-        raise ValueError(f"--population={args.population} must be even and in [4, 10000]")
+        raise UserInputError(f"--population={args.population} must be even and in [4, 10000]")
     if not 0 <= args.generations <= 100000:
-        raise ValueError(f"--generations={args.generations} must lie in [0, 100000]")
+        raise UserInputError(f"--generations={args.generations} must lie in [0, 100000]")
     if any(e <= 0 for e in args.epsilon):
-        raise ValueError(f"--epsilon={list(args.epsilon)} must be > 0")
+        raise UserInputError(f"--epsilon={list(args.epsilon)} must be > 0")
 
 
 def run_one(args: argparse.Namespace, speed: float, seed: int, folding: bool, out: Path, resume: bool,
@@ -59,7 +74,7 @@ def run_one(args: argparse.Namespace, speed: float, seed: int, folding: bool, ou
     settings = RunSettings(population_size=args.population, generations=args.generations, seed=seed,
                            epsilon=tuple(args.epsilon))
     identity = {"speed_m_s": float(speed), "folding": folding, "mechanism_check": args.mechanism_check,
-                "config": spec.config_path, "overrides": [list(o) for o in spec.overrides]}
+                "config_sha256": config_fingerprint(spec.config_path), "overrides": [list(o) for o in spec.overrides]}
     own = executor is None
     if own:
         executor = make_executor(args.executor, spec, args.workers, args.dask_address)
@@ -85,9 +100,11 @@ def run_one(args: argparse.Namespace, speed: float, seed: int, folding: bool, ou
 def register(subcommands: argparse._SubParsersAction) -> None:
     """Add the ``evolve`` subcommand."""
     parser = subcommands.add_parser("evolve", help="epsilon-MOGA over the sinusoidal wingbeat at one speed")
-    parser.add_argument("--speed", type=float, required=True, help="target speed [m/s]")
+    parser.add_argument("--speed", type=finite_number, required=True, help="target speed [m/s]")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--resume", action="store_true", help="continue the run checkpointed in --out")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the run in --out (removes only the files a run makes there)")
     parser.add_argument("--out", type=Path, required=True, help="output folder (checkpoint, archive, figure)")
     add_ga_arguments(parser)
     parser.set_defaults(run=run)
@@ -97,8 +114,21 @@ def run(args: argparse.Namespace) -> int:
     """Run and report; exit status 4 when the archive is empty (no feasible wingbeat found)."""
     check_budget(args)
     if not 0.5 <= args.speed <= 40:
-        raise ValueError(f"--speed={args.speed} m/s must lie in [0.5, 40]")
-    result, _ = run_one(args, args.speed, args.seed, not args.no_folding, args.out, args.resume)
+        raise UserInputError(f"--speed={args.speed} m/s must lie in [0.5, 40]")
+    if args.resume and args.overwrite:
+        raise UserInputError("--resume and --overwrite exclude each other")
+    spec = problem_spec(args, args.speed, not args.no_folding)
+    load_vehicle_config(spec.config_path, dict(spec.overrides))   # a bad config is refused before any file
+    output_folder(args.out)
+    with RunFolderLock(args.out):
+        existing = run_files(args.out)
+        if existing and not (args.resume or args.overwrite):
+            raise UserInputError(f"--out {args.out} holds a GA run ({existing[0].name}, ...): continue it with "
+                                 "--resume, replace it with --overwrite, or choose another folder")
+        if args.overwrite:
+            for path in existing:
+                path.unlink()
+        result, _ = run_one(args, args.speed, args.seed, not args.no_folding, args.out, args.resume)
     print(f"archive of {len(result.archive_F)} members after {result.evaluations} evaluations "
           f"in {result.wall_time_s:.1f} s; wrote {args.out}/archive.csv, archive.json, evaluations.csv, pareto.png")
     return 0 if len(result.archive_F) else 4

@@ -6,20 +6,23 @@ import argparse
 import time
 from pathlib import Path
 
+from robur_opt.cli.checks import finite_number, in_range, speed_list
 from robur_opt.cli.evolve import add_ga_arguments, check_budget, problem_spec, run_one
+from robur_opt.errors import UserInputError
 from robur_opt.ga.checkpoint import load_checkpoint_meta
 from robur_opt.ga.executor import make_executor
 from robur_opt.ga.study import best_member, study_row, write_study
+from robur_opt.io import RunFolderLock, output_folder
 
 
 def register(subcommands: argparse._SubParsersAction) -> None:
     """Add the ``study`` subcommand."""
     parser = subcommands.add_parser("study", help="GA runs over speeds and seeds: power and wingbeat against speed")
-    parser.add_argument("--speeds", type=float, nargs="+", default=[6, 8, 10, 12, 16, 20], help="speeds [m/s]")
+    parser.add_argument("--speeds", type=finite_number, nargs="+", default=[6, 8, 10, 12, 16, 20], help="speeds [m/s]")
     parser.add_argument("--runs", type=int, default=4, help="runs (seeds 0..runs-1) per speed (default 4)")
     parser.add_argument("--both-folding", action="store_true",
                         help="run with and without folding and report the power folding saves")
-    parser.add_argument("--horizontality-tolerance", type=float, default=1.0,
+    parser.add_argument("--horizontality-tolerance", type=finite_number, default=1.0,
                         help="largest horizontality [m] of a member the study may pick (default 1.0)")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     add_ga_arguments(parser)
@@ -30,11 +33,15 @@ def run(args: argparse.Namespace) -> int:
     """Run (or resume) every GA run of the study, then write the tables and figures."""
     check_budget(args)
     if not 1 <= args.runs <= 1000:
-        raise ValueError(f"--runs={args.runs} must lie in [1, 1000]")
-    if any(not 0.5 <= v <= 40 for v in args.speeds):
-        raise ValueError(f"--speeds={args.speeds} must each lie in [0.5, 40] m/s")
-    if args.horizontality_tolerance <= 0:
-        raise ValueError(f"--horizontality-tolerance={args.horizontality_tolerance} m must be > 0")
+        raise UserInputError(f"--runs={args.runs} must lie in [1, 1000]")
+    speed_list(args.speeds, 0.5, 40)
+    in_range(args.horizontality_tolerance, 1e-6, 1e3, "--horizontality-tolerance", "m")
+    output_folder(args.out)
+    with RunFolderLock(args.out):
+        return _run_study(args)
+
+
+def _run_study(args: argparse.Namespace) -> int:
     settings = [True, False] if args.both_folding else [not args.no_folding]
     rows = []
     start = time.perf_counter()

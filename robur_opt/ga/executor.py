@@ -11,13 +11,27 @@ from __future__ import annotations
 import concurrent.futures
 import multiprocessing
 import os
+import threading
+import time
 from typing import Any
 
 import numpy as np
 
+from robur_opt.errors import UserInputError
 from robur_opt.ga.problem import Evaluation, Problem, ProblemFactory
 
 _WORKER_PROBLEMS: dict[int, Problem] = {}
+PARENT_CHECK_INTERVAL_S = 1.0
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """Pool-worker initializer: a daemon thread ends the worker once its parent has died (a ``kill -9`` of
+    the parent leaves no orphaned workers behind; they notice within ``PARENT_CHECK_INTERVAL_S``)."""
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(PARENT_CHECK_INTERVAL_S)
+        os._exit(1)
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def _worker_problem(factory: ProblemFactory) -> Problem:
@@ -69,7 +83,8 @@ class ProcessPoolExecutor:
         self.factory = factory
         self.workers = workers or os.cpu_count() or 1
         context = multiprocessing.get_context("spawn")  # CasADi and threads: never fork a live process
-        self.pool = concurrent.futures.ProcessPoolExecutor(self.workers, mp_context=context)
+        self.pool = concurrent.futures.ProcessPoolExecutor(self.workers, mp_context=context,
+                                                           initializer=_exit_with_parent, initargs=(os.getpid(),))
 
     def set_factory(self, factory: ProblemFactory) -> None:
         """Evaluate another problem from now on (each worker builds it once, on first use)."""
@@ -118,4 +133,4 @@ def make_executor(kind: str, factory: ProblemFactory, workers: int | None = None
         executor = DaskExecutor(factory, client)
         executor.close = client.close  # type: ignore[method-assign]
         return executor
-    raise ValueError(f"executor={kind!r} must be 'inprocess', 'process' or 'dask'")
+    raise UserInputError(f"executor={kind!r} must be 'inprocess', 'process' or 'dask'")

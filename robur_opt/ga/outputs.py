@@ -15,8 +15,19 @@ from typing import Any
 
 import numpy as np
 
+from robur_opt.ga.checkpoint import CHECKPOINT_ARRAYS, CHECKPOINT_JSON
 from robur_opt.ga.run import RunResult
 from robur_opt.io import save_figure, write_csv, write_json
+
+RUN_OUTPUTS = ("archive.csv", "archive.json", "evaluations.csv", "pareto.png")
+
+
+def run_files(folder: Path) -> list[Path]:
+    """The files a GA run made in ``folder`` (its outputs and checkpoints): what ``--overwrite`` removes."""
+    if not folder.is_dir():
+        return []
+    return [path for path in sorted(folder.iterdir()) if path.is_file() and
+            (path.name in RUN_OUTPUTS or path.name == CHECKPOINT_JSON or CHECKPOINT_ARRAYS.fullmatch(path.name))]
 
 
 def _extras_of(result: RunResult, X: np.ndarray) -> dict[str, np.ndarray]:

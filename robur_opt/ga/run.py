@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from robur_opt.errors import UserInputError
 from robur_opt.ga.algorithm import EpsilonMOGA
 from robur_opt.ga.checkpoint import load_checkpoint, save_checkpoint
 from robur_opt.ga.indicators import hypervolume_2d
@@ -100,10 +101,10 @@ def evolve(
     elapsed_before = 0.0
     if resume:
         if checkpoint_folder is None:
-            raise ValueError("resume needs the run's output folder (its checkpoint)")
+            raise UserInputError("resume needs the run's output folder (its checkpoint)")
         meta, arrays = load_checkpoint(checkpoint_folder)
         if meta["identity"] != _jsonable(identity):
-            raise ValueError(f"the checkpoint in {checkpoint_folder} belongs to a different run: "
+            raise UserInputError(f"the checkpoint in {checkpoint_folder} belongs to a different run: "
                              f"{meta['identity']} != {identity}")
         algorithm.restore(meta["algorithm"], arrays)
         records = _Records(arrays)
