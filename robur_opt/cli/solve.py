@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
 
+from robur_opt.cli.checks import finite_number, speed_list
 from robur_opt.cli.simulate import add_config_arguments, load_config_from_args
 from robur_opt.codegen import COMPILE_POLICIES
-from robur_opt.io import save_figure, write_csv, write_json
+from robur_opt.errors import UserInputError
+from robur_opt.io import output_folder, save_figure, write_csv, write_json
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.wingbeat import GENE_NAMES
@@ -20,7 +23,7 @@ from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
 from robur_opt.ocp.run import seed_record, solve_wingbeat, warm_start_from
 from robur_opt.ocp.seed import default_seed, seed_from_archive
-from robur_opt.ocp.solution import write_solution
+from robur_opt.ocp.solution import FAILED_ATTEMPT_FOLDER, holds_verified_solution, is_verified, write_solution
 from robur_opt.ocp.solver import IpoptSettings
 
 
@@ -30,7 +33,7 @@ def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed-from", type=Path, default=None, help="a robur-opt evolve output folder")
     parser.add_argument("--pick", default="min-power", help="min-power | knee | row index (default min-power)")
     parser.add_argument("--wind-tunnel", action="store_true", help="body held at the speed; mean lift = weight etc.")
-    parser.add_argument("--pitch", type=float, default=None, help="wind-tunnel pitch [deg] (default: free trim)")
+    parser.add_argument("--pitch", type=finite_number, default=None, help="wind-tunnel pitch [deg] (default: free trim)")
     parser.add_argument("--no-folding", action="store_true", help="pin the wrist sweep at zero")
     parser.add_argument("--free-morphology", action="store_true", help="optimise wing area and aspect ratio too")
     parser.add_argument("--sinusoidal", action="store_true",
@@ -40,7 +43,7 @@ def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheme", choices=("radau", "legendre"), default="radau")
     parser.add_argument("--linear-solver", default="mumps", help="mumps, or an HSL solver (ma27, ma57, ...) if present")
     parser.add_argument("--max-iter", type=int, default=1500, help="IPOPT iteration limit")
-    parser.add_argument("--tol", type=float, default=1e-6, help="IPOPT tolerance")
+    parser.add_argument("--tol", type=finite_number, default=1e-6, help="IPOPT tolerance")
     parser.add_argument("--verbose", action="store_true", help="print IPOPT's iterations")
     parser.add_argument("--compile", choices=COMPILE_POLICIES, default="cached",
                         help="interval functions as compiled C: never | cached (if in the cache, default) | always "
@@ -51,9 +54,9 @@ def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
 def make_settings(args: argparse.Namespace, speed: float, folding: bool) -> tuple[FlightOCPSettings, Collocation, IpoptSettings]:
     """Problem settings, transcription and solver options from the arguments (ranges checked)."""
     if args.pitch is not None and not -45 <= args.pitch <= 45:
-        raise ValueError(f"--pitch={args.pitch} deg must lie in [-45, 45]")
+        raise UserInputError(f"--pitch={args.pitch} deg must lie in [-45, 45]")
     if args.max_iter < 1 or not 0 < args.tol < 1:
-        raise ValueError("--max-iter must be >= 1 and --tol in (0, 1)")
+        raise UserInputError("--max-iter must be >= 1 and --tol in (0, 1)")
     settings = FlightOCPSettings(speed_m_s=float(speed), wind_tunnel=args.wind_tunnel, folding=folding,
                                  free_morphology=args.free_morphology, sinusoidal_joints=args.sinusoidal,
                                  pitch_rad=None if args.pitch is None else math.radians(args.pitch))
@@ -74,7 +77,7 @@ def make_seed(args: argparse.Namespace, model: FlightModel, speed: float, foldin
 def register(subcommands: argparse._SubParsersAction) -> None:
     """Add ``solve`` and ``sweep``."""
     solve = subcommands.add_parser("solve", help="periodic minimum-power wingbeat (direct collocation, IPOPT)")
-    solve.add_argument("--speed", type=float, required=True, help="target speed [m/s]")
+    solve.add_argument("--speed", type=finite_number, required=True, help="target speed [m/s]")
     solve.add_argument("--warm-start", type=Path, default=None, help="a previous solve folder (primal + dual values)")
     solve.add_argument("--out", type=Path, required=True, help="output folder")
     solve.add_argument("--mechanism", action="store_true",
@@ -89,7 +92,7 @@ def register(subcommands: argparse._SubParsersAction) -> None:
     add_ocp_arguments(solve)
     solve.set_defaults(run=run_solve)
     sweep = subcommands.add_parser("sweep", help="continuation over speed, with and without folding, GA beside OCP")
-    sweep.add_argument("--speeds", type=float, nargs="+", default=[6, 8, 10, 12, 16, 20], help="speeds [m/s]")
+    sweep.add_argument("--speeds", type=finite_number, nargs="+", default=[6, 8, 10, 12, 16, 20], help="speeds [m/s]")
     sweep.add_argument("--folding", choices=("both", "on", "off"), default="both")
     sweep.add_argument("--out", type=Path, required=True, help="output folder")
     add_ocp_arguments(sweep)
@@ -99,18 +102,21 @@ def register(subcommands: argparse._SubParsersAction) -> None:
 def run_solve(args: argparse.Namespace) -> int:
     """Solve and write; exit 5 when IPOPT did not converge, 6 when the solution failed verification."""
     if not 1 <= args.speed <= 40:
-        raise ValueError(f"--speed={args.speed} m/s must lie in [1, 40]")
-    model = FlightModel(load_config_from_args(args))
+        raise UserInputError(f"--speed={args.speed} m/s must lie in [1, 40]")
     folding = not args.no_folding
     settings, transcription, ipopt = make_settings(args, args.speed, folding)
-    seed = make_seed(args, model, args.speed, folding)
-    warm = warm_start_from(args.warm_start) if args.warm_start else None
-    if args.mechanism:
-        if args.wind_tunnel or args.sinusoidal or warm is not None:
-            raise ValueError("--mechanism is a free-flight problem: it excludes --wind-tunnel, --sinusoidal and "
+    if args.mechanism and (args.wind_tunnel or args.sinusoidal or args.warm_start is not None):
+        raise UserInputError("--mechanism is a free-flight problem: it excludes --wind-tunnel, --sinusoidal and "
                              "--warm-start")
+    motor = BrushlessMotor.from_config(args.motor) if args.mechanism else None
+    warm = warm_start_from(args.warm_start) if args.warm_start else None
+    config = load_config_from_args(args)
+    output_folder(args.out)
+    model = FlightModel(config)
+    seed = make_seed(args, model, args.speed, folding)
+    if args.mechanism:
         modes = {"auto": ("revolving", "oscillating"), "revolving": ("revolving",), "oscillating": ("oscillating",)}
-        mechanism = MechanismSettings(motor=BrushlessMotor.from_config(args.motor))
+        mechanism = MechanismSettings(motor=motor)
         solution, record = solve_mechanism_wingbeat(model, settings, transcription, seed, mechanism, ipopt, args.out,
                                                     modes[args.front_crank], modes[args.rear_crank])
         cost = record["mechanism_cost"]
@@ -127,7 +133,12 @@ def run_solve(args: argparse.Namespace) -> int:
           f"verification {'passed' if record['verification']['passed'] else 'FAILED'}")
     if record["violated_groups"]:
         print("violated constraint groups: " + ", ".join(record["violated_groups"]))
-    print(f"wrote {args.out}/solution.json, trajectory.npz, ocp_solution.npz, wingbeat.png")
+    target = args.out
+    if not is_verified(record) and holds_verified_solution(args.out):
+        target = args.out / FAILED_ATTEMPT_FOLDER
+        print(f"the verified solution already in {args.out} is kept; this failed attempt went to {target}",
+              file=sys.stderr)
+    print(f"wrote {target}/solution.json, trajectory.npz, ocp_solution.npz, wingbeat.png")
     if not record["converged"]:
         return 5
     return 0 if record["verification"]["passed"] else 6
@@ -141,14 +152,17 @@ def run_sweep(args: argparse.Namespace) -> int:
     """Continuation over increasing speed: each solve warm-starts from the previous one's primal and dual
     values (the seed is re-picked at each speed when a GA folder is given for it: a folder per speed
     named ``v<speed>`` inside --seed-from, or the one folder for all)."""
-    model = FlightModel(load_config_from_args(args))
+    speed_list(args.speeds, 1, 40)
+    for speed in args.speeds:
+        make_settings(args, speed, True)   # every setting checked before the first solve
+    config = load_config_from_args(args)
+    output_folder(args.out)
+    model = FlightModel(config)
     foldings = {"both": [True, False], "on": [True], "off": [False]}[args.folding]
     rows = []
     for folding in foldings:
         warm = None
         for speed in sorted(args.speeds):
-            if not 1 <= speed <= 40:
-                raise ValueError(f"--speeds: {speed} m/s must lie in [1, 40]")
             settings, transcription, ipopt = make_settings(args, speed, folding)
             seed_args = argparse.Namespace(**vars(args))
             if args.seed_from and (args.seed_from / f"v{speed:g}").exists():

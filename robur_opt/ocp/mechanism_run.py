@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from robur_opt.errors import UserInputError
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.motor_drive import drive_wingbeat
 from robur_opt.ocp.collocation import Collocation
@@ -62,9 +63,8 @@ def solve_mechanism_wingbeat(
     mechanism = mechanism or MechanismSettings()
     for mode in (*front_modes, *rear_modes):
         if mode not in CRANK_MODES:
-            raise ValueError(f"crank mode {mode!r} must be one of {', '.join(CRANK_MODES)}")
-    free, free_record = solve_wingbeat(model, settings, transcription, seed, ipopt,
-                                       out=None if out is None else Path(out) / "free_joints")
+            raise UserInputError(f"crank mode {mode!r} must be one of {', '.join(CRANK_MODES)}")
+    free, free_record = solve_wingbeat(model, settings, transcription, seed, ipopt)
     if free_record["converged"]:
         reference_seed, reference = seed_from_solution(free), free.coordinates
     else:
@@ -84,7 +84,7 @@ def solve_mechanism_wingbeat(
         LOG.info("crank modes front %s, rear %s: %s, %.3f W/kg", front, rear, record["status"],
                  record["specific_power_W_per_kg"])
     if not attempts:
-        raise ValueError("no crank-mode combination could start from the reference wingbeat")
+        raise UserInputError("no crank-mode combination could start from the reference wingbeat")
     good = [a for a in attempts if a[1]["converged"] and a[1]["verification"]["passed"]]
     solution, record = min(good or attempts, key=lambda a: a[1]["mean_power_W"] if a[1]["converged"] else np.inf)
     mass = solution.total_mass_kg
@@ -103,7 +103,8 @@ def solve_mechanism_wingbeat(
                           "verified": r["verification"]["passed"],
                           "specific_power_W_per_kg": r["specific_power_W_per_kg"]} for _, r in attempts],
     }
-    if out is not None:
+    if out is not None:   # written only now: an interrupt before this point changes no file
         _, seed_series = seed_record(model, seed, settings.speed_m_s)
+        write_solution(Path(out) / "free_joints", free, free_record, seed_series)
         write_solution(Path(out), solution, record, seed_series)
     return solution, record

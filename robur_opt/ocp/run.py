@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from robur_opt.errors import UserInputError
+from robur_opt.io import first_difference, read_json, read_npz
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.wingbeat import genes_as_dict
 from robur_opt.ocp.collocation import Collocation
@@ -53,9 +55,13 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     ipopt = ipopt or IpoptSettings()
     model, settings, seed = ocp.model, ocp.settings, ocp.seed
     problem, objective, _ = ocp.build()
+    if warm_start is not None and "problem" in warm_start:
+        difference = first_difference(warm_start_identity(ocp), warm_start["problem"])
+        if difference:
+            raise UserInputError(f"--warm-start {warm_start.get('source', '')}: solved another problem: {difference}")
     if warm_start is not None and len(warm_start["w"]) != problem.size:
-        raise ValueError(f"warm start has {len(warm_start['w'])} variables but this problem has {problem.size}: "
-                         "it must come from a solve with the same mode, N, degree and scheme")
+        raise UserInputError(f"warm start has {len(warm_start['w'])} variables but this problem has {problem.size}: "
+                             "it must come from a solve with the same mode, N, degree and scheme")
     result = solve_transcribed(problem, objective, ipopt, warm_start)
     solution = decode(ocp, problem, result)
     if result.converged and verify_solution:
@@ -75,10 +81,27 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     return solution, record
 
 
-def warm_start_from(folder: Path) -> dict[str, np.ndarray]:
-    """Primal and dual values saved by a previous solve (``ocp_solution.npz``)."""
-    path = Path(folder) / "ocp_solution.npz"
-    if not path.exists():
-        raise FileNotFoundError(f"{path} not found: --warm-start must name a robur-opt solve output folder")
-    with np.load(path) as data:
-        return {k: data[k] for k in ("w", "lam_g", "lam_x")}
+def warm_start_identity(ocp: PeriodicFlightOCP) -> dict[str, Any]:
+    """What a warm start must share with the problem it starts (beyond the vector lengths): the mode and
+    the transcription, as ``solution.json`` records them."""
+    record_mode = "wind_tunnel" if ocp.settings.wind_tunnel else "free_flight"
+    return {"mode": record_mode, "sinusoidal_joints": ocp.settings.sinusoidal_joints,
+            "free_morphology": ocp.settings.free_morphology, "folding": ocp.settings.folding,
+            "transcription": {"scheme": ocp.transcription.scheme, "degree": ocp.transcription.degree,
+                              "intervals": ocp.transcription.intervals}}
+
+
+def warm_start_from(folder: Path) -> dict[str, Any]:
+    """Primal and dual values saved by a previous solve (``ocp_solution.npz``), with what that solve was
+    (from its ``solution.json``, written in the same set) so that a start from another problem is refused."""
+    folder = Path(folder)
+    if not (folder / "ocp_solution.npz").exists():
+        raise UserInputError(f"--warm-start {folder}: no ocp_solution.npz; it must name a robur-opt solve output "
+                             "folder")
+    record = read_json(folder / "solution.json", "--warm-start")
+    arrays = read_npz(folder / "ocp_solution.npz", "--warm-start", ("w", "lam_g", "lam_x"))
+    if not isinstance(record, dict):
+        raise UserInputError(f"--warm-start {folder}/solution.json: must be a JSON object")
+    problem = {key: record.get(key) for key in ("mode", "sinusoidal_joints", "free_morphology", "folding",
+                                                "transcription")}
+    return {**{k: arrays[k] for k in ("w", "lam_g", "lam_x")}, "problem": problem, "source": str(folder)}

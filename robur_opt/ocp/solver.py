@@ -5,13 +5,21 @@ theirs, so that IPOPT sees quantities of order one.  Options default to ``mu_str
 here to converge in far fewer iterations than the monotone default) and MUMPS; an HSL solver is used when
 asked for and present, else the fallback to MUMPS is logged.  A warm start passes primal *and* dual values
 (``warm_start_init_point``) with a small ``mu_init``: primal values alone help little.
+
+An interrupt (SIGINT from Ctrl-C, or SIGTERM) during a solve is noted by a signal handler and answered at
+the next iteration by an ``iteration_callback`` that asks IPOPT to stop; the solve then raises
+``KeyboardInterrupt``, so no caller ever takes the interrupted iterate for a result.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import logging
+import signal
+import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from robur_opt.codegen import COMPILE_POLICIES
+from robur_opt.errors import UserInputError
 from robur_opt.ocp.collocation import TranscribedProblem
 
 LOG = logging.getLogger(__name__)
@@ -40,13 +49,19 @@ class IpoptSettings:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if self.linear_solver not in LINEAR_SOLVERS:
+            raise UserInputError(f"linear_solver={self.linear_solver!r} must be one of {', '.join(LINEAR_SOLVERS)}")
         if self.compile not in COMPILE_POLICIES:
-            raise ValueError(f"compile={self.compile!r} must be one of {', '.join(COMPILE_POLICIES)}")
+            raise UserInputError(f"compile={self.compile!r} must be one of {', '.join(COMPILE_POLICIES)}")
 
     def as_dict(self) -> dict[str, Any]:
         return {"linear_solver": self.linear_solver, "tol": self.tol, "max_iter": self.max_iter,
                 "mu_strategy": self.mu_strategy, "max_cpu_time": self.max_cpu_time, "compile": self.compile,
                 **self.extra}
+
+
+LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "spral", "wsmp")
+"""IPOPT's ``linear_solver`` values; all but MUMPS need a library the casadi wheel does not ship."""
 
 
 @functools.lru_cache(maxsize=8)
@@ -55,10 +70,61 @@ def linear_solver_available(name: str) -> bool:
     if name == "mumps":
         return True
     x = ca.SX.sym("x")
-    solver = ca.nlpsol("probe", "ipopt", {"x": x, "f": (x - 1) ** 2},
-                       {"ipopt.print_level": 0, "print_time": False, "ipopt.linear_solver": name, "ipopt.sb": "yes"})
-    solver(x0=0)
+    try:
+        solver = ca.nlpsol("probe", "ipopt", {"x": x, "f": (x - 1) ** 2},
+                           {"ipopt.print_level": 0, "print_time": False, "ipopt.linear_solver": name,
+                            "ipopt.sb": "yes"})
+        solver(x0=0)
+    except RuntimeError:
+        return False
     return solver.stats()["return_status"] != "Invalid_Option" and bool(solver.stats()["success"])
+
+
+class _InterruptWatch(ca.Callback):
+    """IPOPT's iteration callback: returns 1 (stop) once :attr:`requested` is set by a signal handler."""
+
+    def __init__(self, sizes: dict[str, int]) -> None:
+        ca.Callback.__init__(self)
+        self.sizes = sizes
+        self.requested = False
+        self.construct("interrupt_watch", {})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "stop"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self.sizes.get(ca.nlpsol_out(i), 0), 1)
+
+    def eval(self, arguments: list[Any]) -> list[Any]:
+        return [1 if self.requested else 0]
+
+
+@contextlib.contextmanager
+def _interruptible(watch: _InterruptWatch) -> Iterator[None]:
+    """SIGINT and SIGTERM set ``watch.requested`` for the length of the block (main thread only); on leaving,
+    the handlers are restored and a noted interrupt is raised as ``KeyboardInterrupt``."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    def note(signum: int, frame: Any) -> None:
+        watch.requested = True
+    previous = {sig: signal.signal(sig, note) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if watch.requested:
+        raise KeyboardInterrupt
 
 
 @dataclass
@@ -109,10 +175,13 @@ def solve_transcribed(
         options.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
                         "ipopt.warm_start_bound_push": 1e-8, "ipopt.warm_start_mult_bound_push": 1e-8,
                         "ipopt.warm_start_slack_bound_push": 1e-8})
+    watch = _InterruptWatch({"x": len(w_scale), "f": 1, "g": len(lbg), "lam_x": len(w_scale), "lam_g": len(lbg)})
+    options["iteration_callback"] = watch
     solver = ca.nlpsol("periodic_ocp", "ipopt", nlp, options)
     build_time = time.perf_counter() - build_start
     start = time.perf_counter()
-    out = solver(**arguments)
+    with _interruptible(watch):
+        out = solver(**arguments)
     solve_time = time.perf_counter() - start
     stats = solver.stats()
     g_scaled = np.asarray(out["g"]).ravel()
