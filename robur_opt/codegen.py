@@ -3,7 +3,11 @@
 The cache folder is ``$ROBUR_OPT_CACHE`` or ``~/.cache/robur-opt``.  Set ``ROBUR_OPT_NO_COMPILE=1`` to run
 every Function in CasADi's virtual machine instead (slower, no compiler needed).  If no C compiler works,
 the virtual machine is used and the fallback is logged.  Libraries are written to a temporary name and
-renamed into place, so a crash never leaves a half-written library in the cache.
+renamed into place, so a crash never leaves a half-written library in the cache.  Beside each library its
+SHA-256 digest, recorded at build time (``NAME.so.sha256``), is checked before the library is loaded: a
+truncated, swapped or damaged library is never loaded (loading a truncated one kills the process); it is
+removed and rebuilt, or, where the policy does not compile, the virtual machine runs instead, with one
+warning line.
 
 Two entry points: :func:`compiled` (one Function, keyed by the hash of its generated C: for small Functions
 such as the simulator's RK4 chunk) and :func:`compiled_group` (several Functions in one library, keyed by a
@@ -25,6 +29,8 @@ from typing import Sequence
 
 import casadi as ca
 
+from robur_opt.errors import UserInputError
+
 LOG = logging.getLogger(__name__)
 COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_CFLAGS", "-O2").split()) + ("-fPIC", "-shared")
 COMPILE_POLICIES = ("never", "cached", "always")
@@ -42,8 +48,51 @@ def compilation_enabled() -> bool:
     return not os.environ.get("ROBUR_OPT_NO_COMPILE") and shutil.which(os.environ.get("CC", "gcc")) is not None
 
 
+def _digest_path(library: Path) -> Path:
+    return library.with_name(library.name + ".sha256")
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def library_intact(library: Path) -> bool:
+    """True when ``library`` exists and matches the digest recorded when it was built."""
+    try:
+        return library.is_file() and _sha256(library) == _digest_path(library).read_text().strip()
+    except OSError:
+        return False
+
+
+def _usable(library: Path) -> bool:
+    """Whether a cached library may be loaded; a damaged one (present, digest wrong) is removed, warned of."""
+    if library_intact(library):
+        return True
+    if library.exists():
+        LOG.warning("cached library %s does not match its recorded digest (damaged or replaced): removed, "
+                    "it will be rebuilt or CasADi's virtual machine used", library)
+        library.unlink(missing_ok=True)
+        _digest_path(library).unlink(missing_ok=True)
+    return False
+
+
+def _load(names: Sequence[str], library: Path) -> list[ca.Function] | None:
+    """The Functions of a verified library, or None (warned) if CasADi cannot load them."""
+    try:
+        return [ca.external(name, str(library)) for name in names]
+    except RuntimeError as error:
+        LOG.warning("cached library %s cannot be loaded (%s): using CasADi's virtual machine",
+                    library, str(error).splitlines()[0] if str(error) else "unknown error")
+        return None
+
+
 def _build(source_path: Path, library: Path, flags: Sequence[str], label: str) -> bool:
-    """Compile ``source_path`` into ``library`` atomically; False (logged) if the compiler fails."""
+    """Compile ``source_path`` into ``library`` atomically, its digest recorded first; False (logged) if the
+    compiler fails."""
     temporary = library.with_name(f".{library.name}.{os.getpid()}.tmp")
     command = [os.environ.get("CC", "gcc"), *flags, str(source_path), "-o", str(temporary), "-lm"]
     LOG.info("compiling %s (%d kB of C, %s), cached as %s", label, source_path.stat().st_size // 1024,
@@ -54,6 +103,9 @@ def _build(source_path: Path, library: Path, flags: Sequence[str], label: str) -
         LOG.warning("compilation of %s failed, using CasADi's virtual machine: %s", label, result.stderr[-2000:])
         temporary.unlink(missing_ok=True)
         return False
+    digest_temporary = library.with_name(f".{library.name}.{os.getpid()}.sha256.tmp")
+    digest_temporary.write_text(_sha256(temporary) + "\n")
+    os.replace(digest_temporary, _digest_path(library))
     os.replace(temporary, library)
     LOG.info("compiled %s in %.0f s", label, time.perf_counter() - start)
     return True
@@ -75,9 +127,10 @@ def compiled(function: ca.Function, with_jacobians: bool = False) -> ca.Function
         folder = cache_folder()
         folder.mkdir(parents=True, exist_ok=True)
         library = folder / f"{name}_{digest}.so"
-        if not library.exists() and not _build(source_path, library, COMPILE_FLAGS, name):
+        if not _usable(library) and not _build(source_path, library, COMPILE_FLAGS, name):
             return function
-    return ca.external(name, str(library))
+    loaded = _load([name], library)
+    return function if loaded is None else loaded[0]
 
 
 def group_library(name: str, key: str, flags: Sequence[str]) -> Path:
@@ -93,11 +146,11 @@ def compiled_group(name: str, functions: Sequence[ca.Function], key: str, policy
     :data:`COMPILE_POLICIES`).  Returns the compiled Functions, or the inputs themselves when the policy,
     the environment or the compiler says no."""
     if policy not in COMPILE_POLICIES:
-        raise ValueError(f"compile={policy!r} must be one of {', '.join(COMPILE_POLICIES)}")
+        raise UserInputError(f"compile={policy!r} must be one of {', '.join(COMPILE_POLICIES)}")
     if policy == "never" or not compilation_enabled():
         return list(functions)
     library = group_library(name, key, flags)
-    if not library.exists():
+    if not _usable(library):
         if policy == "cached":
             LOG.info("no compiled %s in the cache: running CasADi's virtual machine (compile='always' builds it)",
                      name)
@@ -109,4 +162,5 @@ def compiled_group(name: str, functions: Sequence[ca.Function], key: str, policy
                 generator.add(function)
             if not _build(Path(generator.generate(scratch + os.sep)), library, flags, name):
                 return list(functions)
-    return [ca.external(function.name(), str(library)) for function in functions]
+    loaded = _load([function.name() for function in functions], library)
+    return list(functions) if loaded is None else loaded
