@@ -61,6 +61,8 @@ def check_budget(args: argparse.Namespace) -> None:
         raise UserInputError(f"--population={args.population} must be even and in [4, 10000]")
     if not 0 <= args.generations <= 100000:
         raise UserInputError(f"--generations={args.generations} must lie in [0, 100000]")
+    if args.workers is not None and not 1 <= args.workers <= 256:
+        raise UserInputError(f"--workers={args.workers} must lie in [1, 256]")
     if any(e <= 0 for e in args.epsilon):
         raise UserInputError(f"--epsilon={list(args.epsilon)} must be > 0")
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import concurrent.futures
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from typing import Any
@@ -26,7 +27,9 @@ PARENT_CHECK_INTERVAL_S = 1.0
 
 def _exit_with_parent(parent_pid: int) -> None:
     """Pool-worker initializer: a daemon thread ends the worker once its parent has died (a ``kill -9`` of
-    the parent leaves no orphaned workers behind; they notice within ``PARENT_CHECK_INTERVAL_S``)."""
+    the parent leaves no orphaned workers behind; they notice within ``PARENT_CHECK_INTERVAL_S``).  Ctrl-C
+    reaches the whole process group: workers ignore it and the parent alone decides (it exits 130)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     def watch() -> None:
         while os.getppid() == parent_pid:
             time.sleep(PARENT_CHECK_INTERVAL_S)

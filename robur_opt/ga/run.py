@@ -16,6 +16,7 @@ from robur_opt.ga.algorithm import EpsilonMOGA
 from robur_opt.ga.checkpoint import load_checkpoint, save_checkpoint
 from robur_opt.ga.indicators import hypervolume_2d
 from robur_opt.ga.termination import MaxGenerations
+from robur_opt.io import first_difference
 
 
 @dataclass(frozen=True)
@@ -103,13 +104,21 @@ def evolve(
         if checkpoint_folder is None:
             raise UserInputError("resume needs the run's output folder (its checkpoint)")
         meta, arrays = load_checkpoint(checkpoint_folder)
-        if meta["identity"] != _jsonable(identity):
-            raise UserInputError(f"the checkpoint in {checkpoint_folder} belongs to a different run: "
-                             f"{meta['identity']} != {identity}")
-        algorithm.restore(meta["algorithm"], arrays)
-        records = _Records(arrays)
-        history = meta["history"]
-        elapsed_before = meta["wall_time_s"]
+        missing = [key for key in ("identity", "algorithm", "history", "wall_time_s") if key not in meta]
+        if missing:
+            raise UserInputError(f"{checkpoint_folder}/checkpoint.json lacks the key(s) {', '.join(missing)}")
+        difference = first_difference(_jsonable(identity), meta["identity"])
+        if difference:
+            raise UserInputError(f"--resume: the checkpoint in {checkpoint_folder} belongs to a different run: "
+                                 f"{difference}")
+        try:
+            algorithm.restore(meta["algorithm"], arrays)
+            records = _Records(arrays)
+            history = list(meta["history"])
+            elapsed_before = float(meta["wall_time_s"])
+        except (KeyError, TypeError, ValueError, IndexError) as error:
+            raise UserInputError(f"{checkpoint_folder}/checkpoint.json: the saved state is damaged "
+                                 f"({type(error).__name__}: {error})") from None
         log(f"resumed at generation {algorithm.generation} ({algorithm.evaluations} evaluations)")
     start = time.perf_counter()
     while algorithm.generation < 0 or not termination.done(algorithm.generation, algorithm.evaluations):
