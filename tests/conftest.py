@@ -31,3 +31,14 @@ def interval_derivatives():
     """``problem -> {hessian, direct_hessian, jacobian, direct_jacobian}`` of one interval (see
     :func:`_assembled_and_direct_derivatives`)."""
     return _assembled_and_direct_derivatives
+
+
+@pytest.fixture(scope="session")
+def solved_wind_tunnel(tmp_path_factory):
+    """A converged, verified wind-tunnel solve at 10 m/s (N = 8): an input of the export, solve and fuzz
+    tests (read only: copy it before changing anything)."""
+    from robur_opt.cli.main import main
+
+    folder = tmp_path_factory.mktemp("solved_wind_tunnel")
+    assert main(["solve", "--speed", "10", "--wind-tunnel", "--N", "8", "--out", str(folder)]) == 0
+    return folder

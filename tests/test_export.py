@@ -80,7 +80,7 @@ def _motor_file(folder, max_current_A):
 def test_infeasible_export_is_refused(solution_folder, tmp_path, capsys):
     out = tmp_path / "refused.csv"
     status = main(["export", str(solution_folder), "--motor", str(_motor_file(tmp_path, 1e-3)), "--out", str(out)])
-    assert status == 7 and "refused" in capsys.readouterr().out
+    assert status == 7 and "refused" in capsys.readouterr().err
     assert not out.exists() and not out.with_suffix(".json").exists()
     strong = tmp_path / "strong.csv"
     assert main(["export", str(solution_folder), "--motor", str(_motor_file(tmp_path, 1e6)), "--out", str(strong)]) == 0
