@@ -13,7 +13,7 @@ from robur_opt.cli.checks import finite_number, speed_list
 from robur_opt.cli.simulate import add_config_arguments, load_config_from_args
 from robur_opt.codegen import COMPILE_POLICIES
 from robur_opt.errors import UserInputError
-from robur_opt.io import output_folder, save_figure, write_csv, write_json
+from robur_opt.io import FileSet, output_folder
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.wingbeat import GENE_NAMES
@@ -189,9 +189,11 @@ def run_sweep(args: argparse.Namespace) -> int:
             print(f"v = {speed:g} m/s, folding {folding}: GA {seed.specific_power_W_per_kg:.2f} W/kg, "
                   f"OCP {record['specific_power_W_per_kg']:.2f} W/kg ({record['status']}, "
                   f"{record['iterations']} iterations, {record['solve_time_s']:.1f} s)")
-    write_csv(args.out / "sweep.csv", SWEEP_COLUMNS, rows)
-    _plot_sweep(args.out, rows)
-    write_json(args.out / "sweep.json", {"columns": SWEEP_COLUMNS, "rows": [dict(zip(SWEEP_COLUMNS, r)) for r in rows]})
+    with FileSet() as files:   # table, JSON and figure together
+        files.write_csv(args.out / "sweep.csv", SWEEP_COLUMNS, rows)
+        files.write_json(args.out / "sweep.json",
+                         {"columns": SWEEP_COLUMNS, "rows": [dict(zip(SWEEP_COLUMNS, r)) for r in rows]})
+        _plot_sweep(files, args.out, rows)
     return 0 if all(r[7] for r in rows) else 5
 
 
@@ -202,7 +204,7 @@ def _better(candidate: dict, incumbent: dict) -> bool:
     return rank(candidate) < rank(incumbent)
 
 
-def _plot_sweep(folder: Path, rows: list[list]) -> None:
+def _plot_sweep(files: FileSet, folder: Path, rows: list[list]) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -218,5 +220,7 @@ def _plot_sweep(folder: Path, rows: list[list]) -> None:
     axis.set_ylabel("specific mechanical power [W/kg]")
     axis.grid(True, alpha=0.3)
     axis.legend()
-    save_figure(folder / "sweep_power.png", figure, dpi=110, bbox_inches="tight")
-    plt.close(figure)
+    try:
+        files.save_figure(folder / "sweep_power.png", figure, dpi=110, bbox_inches="tight")
+    finally:
+        plt.close(figure)

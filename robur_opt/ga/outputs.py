@@ -17,7 +17,7 @@ import numpy as np
 
 from robur_opt.ga.checkpoint import CHECKPOINT_ARRAYS, CHECKPOINT_JSON
 from robur_opt.ga.run import RunResult
-from robur_opt.io import save_figure, write_csv, write_json
+from robur_opt.io import FileSet
 
 RUN_OUTPUTS = ("archive.csv", "archive.json", "evaluations.csv", "pareto.png")
 
@@ -61,32 +61,35 @@ def write_run_outputs(result: RunResult, folder: Path, variable_names: tuple[str
     import matplotlib.pyplot as plt
 
     columns, rows = archive_rows(result, variable_names, objective_names)
-    paths = [write_csv(folder / "archive.csv", columns, rows)]
-    info = {**metadata, "evaluations": result.evaluations, "generations": result.generations,
-            "wall_time_s": result.wall_time_s, "archive_size": len(rows), "history": result.history,
-            "members": [dict(zip(columns, row)) for row in rows]}
-    paths.append(write_json(folder / "archive.json", info))
-    rec = result.records
-    extra_names = [k for k in rec if k.startswith("rec_extra_")]
-    eval_columns = (["generation"] + list(variable_names) + list(objective_names) + ["violation", "feasible"]
-                    + [k[len("rec_extra_"):] for k in extra_names])
-    eval_rows = [[int(g)] + list(x) + list(f) + [float(v), bool(v <= 0)] + [float(rec[k][i]) for k in extra_names]
-                 for i, (g, x, f, v) in enumerate(zip(rec["rec_generation"], rec["rec_X"], rec["rec_F"], rec["rec_violation"]))]
-    paths.append(write_csv(folder / "evaluations.csv", eval_columns, eval_rows))
-    figure, axis = plt.subplots(figsize=(7, 5))
-    feasible = rec["rec_violation"] <= 0
-    axis.scatter(rec["rec_F"][feasible, 0], rec["rec_F"][feasible, 1], s=6, c="0.75", label="evaluated (feasible)")
-    axis.plot(result.archive_F[:, 0], result.archive_F[:, 1], "o-", color="C3", ms=4, label="epsilon archive")
-    axis.set_xlabel(objective_names[0])
-    axis.set_ylabel(objective_names[1])
-    if len(result.archive_F):  # frame the archive, not the far-off evaluated points
-        low, high = result.archive_F.min(axis=0), result.archive_F.max(axis=0)
-        pad = 0.25 * np.maximum(high - low, 1e-9)
-        axis.set_xlim(min(0.0, low[0] - pad[0]), high[0] + 2 * pad[0])
-        axis.set_ylim(min(0.0, low[1] - pad[1]), high[1] + 2 * pad[1])
-    axis.grid(True, alpha=0.3)
-    axis.legend()
-    axis.set_title(metadata.get("title", "Pareto front"))
-    paths.append(save_figure(folder / "pareto.png", figure, dpi=110, bbox_inches="tight"))
-    plt.close(figure)
+    with FileSet() as files:   # the four files replace the old ones together, or not at all
+        paths = [files.write_csv(folder / "archive.csv", columns, rows)]
+        info = {**metadata, "evaluations": result.evaluations, "generations": result.generations,
+                "wall_time_s": result.wall_time_s, "archive_size": len(rows), "history": result.history,
+                "members": [dict(zip(columns, row)) for row in rows]}
+        paths.append(files.write_json(folder / "archive.json", info))
+        rec = result.records
+        extra_names = [k for k in rec if k.startswith("rec_extra_")]
+        eval_columns = (["generation"] + list(variable_names) + list(objective_names) + ["violation", "feasible"]
+                        + [k[len("rec_extra_"):] for k in extra_names])
+        eval_rows = [[int(g)] + list(x) + list(f) + [float(v), bool(v <= 0)] + [float(rec[k][i]) for k in extra_names]
+                     for i, (g, x, f, v) in enumerate(zip(rec["rec_generation"], rec["rec_X"], rec["rec_F"], rec["rec_violation"]))]
+        paths.append(files.write_csv(folder / "evaluations.csv", eval_columns, eval_rows))
+        figure, axis = plt.subplots(figsize=(7, 5))
+        feasible = rec["rec_violation"] <= 0
+        axis.scatter(rec["rec_F"][feasible, 0], rec["rec_F"][feasible, 1], s=6, c="0.75", label="evaluated (feasible)")
+        axis.plot(result.archive_F[:, 0], result.archive_F[:, 1], "o-", color="C3", ms=4, label="epsilon archive")
+        axis.set_xlabel(objective_names[0])
+        axis.set_ylabel(objective_names[1])
+        if len(result.archive_F):  # frame the archive, not the far-off evaluated points
+            low, high = result.archive_F.min(axis=0), result.archive_F.max(axis=0)
+            pad = 0.25 * np.maximum(high - low, 1e-9)
+            axis.set_xlim(min(0.0, low[0] - pad[0]), high[0] + 2 * pad[0])
+            axis.set_ylim(min(0.0, low[1] - pad[1]), high[1] + 2 * pad[1])
+        axis.grid(True, alpha=0.3)
+        axis.legend()
+        axis.set_title(metadata.get("title", "Pareto front"))
+        try:
+            paths.append(files.save_figure(folder / "pareto.png", figure, dpi=110, bbox_inches="tight"))
+        finally:
+            plt.close(figure)
     return paths
