@@ -1,5 +1,6 @@
-"""Ten-second flights per second: the compiled, population-mapped RK4 simulator against a per-individual
-scipy ``solve_ivp`` baseline of the same CasADi model.
+"""Ten-second flights per second: the vectorised simulator (SIMD lanes, libmvec) and CasADi's compiled,
+population-mapped RK4 chunk (the figure before vectorisation), against a per-individual scipy ``solve_ivp``
+baseline of the same CasADi model; the vectorised path's largest relative difference from the mapped one.
 
     python benchmarks/simulator_speed.py [--population 100] [--baseline-individuals 3]
 
@@ -51,15 +52,25 @@ def main() -> None:
     rng = np.random.default_rng(0)
     pops = populations(model.config, args.population, rng)
     rows = []
+    rates, differences = {}, []
     for name, genes in pops.items():
-        for threads in (1, 2):
-            simulator = FlightSimulator(model, threads=threads)
-            simulator.run(genes[:2], args.speed)  # compile (cached) and warm up
-            start = time.perf_counter()
-            result, _ = simulator.run(genes, args.speed)
-            elapsed = time.perf_counter() - start
-            rows.append((name, f"compiled RK4, map over {args.population}, {threads} thread(s)",
-                         args.population / elapsed, int(result.diverged.sum())))
+        for vectorised in (False, True):
+            outcomes = []
+            for threads in (1, 2):
+                simulator = FlightSimulator(model, threads=threads, vectorised=vectorised)
+                simulator.run(genes[:2], args.speed)  # compile (cached) and warm up
+                start = time.perf_counter()
+                result, _ = simulator.run(genes, args.speed)
+                elapsed = time.perf_counter() - start
+                method = ("vectorised RK4 (SIMD lanes)" if vectorised else "CasADi-mapped compiled RK4") + \
+                    f", {threads} thread(s)"
+                rates[(name, vectorised, threads)] = args.population / elapsed
+                rows.append((name, method, args.population / elapsed, int(result.diverged.sum())))
+                outcomes.append(result)
+            if vectorised:
+                differences.append((name, reference, outcomes[-1]))
+            else:
+                reference = outcomes[-1]
     duration = 10.0
     base = baseline_seconds_per_flight(model, pops["near-default"][: args.baseline_individuals], args.speed, duration)
     baseline_rate = 1.0 / base
@@ -67,6 +78,18 @@ def main() -> None:
     print(f"{'population':14s} {'method':55s} {'flights/s':>10s} {'x baseline':>11s} {'diverged':>9s}")
     for name, method, rate, diverged in rows:
         print(f"{name:14s} {method:55s} {rate:10.2f} {rate / baseline_rate:11.1f} {diverged:9d}")
+    print()
+    print(f"{'population':14s} {'threads':>7s} {'vectorised / mapped':>20s}")
+    for name in pops:
+        for threads in (1, 2):
+            print(f"{name:14s} {threads:7d} {rates[(name, True, threads)] / rates[(name, False, threads)]:20.2f}")
+    for name, mapped, vector in differences:
+        same = mapped.diverged == vector.diverged
+        flying = same & ~mapped.diverged
+        worst = max(float(np.max(np.abs(getattr(vector, key)[flying] / getattr(mapped, key)[flying] - 1)))
+                    for key in ("specific_power_W_per_kg", "horizontality_m")) if flying.any() else 0.0
+        print(f"{name}: same divergence verdicts {bool(same.all())}; largest relative difference in power and "
+              f"horizontality {worst:.2e}")
 
 
 if __name__ == "__main__":

@@ -90,11 +90,11 @@ def _load(names: Sequence[str], library: Path) -> list[ca.Function] | None:
         return None
 
 
-def _build(source_path: Path, library: Path, flags: Sequence[str], label: str) -> bool:
+def _build(source_path: Path, library: Path, flags: Sequence[str], label: str, libraries: Sequence[str] = ()) -> bool:
     """Compile ``source_path`` into ``library`` atomically, its digest recorded first; False (logged) if the
     compiler fails."""
     temporary = library.with_name(f".{library.name}.{os.getpid()}.tmp")
-    command = [os.environ.get("CC", "gcc"), *flags, str(source_path), "-o", str(temporary), "-lm"]
+    command = [os.environ.get("CC", "gcc"), *flags, str(source_path), "-o", str(temporary), *libraries, "-lm"]
     LOG.info("compiling %s (%d kB of C, %s), cached as %s", label, source_path.stat().st_size // 1024,
              " ".join(flags), library)
     start = time.perf_counter()
@@ -131,6 +131,26 @@ def compiled(function: ca.Function, with_jacobians: bool = False) -> ca.Function
             return function
     loaded = _load([name], library)
     return function if loaded is None else loaded[0]
+
+
+def compiled_source(name: str, source: str, flags: Sequence[str], libraries: Sequence[str] = ()) -> Path | None:
+    """A shared library of generated C ``source`` linked with ``libraries`` (cached under the hash of the
+    source, flags and libraries, digest-checked like the others); None when compilation is off or fails
+    (logged)."""
+    if not compilation_enabled():
+        return None
+    digest = hashlib.sha256((source + " ".join(flags) + " ".join(libraries)).encode()).hexdigest()[:20]
+    folder = cache_folder()
+    folder.mkdir(parents=True, exist_ok=True)
+    library = folder / f"{name}_{digest}.so"
+    if _usable(library):
+        return library
+    with tempfile.TemporaryDirectory() as scratch:
+        source_path = Path(scratch) / f"{name}.c"
+        source_path.write_text(source)
+        if not _build(source_path, library, (*flags, "-fPIC", "-shared"), name, libraries):
+            return None
+    return library
 
 
 def group_library(name: str, key: str, flags: Sequence[str]) -> Path:
