@@ -52,10 +52,9 @@ def main() -> None:
     rng = np.random.default_rng(0)
     pops = populations(model.config, args.population, rng)
     rows = []
-    rates, differences = {}, []
+    rates, outcomes = {}, {}
     for name, genes in pops.items():
         for vectorised in (False, True):
-            outcomes = []
             for threads in (1, 2):
                 simulator = FlightSimulator(model, threads=threads, vectorised=vectorised)
                 simulator.run(genes[:2], args.speed)  # compile (cached) and warm up
@@ -66,11 +65,7 @@ def main() -> None:
                     f", {threads} thread(s)"
                 rates[(name, vectorised, threads)] = args.population / elapsed
                 rows.append((name, method, args.population / elapsed, int(result.diverged.sum())))
-                outcomes.append(result)
-            if vectorised:
-                differences.append((name, reference, outcomes[-1]))
-            else:
-                reference = outcomes[-1]
+                outcomes[(name, vectorised)] = result
     duration = 10.0
     base = baseline_seconds_per_flight(model, pops["near-default"][: args.baseline_individuals], args.speed, duration)
     baseline_rate = 1.0 / base
@@ -83,7 +78,8 @@ def main() -> None:
     for name in pops:
         for threads in (1, 2):
             print(f"{name:14s} {threads:7d} {rates[(name, True, threads)] / rates[(name, False, threads)]:20.2f}")
-    for name, mapped, vector in differences:
+    for name in pops:
+        mapped, vector = outcomes[(name, False)], outcomes[(name, True)]
         same = mapped.diverged == vector.diverged
         flying = same & ~mapped.diverged
         worst = max(float(np.max(np.abs(getattr(vector, key)[flying] / getattr(mapped, key)[flying] - 1)))
