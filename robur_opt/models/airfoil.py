@@ -37,8 +37,12 @@ is the polar's minimum drag; profile drag does not change with Re (no data given
 from __future__ import annotations
 
 import functools
+import hashlib
+import inspect
+import json
 import math
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from importlib import resources
 from typing import Any
@@ -189,16 +193,44 @@ def s4083() -> AirfoilModel:
         cd = np.interp(alpha_drag, grid, cd_grid)
         return np.concatenate([(cl - cl_pts) / 0.01, (cd - cd_pts) / 0.001])
 
-    drag0 = np.polynomial.polynomial.polyfit(cl_drag, cd_pts, 4)
-    x0 = np.concatenate([[math.radians(-2.9), 6.2, 1.5, math.radians(15.0), math.radians(2.0)], drag0])
-    lower = [math.radians(-6), 3.0, 1.0, math.radians(12), math.radians(1.0)] + [-np.inf] * 5
-    upper = [0.0, 8.0, 2.0, math.radians(22), math.radians(6)] + [np.inf] * 5
-    fit = least_squares(residual, x0, bounds=(lower, upper), x_scale="jac")
+    def fit() -> np.ndarray:
+        drag0 = np.polynomial.polynomial.polyfit(cl_drag, cd_pts, 4)
+        x0 = np.concatenate([[math.radians(-2.9), 6.2, 1.5, math.radians(15.0), math.radians(2.0)], drag0])
+        lower = [math.radians(-6), 3.0, 1.0, math.radians(12), math.radians(1.0)] + [-np.inf] * 5
+        upper = [0.0, 8.0, 2.0, math.radians(22), math.radians(6)] + [np.inf] * 5
+        return least_squares(residual, x0, bounds=(lower, upper), x_scale="jac").x
+
+    x = _cached_fit(fit, 10)
     floor = 0.7
     return replace(
-        model_from(fit.x[:5], tuple(float(v) for v in fit.x[5:])),
+        model_from(x[:5], tuple(float(v) for v in x[5:])),
         reynolds_floor=floor, reynolds_centre=_reynolds_centre(data, floor),
     )
+
+
+def _cached_fit(fit: Callable[[], np.ndarray], size: int) -> np.ndarray:
+    """The S4083 fit's parameters: from the cache folder when a fit of the same data, code and scipy was
+    saved there (JSON, exact floats), else fitted (about 2.5 s) and saved atomically."""
+    import scipy
+
+    from robur_opt.codegen import cache_folder
+    from robur_opt.io import write_json
+
+    key = hashlib.sha256((resources.files("robur_opt.data").joinpath("s4083.toml").read_text()
+                          + inspect.getsource(s4083) + scipy.__version__ + np.__version__).encode()).hexdigest()[:20]
+    path = cache_folder() / f"s4083_fit_{key}.json"
+    try:
+        values = np.array(json.loads(path.read_text())["x"], float)
+        if values.shape == (size,) and np.all(np.isfinite(values)):
+            return values
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    values = np.asarray(fit(), float)
+    try:
+        write_json(path, {"x": [float(v) for v in values], "what": "S4083 least-squares fit parameters"})
+    except OSError:
+        pass   # a read-only cache only costs the fit next time
+    return values
 
 
 def flat_plate(

@@ -21,11 +21,14 @@ and are counted by a factor 2; torques are reported for one wing.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
+import numpy as np
 
+from robur_opt.codegen import direct_call
 from robur_opt.models.airfoil import AirfoilModel, flat_plate, s4083
 from robur_opt.models.strip_aero import StripAir, centre_of_pressure, strip_force
 from robur_opt.models.vehicle import WingGeometry, load_vehicle_config, tail_area, tail_mass, total_mass, wing_mass
@@ -266,6 +269,17 @@ class FlightModel:
             ["Q", "Qdot", "Qddot", "morphology"],
             ["body_reaction", "joint_torque", "aero_joint_torque", "aero_generalised_force"],
         )
+
+    @functools.cached_property
+    def body_acceleration(self) -> Callable[..., list[np.ndarray]]:
+        """``(Q, Qdot, joint_acceleration, morphology) -> [body_acceleration]`` (numpy), the first output of
+        :attr:`dynamics` alone, compiled and called directly (:func:`robur_opt.codegen.direct_call`): the
+        right-hand side an adaptive integrator evaluates tens of thousands of times, one point at a time
+        (the OCP's verification).  Not thread-safe."""
+        inputs = self.dynamics.sx_in()
+        body = ca.Function("flight_body_acceleration", inputs, [self.dynamics(*inputs)[0]],
+                           ["Q", "Qdot", "joint_acceleration", "morphology"], ["body_acceleration"])
+        return direct_call(body)
 
     def total_mass(self, wing_area: float) -> float:
         """Body + tail + both wings [kg]."""

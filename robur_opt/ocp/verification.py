@@ -12,6 +12,7 @@ trapezoidal rule, independent of the collocation quadrature.  A solution passes 
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -45,26 +46,30 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
     n_q = solution.start.shape[1] // 2
     joint = slice(N_BODY, n_q)
     rate = slice(n_q + N_BODY, 2 * n_q)
+    n_joints, intervals = n_q - N_BODY, col.intervals
     if solution.ocp.joints_are_states:   # the joint polynomials, once (else coordinates() derives the joints)
         values = col.polynomial(solution.start, solution.points)
-        polynomials = (values[:, :, joint], values[:, :, rate],
-                       col.polynomial(solution.start, solution.points, derivative=1)[:, :, rate] / period)
+        slope = col.polynomial(solution.start, solution.points, derivative=1)[:, :, rate] / period
+        slope = np.concatenate([np.zeros_like(slope[:, :1]), slope], axis=1)   # padded to the values' degree
+        # angles, rates and accelerations side by side: one product per evaluation
+        stacked = np.concatenate([values[:, :, joint], values[:, :, rate], slope], axis=2)
+        exponents = np.arange(stacked.shape[1] - 1, -1, -1)
 
     def joints(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if not solution.ocp.joints_are_states:   # analytic sinusoids, or joints made by the mechanism
             Q, Qd, Qdd = solution.coordinates(np.array([(t / period) % 1.0]))
             return Q[0, N_BODY:], Qd[0, N_BODY:], Qdd[0, N_BODY:]
-        k, local = col.interval_of(np.array([(t / period) % 1.0]))
-        out = []
-        for coefficients in polynomials:
-            c = coefficients[k[0]]
-            out.append(np.polyval(c, local[0]) if c.ndim == 1 else (local[0] ** np.arange(c.shape[0] - 1, -1, -1)) @ c)
-        return out[0], out[1], out[2]
+        # the interval and local time of col.interval_of, for one scalar time without numpy's overhead
+        s = min(max((t / period) % 1.0, 0.0), 1.0)
+        k = min(max(math.ceil(s * intervals) - 1, 0), intervals - 1)
+        row = ((s * intervals - k) ** exponents) @ stacked[k]
+        return row[:n_joints], row[n_joints:2 * n_joints], row[2 * n_joints:]
+
+    body_acceleration = model.body_acceleration
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         q, qd, qdd = joints(t)
-        body_acc = np.asarray(model.dynamics(np.concatenate([y[:3], q]), np.concatenate([y[3:6], qd]), qdd,
-                                             morphology)[0]).ravel()
+        body_acc = body_acceleration(np.concatenate([y[:3], q]), np.concatenate([y[3:6], qd]), qdd, morphology)[0]
         return np.concatenate([y[3:6], body_acc])
 
     Q0, Qd0, _ = solution.coordinates(np.array([0.0]))
