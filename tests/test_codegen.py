@@ -1,0 +1,34 @@
+"""Compiled functions called directly: the same numbers as CasADi's own call, and a fallback without a
+compiler."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from robur_opt import codegen
+from robur_opt.models.dynamics import default_flight_model
+
+
+@pytest.mark.skipif(not codegen.compilation_enabled(), reason="no C compiler")
+def test_direct_call_equals_the_function_call():
+    model = default_flight_model()
+    direct = model.body_acceleration
+    assert isinstance(direct, codegen.DirectCall)
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        arguments = [rng.normal(size=7), rng.normal(size=7), rng.normal(size=4), np.array([0.25, 7.0])]
+        expected = np.array(model.dynamics(*arguments)[0]).ravel()
+        np.testing.assert_allclose(direct(*arguments)[0], expected, rtol=1e-13, atol=1e-13)
+
+
+def test_direct_call_falls_back_to_the_function_without_a_compiler(monkeypatch):
+    monkeypatch.setenv("ROBUR_OPT_NO_COMPILE", "1")
+    x = ca.SX.sym("x", 2)
+    function = ca.Function("direct_probe", [x], [ca.vertcat(ca.sin(x[0]) * x[1], x[0] ** 2), x[1]])
+    call = codegen.direct_call(function)
+    assert not isinstance(call, codegen.DirectCall)
+    first, second = call(np.array([0.5, 2.0]))
+    np.testing.assert_array_equal(first, [np.sin(0.5) * 2.0, 0.25])
+    np.testing.assert_array_equal(second, [2.0])
