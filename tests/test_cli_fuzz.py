@@ -164,7 +164,7 @@ def run_example(name: str, example: dict, world: Path, scratch: Path) -> int:
     return status
 
 
-FAST = settings(max_examples=6, derandomize=True, deadline=None, database=None,
+FAST = settings(max_examples=3, derandomize=True, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 

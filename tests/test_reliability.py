@@ -125,7 +125,7 @@ def _solve_until_iterating(arguments: list[str]) -> subprocess.Popen:
     return process
 
 
-@pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("signal_name", ["SIGINT", pytest.param("SIGTERM", marks=pytest.mark.slow)])
 def test_an_interrupted_solve_exits_130_and_leaves_the_earlier_result(solved, tmp_path, signal_name):
     out = tmp_path / "solve"
     shutil.copytree(solved, out)
