@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -54,7 +55,9 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     """Build, solve, decode, verify and record any periodic flight problem (free joints or mechanism)."""
     ipopt = ipopt or IpoptSettings()
     model, settings, seed = ocp.model, ocp.settings, ocp.seed
+    build_start = time.perf_counter()
     problem, objective, _ = ocp.build()
+    problem_build_time = time.perf_counter() - build_start
     if warm_start is not None and "problem" in warm_start:
         difference = first_difference(warm_start_identity(ocp), warm_start["problem"])
         if difference:
@@ -73,6 +76,10 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     seed_info, seed_series = seed_record(model, seed, settings.speed_m_s)
     solver_settings = {**ipopt.as_dict(), "settings": asdict(settings)}
     record = solution_record(solution, seed_info, verification, solver_settings)
+    # build_time_s counts the whole build (the transcription too, which it used to leave out)
+    record["nlp_build_time_s"] = record["build_time_s"]
+    record["problem_build_time_s"] = problem_build_time
+    record["build_time_s"] = problem_build_time + record["nlp_build_time_s"]
     if not result.converged:
         LOG.warning("IPOPT did not converge (%s); last iterate saved, marked unconverged; violated: %s",
                     result.status, ", ".join(record["violated_groups"]) or "none above 1e-4")

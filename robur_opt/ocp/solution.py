@@ -1,7 +1,8 @@
 """A periodic OCP solution decoded into physical trajectories on a dense grid, and its files.
 
 Output contract (``robur-opt solve --out DIR``): ``DIR/solution.json`` with ``status``, ``converged``,
-``iterations``, ``build_time_s``, ``solve_time_s``, ``speed_m_s``, ``frequency_Hz``, ``mean_power_W``,
+``iterations``, ``build_time_s`` (the transcription's ``problem_build_time_s`` plus the NLP's and the
+solver's ``nlp_build_time_s``), ``solve_time_s``, ``speed_m_s``, ``frequency_Hz``, ``mean_power_W``,
 ``specific_power_W_per_kg``, ``morphology`` (``wing_area_m2``, ``aspect_ratio``), ``seed`` (with its
 ``specific_power_W_per_kg``), ``verification`` (``passed``, ``periodicity_residual``,
 ``resimulated_specific_power_W_per_kg``) and more; ``DIR/trajectory.npz`` with ``t`` (one period), ``q``,
