@@ -56,16 +56,9 @@ def _stage(path: Path, write: Callable[[IO[Any]], None], binary: bool) -> str:
 
 
 def _atomic_write(path: str | Path, write: Callable[[IO[Any]], None], binary: bool) -> Path:
-    path = Path(path)
-    if path.is_dir():
-        raise UserInputError(f"{path} is a folder: cannot write a file there")
-    temporary = _stage(path, write, binary)
-    try:
-        os.replace(temporary, path)
-    except BaseException:
-        os.unlink(temporary)
-        raise
-    return path
+    """One file, written as a set of one (:class:`FileSet`)."""
+    with FileSet() as files:
+        return files._add(path, write, binary)
 
 
 def to_jsonable(value: Any) -> Any:

@@ -120,7 +120,9 @@ class VectorisedChunk:
         """Advance ``state`` (n_state x n) by one chunk; returns the new states and, with ``record``, every
         state of the chunk (n_state x n x steps)."""
         n = state.shape[1]
-        parts = np.array_split(np.arange(n), min(self.threads, max(1, n // self.lanes)))
+        blocks = -(-n // self.lanes)   # whole lane blocks per thread: only the very last block is padded
+        shares = np.array_split(np.arange(blocks), min(self.threads, blocks))
+        parts = [np.arange(share[0] * self.lanes, min((share[-1] + 1) * self.lanes, n)) for share in shares]
         results = []
         for part in parts:
             columns = slice(part[0], part[-1] + 1)
