@@ -1,0 +1,28 @@
+"""robur-opt: wingbeat design for a bird-sized flapping-wing UAV.
+
+The chain as library calls (:mod:`robur_opt.pipeline`)::
+
+    import robur_opt as ro
+    run = ro.evolve(speed_m_s=10.0, population=16, generations=4, seed=1)
+    seed = run.seed("min-power")
+    solution = ro.solve(seed, intervals=25)
+    solution.sample(200)
+
+The names are loaded on first use, so importing one submodule (a pool worker does) does not import them all.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+_PUBLIC = {"evolve": "robur_opt.pipeline", "solve": "robur_opt.pipeline", "GARun": "robur_opt.pipeline",
+           "SolveFailed": "robur_opt.pipeline", "SetpointsRefused": "robur_opt.setpoints"}
+__all__ = sorted(_PUBLIC)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _PUBLIC:
+        import importlib
+
+        return getattr(importlib.import_module(_PUBLIC[name]), name)
+    raise AttributeError(f"module 'robur_opt' has no attribute {name!r}")

@@ -20,12 +20,10 @@ import numpy as np
 
 from robur_opt.cli.checks import finite_number, in_range
 from robur_opt.errors import EXIT_REFUSED, UserInputError
-from robur_opt.io import FileSet, output_file, read_json, read_npz
-from robur_opt.models.linkage import LinkageConfigurationError
+from robur_opt.io import output_file, read_json, read_npz
 from robur_opt.models.motor import BrushlessMotor
-from robur_opt.models.motor_drive import drive_wingbeat, turns_per_period
-from robur_opt.models.wing_drive import WingDrive
 from robur_opt.ocp.solution import SOLUTION_FILES
+from robur_opt.setpoints import SetpointsRefused, motor_setpoints, status_problem
 
 
 def register(subcommands: argparse._SubParsersAction) -> None:
@@ -80,68 +78,19 @@ def run(args: argparse.Namespace) -> int:
             or not (np.all(np.isfinite(q_ocp)) and np.all(np.isfinite(tau_ocp)) and np.all(np.diff(t_ocp) > 0)):
         raise UserInputError(f"{args.solution}/trajectory.npz: t, q, tau must be finite, t increasing, q and tau "
                              "n x 4")
+    if crank_ocp is not None and (crank_ocp.shape != q_ocp.shape or not np.all(np.isfinite(crank_ocp))):
+        raise UserInputError(f"{args.solution}/trajectory.npz: drive_coordinates must be finite, n x 4")
     motor = BrushlessMotor.from_config(args.motor)
-    period = float(record["period_s"])
-    n = max(8, int(round(period * args.rate)))
-    t = np.arange(n) * period / n
-    q = np.column_stack([np.interp(t, t_ocp, q_ocp[:, k]) for k in range(4)])
-    tau = np.column_stack([np.interp(t, t_ocp, tau_ocp[:, k]) for k in range(4)])
-    # a mechanism-in-the-loop solution carries its own crank inputs: export those, not a new inverse
-    crank = None if crank_ocp is None else np.column_stack([np.interp(t, t_ocp, crank_ocp[:, k]) for k in range(4)])
-    drive = WingDrive.from_config()
-    if crank is not None and "mechanism_in_the_loop" in record:
-        mechanism = record["mechanism_in_the_loop"]
-        if (mechanism.get("front"), mechanism.get("rear")) != (drive.front.as_dict(), drive.rear.as_dict()):
-            raise UserInputError("the solution was optimised for other mechanism dimensions than mechanism.toml's")
-    status_problem = _status_problem(record)
-    if status_problem and not args.force:
-        return _refuse(f"{args.solution} holds {status_problem}")
     try:
-        motors = drive_wingbeat(drive, motor, t, q, tau, period, crank)
-    except LinkageConfigurationError as error:
-        return _refuse(f"the mechanisms cannot make this wingbeat ({error}): there are no motor angles to write",
-                       forceable=False)
-    if not motors.report["feasible"] and not args.force:
-        return _refuse("the trajectory is infeasible for the mechanism or motors (report above)", motors.report)
-    names = list(motors.columns)
-    blocks = []
-    for k in range(args.periods):
-        block = {name: motors.columns[name].copy() for name in names}
-        block["t_s"] = block["t_s"] + k * period
-        for name in names:   # a revolving crank gains whole turns each period
-            if name.endswith("_rad"):
-                block[name] = block[name] + k * turns_per_period(motors.columns[name])
-        blocks.append(block)
-    rows = zip(*[np.concatenate([b[name] for b in blocks]) for name in names])
-    sidecar = {
-        "period_s": period, "frequency_Hz": 1.0 / period, "rate_Hz": n / period, "periods": args.periods,
-        "units": {"t_s": "s", "uN_rad": "rad", "uN_rad_s": "rad/s", "uN_N_m": "N m (gearbox output)",
-                  "uN_current_A": "A", "uN_electrical_W": "W"},
-        "front": drive.front.as_dict(), "rear": drive.rear.as_dict(), "bevel_ratio": drive.bevel_ratio,
-        "feasibility": motors.report, "forced": bool(args.force and (status_problem or not motors.report["feasible"])),
-        "source": {"solution": str(args.solution), "status": record.get("status"),
-                   "converged": record.get("converged"),
-                   "verified": bool(record.get("verification", {}).get("passed")),
-                   "crank_inputs": "the solution's own (mechanism in the loop)"
-                   if crank is not None else "closed-form inverse kinematics"},
-    }
-    with FileSet() as files:   # the CSV and its sidecar replace the old pair together, or not at all
-        files.write_csv(args.out, names, rows)
-        files.write_json(sidecar_path, sidecar)
-    if status_problem:
-        print(f"robur-opt export: warning: written with --force although {args.solution} holds {status_problem}",
-              file=sys.stderr)
-    print(f"wrote {args.out} ({len(t) * args.periods} rows) and {sidecar_path}; "
-          f"feasible: {motors.report['feasible']}")
+        setpoints = motor_setpoints(record, t_ocp, q_ocp, tau_ocp, crank_ocp, args.rate, args.periods, motor,
+                                    force=args.force, source=str(args.solution))
+    except SetpointsRefused as refusal:
+        return _refuse(refusal.reason + (" (report above)" if refusal.report else ""), refusal.report,
+                       refusal.forceable)
+    setpoints.write(args.out)
+    if setpoints.forced_over and status_problem(record):
+        print(f"robur-opt export: warning: written with --force although {args.solution} holds "
+              f"{status_problem(record)}", file=sys.stderr)
+    print(f"wrote {args.out} ({len(setpoints.columns['t_s'])} rows) and {sidecar_path}; "
+          f"feasible: {setpoints.feasible}")
     return 0
-
-
-def _status_problem(record: dict) -> str | None:
-    """Why a solve's answer may not be acted on (unconverged or unverified), or None."""
-    if not record.get("converged"):
-        return f"an unconverged solve (IPOPT status {record.get('status')!r})"
-    verification = record.get("verification")
-    if not isinstance(verification, dict) or not verification.get("passed"):
-        message = verification.get("message", "") if isinstance(verification, dict) else ""
-        return "a solve that failed verification" + (f" ({message})" if message else "")
-    return None

@@ -53,6 +53,8 @@ class Seed:
     pitch_rad: float = 0.0
     source: str = "sinusoid"
     specific_power_W_per_kg: float = float("nan")
+    speed_m_s: float | None = None     # the speed it was found for (a GA run's), if known
+    folding: bool | None = None        # whether that search allowed folding, if known
 
 
 @dataclass(frozen=True)

@@ -80,6 +80,7 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     record["nlp_build_time_s"] = record["build_time_s"]
     record["problem_build_time_s"] = problem_build_time
     record["build_time_s"] = problem_build_time + record["nlp_build_time_s"]
+    solution.record = record
     if not result.converged:
         LOG.warning("IPOPT did not converge (%s); last iterate saved, marked unconverged; violated: %s",
                     result.status, ", ".join(record["violated_groups"]) or "none above 1e-4")

@@ -46,6 +46,40 @@ class OCPSolution:
     regularisation_W: float
     dense: dict[str, np.ndarray] = field(default_factory=dict)
     sinusoid_genes: np.ndarray | None = None   # all 12 genes when the joints are sinusoidal
+    record: dict[str, Any] = field(default_factory=dict)   # the solution.json content, once recorded
+
+    @property
+    def verified(self) -> bool:
+        """Converged and verified by re-simulation: an answer to act on."""
+        return is_verified(self.record)
+
+    def sample(self, points: int = 200) -> dict[str, np.ndarray]:
+        """Named series on a uniform grid of ``points`` over one period (end point excluded): ``t`` [s],
+        ``q``, ``qdot``, ``tau`` (points x 4: rad, rad/s, N m for one wing) and ``power_abs_W`` (both wings),
+        linearly interpolated from the dense series."""
+        from robur_opt.setpoints import resample_periodic
+
+        if points < 2:
+            raise ValueError(f"points={points} must be >= 2")
+        tr = self.dense
+        t = np.arange(points) * self.period_s / points
+        out = {"t": t}
+        for name in ("q", "qdot", "tau"):
+            out[name] = resample_periodic(tr["t"], tr[name], t)
+        out["power_abs_W"] = np.interp(t, tr["t"], tr["power_abs_W"])
+        return out
+
+    def export(self, path: str | Path, rate_Hz: float = 1000.0, periods: int = 1, motor: Any = None,
+               force: bool = False) -> Path:
+        """Motor set-points as ``path`` (CSV) and its JSON sidecar, as ``robur-opt export`` writes them;
+        raises :class:`robur_opt.setpoints.SetpointsRefused` for an answer the motors or linkage cannot
+        make or that did not converge or verify (``force`` writes it anyway).  Returns the CSV path."""
+        from robur_opt.setpoints import motor_setpoints
+
+        setpoints = motor_setpoints(self.record, self.dense["t"], self.dense["q"], self.dense["tau"],
+                                    self.dense.get("drive_coordinates"), rate_Hz, periods, motor, force=force,
+                                    source="in-memory solution")
+        return setpoints.write(path)[0]
 
     @property
     def frequency_hz(self) -> float:

@@ -1,0 +1,159 @@
+"""The chain GA -> seed -> OCP -> motor set-points as library calls, in memory (no files needed)::
+
+    import robur_opt as ro
+    run = ro.evolve(speed_m_s=10.0, population=16, generations=4, seed=1)
+    seed = run.seed("min-power")                       # also "knee" or an archive index
+    solution = ro.solve(seed, intervals=25)            # verified free-joint optimum
+    drive = ro.solve(seed, intervals=25, mechanism=True)   # mechanism in the loop
+    drive.export("motors.csv", rate_Hz=1000)           # CSV + JSON sidecar; refuses what the motors cannot do
+    solution.sample(200)                               # t, q, qdot, tau, power_abs_W on a uniform grid
+
+The command line does the same through files; these calls are what a script or a notebook uses.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robur_opt.errors import UserInputError
+from robur_opt.ga.executor import make_executor
+from robur_opt.ga.genome import flight_genome_bounds
+from robur_opt.ga.objectives import OBJECTIVE_NAMES, FlightProblemSpec
+from robur_opt.ga.outputs import write_run_outputs
+from robur_opt.ga.run import RunResult, RunSettings
+from robur_opt.ga.run import evolve as run_ga
+from robur_opt.models.dynamics import FlightModel, default_flight_model
+from robur_opt.models.motor import BrushlessMotor
+from robur_opt.models.vehicle import load_vehicle_config
+from robur_opt.models.wingbeat import GENE_NAMES, genes_as_dict
+from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.mechanism_flight import MechanismSettings
+from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
+from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
+from robur_opt.ocp.run import solve_wingbeat
+from robur_opt.ocp.seed import pick_member, trim_pitch
+from robur_opt.ocp.solution import OCPSolution
+from robur_opt.ocp.solver import IpoptSettings
+
+
+class SolveFailed(RuntimeError):
+    """IPOPT did not converge, or the re-simulation did not verify the answer; ``solution`` holds the failed
+    attempt (never to be acted on) and its ``record``."""
+
+    def __init__(self, solution: OCPSolution) -> None:
+        record = solution.record
+        super().__init__(f"the solve failed: {record['status']}, verification "
+                         f"{'passed' if record['verification']['passed'] else 'failed'}")
+        self.solution = solution
+
+
+@dataclass
+class GARun:
+    """A finished GA run at one speed: its archive (``result``) and what it was run for."""
+
+    result: RunResult
+    speed_m_s: float
+    folding: bool
+    model: FlightModel
+
+    @property
+    def archive(self) -> list[dict[str, float]]:
+        """The archive members, each a dict of genes and objectives (names as in archive.csv)."""
+        return [{**genes_as_dict(x), **dict(zip(OBJECTIVE_NAMES, map(float, f)))}
+                for x, f in zip(self.result.archive_X, self.result.archive_F)]
+
+    def seed(self, pick: str | int = "min-power", tolerance_m: float = 1.0) -> Seed:
+        """The OCP's starting point from the archive: ``"min-power"`` (lowest power within ``tolerance_m``
+        of level flight, else the most level), ``"knee"``, or an archive index; the body pitch is the
+        seed's wind-tunnel trim.
+
+        Returns
+        -------
+        Seed: genes, trim pitch, source, power, and this run's speed and folding setting.
+        """
+        index = pick_member(self.archive, str(pick), tolerance_m)
+        genes = np.array(self.result.archive_X[index], float)
+        return Seed(genes, trim_pitch(self.model, genes, self.speed_m_s), f"GA archive member {index} ({pick})",
+                    float(self.result.archive_F[index, 1]), self.speed_m_s, self.folding)
+
+    def write(self, folder: str | Path) -> list[Path]:
+        """The run's files (archive.csv/json, evaluations.csv, pareto.png), as ``robur-opt evolve`` writes."""
+        return write_run_outputs(self.result, Path(folder), GENE_NAMES, OBJECTIVE_NAMES,
+                                 {"speed_m_s": self.speed_m_s, "folding": self.folding})
+
+
+def evolve(speed_m_s: float, population: int = 40, generations: int = 25, seed: int = 0, folding: bool = True,
+           epsilon: tuple[float, float] = (0.05, 0.5), executor: str = "inprocess",
+           config_path: str | None = None) -> GARun:
+    """The epsilon-MOGA over the sinusoidal wingbeat at ``speed_m_s`` [m/s], in memory.
+
+    Parameters
+    ----------
+    speed_m_s: target speed; population: even, >= 4; generations: after the first; seed: random seed.
+    folding: allow the wrist sweep (False pins it at zero); epsilon: archive boxes (horizontality m,
+    power W/kg); executor: ``"inprocess"``, ``"process"`` or ``"dask"``; config_path: a vehicle TOML.
+
+    Returns
+    -------
+    GARun: the archive and every evaluation, with :meth:`GARun.seed` to start the OCP from.
+    """
+    if not 0.5 <= speed_m_s <= 40:
+        raise UserInputError(f"speed_m_s={speed_m_s} must lie in [0.5, 40] m/s")
+    config = load_vehicle_config(config_path)
+    spec = FlightProblemSpec(speed_m_s=float(speed_m_s), folding=folding, config_path=config_path,
+                             threads=(os.cpu_count() or 1) if executor == "inprocess" else 1)
+    settings = RunSettings(population_size=population, generations=generations, seed=seed, epsilon=tuple(epsilon))
+    lower, upper = flight_genome_bounds(config, folding)
+    pool = make_executor(executor, spec)
+    try:
+        result = run_ga(pool, lower, upper, settings, log=lambda line: None)
+    finally:
+        pool.close()
+    model = default_flight_model() if config_path is None else FlightModel(config)
+    return GARun(result, float(speed_m_s), folding, model)
+
+
+def solve(seed: Seed, intervals: int = 25, degree: int = 3, scheme: str = "radau", mechanism: bool = False,
+          speed_m_s: float | None = None, folding: bool | None = None, wind_tunnel: bool = False,
+          ipopt: IpoptSettings | None = None, motor: BrushlessMotor | None = None,
+          model: FlightModel | None = None, out: str | Path | None = None, allow_failure: bool = False,
+          crank_modes: tuple[str, ...] = ("revolving", "oscillating"), **settings: Any) -> OCPSolution:
+    """The periodic minimum-power wingbeat from ``seed``: free joints, or (``mechanism``) the mechanism and
+    motors in the loop (every crank mode tried, the best verified kept).
+
+    Parameters
+    ----------
+    seed: the starting wingbeat (``GARun.seed`` gives one, with its speed and folding setting).
+    intervals, degree, scheme: the collocation.  speed_m_s, folding: default to the seed's.
+    wind_tunnel: body held at the speed.  ipopt: solver settings.  motor, crank_modes: for ``mechanism``
+    (every combination of the front and rear crank modes given is solved; the best verified is kept).
+    out: also write the solve's files there.  allow_failure: return a failed solve instead of raising.
+    settings: further :class:`FlightOCPSettings` fields (``free_morphology``, ``sinusoidal_joints``, ...).
+
+    Returns
+    -------
+    OCPSolution: the verified answer, with ``record`` (the solution.json content), ``sample`` and
+    ``export``.  Raises :class:`SolveFailed` when IPOPT fails or the answer does not verify.
+    """
+    speed = speed_m_s if speed_m_s is not None else seed.speed_m_s
+    if speed is None:
+        raise UserInputError("solve: the seed does not say its speed; give speed_m_s")
+    folding = folding if folding is not None else (seed.folding if seed.folding is not None else True)
+    model = model or default_flight_model()
+    problem = FlightOCPSettings(float(speed), wind_tunnel=wind_tunnel, folding=folding, **settings)
+    transcription = Collocation(intervals, degree, scheme)
+    if mechanism:
+        solution, _ = solve_mechanism_wingbeat(model, problem, transcription, seed,
+                                               MechanismSettings(motor=motor or BrushlessMotor.from_config()),
+                                               ipopt, None if out is None else Path(out), crank_modes, crank_modes)
+    else:
+        solution, _ = solve_wingbeat(model, problem, transcription, seed, ipopt, None,
+                                     None if out is None else Path(out))
+    if not solution.verified and not allow_failure:
+        raise SolveFailed(solution)
+    return solution

@@ -1,0 +1,142 @@
+"""Motor set-points of a solved wingbeat: what ``robur-opt export`` writes and ``OCPSolution.export`` returns.
+
+From one period of the solve's dense series (``t``, joint angles ``q`` and one-wing torques ``tau``, n x 4,
+and, for a mechanism-in-the-loop solve, its own crank inputs), resampled uniformly at ``rate_Hz``: the
+four motors' angles, speeds, torques, currents and electrical powers (``drive_wingbeat``), repeated over
+``periods`` (a revolving crank gains whole turns each period), with the feasibility report.  Refused, by
+:class:`SetpointsRefused` naming why: a solve that did not converge or did not verify, and a trajectory the
+mechanisms or motors cannot make (``force`` overrides both, except a wingbeat the linkage cannot reach at
+all: then there are no motor angles).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robur_opt.io import FileSet
+from robur_opt.models.linkage import LinkageConfigurationError
+from robur_opt.models.motor import BrushlessMotor
+from robur_opt.models.motor_drive import drive_wingbeat, turns_per_period
+from robur_opt.models.wing_drive import WingDrive
+
+UNITS = {"t_s": "s", "uN_rad": "rad", "uN_rad_s": "rad/s", "uN_N_m": "N m (gearbox output)",
+         "uN_current_A": "A", "uN_electrical_W": "W"}
+
+
+class SetpointsRefused(Exception):
+    """The set-points may not be written: ``reason`` says why; ``report`` is the feasibility report (if any);
+    ``forceable`` whether ``force`` would write them anyway."""
+
+    def __init__(self, reason: str, report: dict[str, Any] | None = None, forceable: bool = True) -> None:
+        super().__init__(reason)
+        self.reason, self.report, self.forceable = reason, report, forceable
+
+
+@dataclass
+class Setpoints:
+    """The table (``columns``: name -> values, in column order), its sidecar and why it was forced (or None)."""
+
+    columns: dict[str, np.ndarray]
+    sidecar: dict[str, Any]
+    forced_over: str | None
+
+    @property
+    def feasible(self) -> bool:
+        return bool(self.sidecar["feasibility"]["feasible"])
+
+    def write(self, path: str | Path) -> tuple[Path, Path]:
+        """The CSV at ``path`` and its JSON sidecar beside it, replaced together."""
+        path = Path(path)
+        sidecar_path = path.with_suffix(".json")
+        names = list(self.columns)
+        with FileSet() as files:
+            files.write_csv(path, names, zip(*[self.columns[name] for name in names]))
+            files.write_json(sidecar_path, self.sidecar)
+        return path, sidecar_path
+
+
+def resample_periodic(t: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Columns of ``values`` (n x k, over one period ``t`` with both ends) linearly interpolated at ``grid``."""
+    return np.column_stack([np.interp(grid, t, values[:, k]) for k in range(values.shape[1])])
+
+
+def status_problem(record: dict[str, Any]) -> str | None:
+    """Why a solve's answer may not be acted on (unconverged or unverified), or None."""
+    if not record.get("converged"):
+        return f"an unconverged solve (IPOPT status {record.get('status')!r})"
+    verification = record.get("verification")
+    if not isinstance(verification, dict) or not verification.get("passed"):
+        message = verification.get("message", "") if isinstance(verification, dict) else ""
+        return "a solve that failed verification" + (f" ({message})" if message else "")
+    return None
+
+
+def motor_setpoints(record: dict[str, Any], t: np.ndarray, q: np.ndarray, tau: np.ndarray,
+                    crank: np.ndarray | None = None, rate_Hz: float = 1000.0, periods: int = 1,
+                    motor: BrushlessMotor | None = None, drive: WingDrive | None = None, force: bool = False,
+                    source: str = "") -> Setpoints:
+    """The set-points of a solve (its ``solution.json`` record and dense series); raises
+    :class:`SetpointsRefused`.
+
+    Parameters
+    ----------
+    record: the solve's record (``period_s``, ``converged``, ``verification``, ``mechanism_in_the_loop``).
+    t, q, tau: one period of the dense series [s, rad, N m]; q and tau n x 4 in the flight model's order.
+    crank: the solve's own crank inputs (n x 4), for a mechanism-in-the-loop solve; else None.
+    rate_Hz: set-point rate; periods: periods written; motor, drive: default to the embedded TOML files.
+    force: write what the status or the limits would refuse; source: where the solve came from.
+
+    Returns
+    -------
+    Setpoints: the table, its sidecar, and what ``force`` overrode.
+    """
+    motor = motor or BrushlessMotor.from_config()
+    drive = drive or WingDrive.from_config()
+    period = float(record["period_s"])
+    n = max(8, int(round(period * rate_Hz)))
+    grid = np.arange(n) * period / n
+    q_grid, tau_grid = resample_periodic(t, q, grid), resample_periodic(t, tau, grid)
+    # a mechanism-in-the-loop solution carries its own crank inputs: export those, not a new inverse
+    crank_grid = None if crank is None else resample_periodic(t, crank, grid)
+    if crank_grid is not None and "mechanism_in_the_loop" in record:
+        mechanism = record["mechanism_in_the_loop"]
+        mechanism = mechanism if isinstance(mechanism, dict) else {}
+        if (mechanism.get("front"), mechanism.get("rear")) != (drive.front.as_dict(), drive.rear.as_dict()):
+            raise SetpointsRefused("the solution was optimised for other mechanism dimensions than "
+                                   "mechanism.toml's", forceable=False)
+    problem = status_problem(record)
+    if problem and not force:
+        raise SetpointsRefused(f"{source or 'the solve'} holds {problem}")
+    try:
+        motors = drive_wingbeat(drive, motor, grid, q_grid, tau_grid, period, crank_grid)
+    except LinkageConfigurationError as error:
+        raise SetpointsRefused(f"the mechanisms cannot make this wingbeat ({error}): there are no motor angles "
+                               "to write", forceable=False) from None
+    if not motors.report["feasible"] and not force:
+        raise SetpointsRefused("the trajectory is infeasible for the mechanism or motors", motors.report)
+    names = list(motors.columns)
+    blocks = []
+    for k in range(periods):
+        block = {name: motors.columns[name].copy() for name in names}
+        block["t_s"] = block["t_s"] + k * period
+        for name in names:   # a revolving crank gains whole turns each period
+            if name.endswith("_rad"):
+                block[name] = block[name] + k * turns_per_period(motors.columns[name])
+        blocks.append(block)
+    columns = {name: np.concatenate([b[name] for b in blocks]) for name in names}
+    forced_over = problem if problem else (None if motors.report["feasible"] else "the motor or linkage limits")
+    sidecar = {
+        "period_s": period, "frequency_Hz": 1.0 / period, "rate_Hz": n / period, "periods": periods,
+        "units": UNITS, "front": drive.front.as_dict(), "rear": drive.rear.as_dict(),
+        "bevel_ratio": drive.bevel_ratio, "feasibility": motors.report, "forced": bool(force and forced_over),
+        "source": {"solution": source, "status": record.get("status"), "converged": record.get("converged"),
+                   "verified": isinstance(record.get("verification"), dict)
+                   and bool(record["verification"].get("passed")),
+                   "crank_inputs": "the solution's own (mechanism in the loop)"
+                   if crank_grid is not None else "closed-form inverse kinematics"},
+    }
+    return Setpoints(columns, sidecar, forced_over)
