@@ -164,13 +164,13 @@ def run_example(name: str, example: dict, world: Path, scratch: Path) -> int:
     return status
 
 
-FAST = settings(max_examples=3, derandomize=True, deadline=None, database=None,
-                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+EXPENSIVE = {"solve", "solve seeded", "solve warm", "sweep", "study"}   # a solve or a study when valid
 
 
 @pytest.mark.parametrize("name", list(TEMPLATES))
 def test_every_subcommand_survives_mutated_input(name, world, tmp_path):
-    @FAST
+    @settings(max_examples=2 if name in EXPENSIVE else 4, derandomize=True, deadline=None, database=None,
+              suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
     @given(example=mutation)
     def check(example):
         run_example(name, example, world, tmp_path / "example")
