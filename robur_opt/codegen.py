@@ -35,7 +35,8 @@ import numpy as np
 from robur_opt.errors import UserInputError
 
 LOG = logging.getLogger(__name__)
-COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_CFLAGS", "-O2").split()) + ("-fPIC", "-shared")
+OPTIMISATION_FLAGS = tuple(os.environ.get("ROBUR_OPT_CFLAGS", "-O2").split())
+COMPILE_FLAGS = OPTIMISATION_FLAGS + ("-fPIC", "-shared")
 COMPILE_POLICIES = ("never", "cached", "always")
 """``never``: CasADi's virtual machine; ``cached``: a compiled library if one is in the cache, else the
 virtual machine; ``always``: compile on a cache miss (and wait for it)."""
@@ -125,15 +126,8 @@ def compiled_library(function: ca.Function, with_jacobians: bool = False) -> Pat
         generator.add(function)
         if with_jacobians:
             generator.add(function.jacobian())
-        source_path = Path(generator.generate(scratch + os.sep))
-        source = source_path.read_bytes()
-        digest = hashlib.sha256(source + " ".join(COMPILE_FLAGS).encode() + ca.__version__.encode()).hexdigest()[:20]
-        folder = cache_folder()
-        folder.mkdir(parents=True, exist_ok=True)
-        library = folder / f"{name}_{digest}.so"
-        if not _usable(library) and not _build(source_path, library, COMPILE_FLAGS, name):
-            return None
-    return library
+        source = Path(generator.generate(scratch + os.sep)).read_text()
+    return compiled_source(name, f"/* CasADi {ca.__version__} */\n" + source, OPTIMISATION_FLAGS)
 
 
 def compiled(function: ca.Function, with_jacobians: bool = False) -> ca.Function:

@@ -22,6 +22,7 @@ from robur_opt.models.linkage import LinkageConfigurationError
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.motor_drive import drive_wingbeat, turns_per_period
 from robur_opt.models.wing_drive import WingDrive
+from robur_opt.ocp.solution import status_problem
 
 UNITS = {"t_s": "s", "uN_rad": "rad", "uN_rad_s": "rad/s", "uN_N_m": "N m (gearbox output)",
          "uN_current_A": "A", "uN_electrical_W": "W"}
@@ -62,17 +63,6 @@ class Setpoints:
 def resample_periodic(t: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """Columns of ``values`` (n x k, over one period ``t`` with both ends) linearly interpolated at ``grid``."""
     return np.column_stack([np.interp(grid, t, values[:, k]) for k in range(values.shape[1])])
-
-
-def status_problem(record: dict[str, Any]) -> str | None:
-    """Why a solve's answer may not be acted on (unconverged or unverified), or None."""
-    if not record.get("converged"):
-        return f"an unconverged solve (IPOPT status {record.get('status')!r})"
-    verification = record.get("verification")
-    if not isinstance(verification, dict) or not verification.get("passed"):
-        message = verification.get("message", "") if isinstance(verification, dict) else ""
-        return "a solve that failed verification" + (f" ({message})" if message else "")
-    return None
 
 
 def motor_setpoints(record: dict[str, Any], t: np.ndarray, q: np.ndarray, tau: np.ndarray,
@@ -134,8 +124,7 @@ def motor_setpoints(record: dict[str, Any], t: np.ndarray, q: np.ndarray, tau: n
         "units": UNITS, "front": drive.front.as_dict(), "rear": drive.rear.as_dict(),
         "bevel_ratio": drive.bevel_ratio, "feasibility": motors.report, "forced": bool(force and forced_over),
         "source": {"solution": source, "status": record.get("status"), "converged": record.get("converged"),
-                   "verified": isinstance(record.get("verification"), dict)
-                   and bool(record["verification"].get("passed")),
+                   "verified": problem is None,
                    "crank_inputs": "the solution's own (mechanism in the loop)"
                    if crank_grid is not None else "closed-form inverse kinematics"},
     }

@@ -22,8 +22,8 @@ from robur_opt.cli.checks import finite_number, in_range
 from robur_opt.errors import EXIT_REFUSED, UserInputError
 from robur_opt.io import output_file, read_json, read_npz
 from robur_opt.models.motor import BrushlessMotor
-from robur_opt.ocp.solution import SOLUTION_FILES
-from robur_opt.setpoints import SetpointsRefused, motor_setpoints, status_problem
+from robur_opt.ocp.solution import SOLUTION_FILES, status_problem
+from robur_opt.setpoints import SetpointsRefused, motor_setpoints
 
 
 def register(subcommands: argparse._SubParsersAction) -> None:

@@ -15,13 +15,9 @@ from pathlib import Path
 from typing import Any
 
 from robur_opt.config_schema import VEHICLE_SCHEMA, check, parse_toml, read_text
-from robur_opt.errors import ConfigError as BaseConfigError
+from robur_opt.errors import ConfigError
 
 DEFAULT_VEHICLE_CONFIG = "vehicle.toml"
-
-
-class ConfigError(BaseConfigError):
-    """A vehicle configuration value is missing or out of its allowed range (see ``VEHICLE_SCHEMA``)."""
 
 
 def _coerce(text: str) -> Any:
@@ -54,17 +50,14 @@ def load_vehicle_config(path: str | Path | None = None, overrides: dict[str, Any
     else:
         source = str(path)
         text = read_text(path, "vehicle config")
-    try:
-        config = check(copy.deepcopy(parse_toml(text, source)), VEHICLE_SCHEMA, source)
-        for dotted, value in (overrides or {}).items():
-            section, _, key = dotted.partition(".")
-            if section not in VEHICLE_SCHEMA or key not in VEHICLE_SCHEMA[section]:
-                raise ConfigError(f"--set {dotted}: no such vehicle config entry (sections: "
-                                  f"{', '.join(VEHICLE_SCHEMA)}; keys as in {DEFAULT_VEHICLE_CONFIG})")
-            config[section][key] = _coerce(value) if isinstance(value, str) else value
-        return check(config, VEHICLE_SCHEMA, f"{source} with --set")
-    except BaseConfigError as error:
-        raise ConfigError(str(error)) from None
+    config = check(copy.deepcopy(parse_toml(text, source)), VEHICLE_SCHEMA, source)
+    for dotted, value in (overrides or {}).items():
+        section, _, key = dotted.partition(".")
+        if section not in VEHICLE_SCHEMA or key not in VEHICLE_SCHEMA[section]:
+            raise ConfigError(f"--set {dotted}: no such vehicle config entry (sections: "
+                              f"{', '.join(VEHICLE_SCHEMA)}; keys as in {DEFAULT_VEHICLE_CONFIG})")
+        config[section][key] = _coerce(value) if isinstance(value, str) else value
+    return check(config, VEHICLE_SCHEMA, f"{source} with --set")
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
 from robur_opt.ocp.run import seed_record, solve_ocp, solve_wingbeat
 from robur_opt.ocp.solution import OCPSolution, write_solution
 from robur_opt.ocp.solver import IpoptSettings
+from robur_opt.setpoints import resample_periodic
 
 LOG = logging.getLogger(__name__)
 
@@ -45,7 +46,7 @@ def free_joint_electrical(solution: OCPSolution, mechanism: MechanismSettings, s
     period = solution.period_s
     t = np.arange(samples) * period / samples
     s = t / period
-    tau = np.column_stack([np.interp(t, solution.dense["t"], solution.dense["tau"][:, k]) for k in range(4)])
+    tau = resample_periodic(solution.dense["t"], solution.dense["tau"], t)
     q = solution.coordinates(s)[0][:, 3:]
     motors = drive_wingbeat(mechanism.drive, mechanism.motor, t, q, tau, period)
     no_regeneration = sum(m["mean_electrical_power_no_regeneration_W"] for m in motors.report["motors"].values())

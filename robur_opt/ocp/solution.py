@@ -169,9 +169,20 @@ SOLUTION_FILES = ("solution.json", "trajectory.npz", "ocp_solution.npz", "wingbe
 FAILED_ATTEMPT_FOLDER = "failed_attempt"
 
 
+def status_problem(record: dict[str, Any]) -> str | None:
+    """Why a solve's answer may not be acted on (unconverged or unverified), or None."""
+    if not record.get("converged"):
+        return f"an unconverged solve (IPOPT status {record.get('status')!r})"
+    verification = record.get("verification")
+    if not isinstance(verification, dict) or not verification.get("passed"):
+        message = verification.get("message", "") if isinstance(verification, dict) else ""
+        return "a solve that failed verification" + (f" ({message})" if message else "")
+    return None
+
+
 def is_verified(record: dict[str, Any]) -> bool:
     """A record of a converged solve whose re-simulation verified it: an answer a user may act on."""
-    return bool(record.get("converged")) and bool(record.get("verification", {}).get("passed"))
+    return status_problem(record) is None
 
 
 def holds_verified_solution(folder: Path) -> bool:
