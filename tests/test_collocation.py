@@ -8,8 +8,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from robur_opt.ocp.collocation import Collocation, PointModel, TranscribedProblem, transcribe
+from robur_opt.ocp.collocation import Collocation, PointModel, transcribe
 from robur_opt.ocp.solver import IpoptSettings, solve_transcribed
+from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 OMEGA0, OMEGA, RHO = 3.0, 2.0, 0.1
 PERIOD = 2 * math.pi / OMEGA

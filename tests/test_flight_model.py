@@ -13,7 +13,7 @@ from robur_opt.models.airfoil import s4083
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.models.vehicle import WingGeometry, tail_area, total_mass
 from robur_opt.models.wingbeat import default_genes, sample_joint_motion
-from robur_opt.simulation.flight import FlightSimulator, N_STATE
+from robur_opt.simulation.flight import N_STATE, FlightSimulator
 from robur_opt.simulation.glide import trim_glide
 
 MODEL = default_flight_model()

@@ -28,7 +28,7 @@ import numpy as np
 
 from robur_opt.codegen import COMPILE_POLICIES
 from robur_opt.errors import UserInputError
-from robur_opt.ocp.collocation import TranscribedProblem
+from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 LOG = logging.getLogger(__name__)
 

@@ -1,0 +1,211 @@
+"""The derivatives of one collocation interval, assembled from its points, derived once and reused.
+
+Of an interval's equations only the model terms are nonlinear, and each involves one collocation point (or
+one between-point check): the interval's Jacobian and Lagrangian Hessian are sums of small point Jacobians
+and Hessians placed by constant maps (:func:`interval_constraint_jacobian`,
+:func:`interval_lagrangian_hessian`).  :func:`interval_functions` keeps what it derived for a point model,
+scales and scheme in memory, so the crank-mode combinations of a mechanism solve, a sweep's speeds with one
+seed, or repeated solves derive them once (the derivation of the mechanism's point Hessians takes 10-15 s);
+:func:`compiled_interval_functions` runs them as compiled C, cached on disk.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections import OrderedDict
+from typing import TYPE_CHECKING, Callable
+
+import casadi as ca
+import numpy as np
+
+from robur_opt.codegen import compiled_group
+
+if TYPE_CHECKING:
+    from robur_opt.ocp.collocation import Collocation, PointModel
+
+INTERVAL_COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_OCP_CFLAGS", "-O1").split()) + ("-fPIC", "-shared")
+"""gcc flags for the interval functions.  Measured here on the free-flight interval (degree 3): at -O1 the
+point-assembled Hessian (4 MB of C) compiles in 31 s and runs 4x faster than in CasADi's virtual machine,
+the Jacobian in 23 s and 5x; the Hessian derived of the whole interval (15 MB) took 175 s at -O1 and
+6.5 minutes at -O2, and -O0 ran only 1.5x faster than the virtual machine."""
+INTERVAL_DERIVATIVES_VERSION = "point-jacobian-hessian-2"
+"""Part of the cache key of compiled interval functions: change it when the way the Jacobian or Hessian is
+built from the interval Function changes."""
+
+
+
+_DERIVED: OrderedDict[str, tuple[ca.Function, ca.Function, ca.Function]] = OrderedDict()
+DERIVED_KEPT = 4
+"""How many derived interval-function triples stay in memory (least recently used dropped)."""
+
+
+def interval_functions(derive: Callable[[], tuple[ca.Function, ca.Function, ca.Function]], model: "PointModel",
+                       collocation: "Collocation", arrays: tuple[np.ndarray, ...]) -> tuple[ca.Function, ...]:
+    """``derive()`` (the interval Function, its Jacobian and its Lagrangian Hessian), or what it gave before
+    for the same point model (its serialised functions), scales and held controls (``arrays``) and the same
+    scheme and degree.  The functions take the interval's timing as an input, so N is not part of the key."""
+    digest = hashlib.sha256(f"{INTERVAL_DERIVATIVES_VERSION}:{collocation.scheme}:{collocation.degree}".encode())
+    for function in (model.function, model.check):
+        digest.update(function.serialize().encode() if function is not None else b"-")
+    for array in (*arrays, model.path_scale, model.check_scale if model.check is not None else np.zeros(0)):
+        digest.update(np.ascontiguousarray(array, dtype=float).tobytes() + b"|")
+    key = digest.hexdigest()
+    if key in _DERIVED:
+        _DERIVED.move_to_end(key)
+        return _DERIVED[key]
+    _DERIVED[key] = derived = derive()
+    while len(_DERIVED) > DERIVED_KEPT:
+        _DERIVED.popitem(last=False)
+    return derived
+
+
+def compiled_interval_functions(interval: ca.Function, jacobian: ca.Function, hessian: ca.Function,
+                                policy: str) -> list[ca.Function]:
+    """The interval Function, its Jacobian and its Lagrangian Hessian as one compiled library, cached under
+    the interval Function's serialisation (which determines the other two), by ``policy`` (``never`` |
+    ``cached`` | ``always``, see :data:`robur_opt.codegen.COMPILE_POLICIES`)."""
+    key = f"{INTERVAL_DERIVATIVES_VERSION}:{interval.serialize()}"
+    return compiled_group(interval.name(), [interval, jacobian, hessian], key, policy, INTERVAL_COMPILE_FLAGS)
+
+
+def _point_terms(model: PointModel, state_scale: np.ndarray, point_scale: np.ndarray, p_scale: np.ndarray,
+                 integral_scale: np.ndarray) -> tuple[tuple[ca.SX, ...], ca.SX]:
+    """The nonlinear terms one collocation point puts into its interval's equations, on scaled symbols
+    ``(x, u, p, sigma, weight)`` (``sigma`` its normalised time, ``weight`` = ``W_r h``): ``-T f / scale``
+    (collocation residual), ``path / scale`` and ``-weight g / scale`` (lifted integral), in that order."""
+    xs, us, ps = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu), ca.SX.sym("p", len(p_scale))
+    sigma, weight = ca.SX.sym("sigma"), ca.SX.sym("weight")
+    P = ps * ca.DM(p_scale)
+    rate, path, integrand = model.function(xs * ca.DM(state_scale), us * ca.DM(point_scale), P[0] * sigma, P)
+    terms = ca.vertcat(-P[0] * rate / ca.DM(state_scale),
+                       path / ca.DM(model.path_scale) if model.n_path else ca.SX(0, 1),
+                       -weight * integrand / ca.DM(integral_scale))
+    return (xs, us, ps, sigma, weight), terms
+
+
+def _check_terms(model: PointModel, state_scale: np.ndarray, p_scale: np.ndarray) -> tuple[tuple[ca.SX, ...], ca.SX]:
+    """A check point's scaled values on scaled symbols ``(x, dx/ds, p, sigma)``."""
+    xs, ds, ps, sigma = ca.SX.sym("x", model.nx), ca.SX.sym("dxds", model.nx), ca.SX.sym("p", len(p_scale)), \
+        ca.SX.sym("sigma")
+    P = ps * ca.DM(p_scale)
+    values = model.check(xs * ca.DM(state_scale), ds * ca.DM(state_scale), P[0] * sigma, P) / ca.DM(model.check_scale)
+    return (xs, ds, ps, sigma), values
+
+
+def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, state_scale: np.ndarray,
+                                point_scale: np.ndarray, p_scale: np.ndarray, integral_scale: np.ndarray,
+                                n_z: int, n_constraints: int) -> ca.Function:
+    """The interval Lagrangian's Hessian assembled from one *point* Hessian called at each collocation point.
+
+    Of an interval's equations only the model terms are nonlinear, and each involves one collocation point
+    (its state, point variables and the parameters): ``-T f(x_r, u_r, t_r, P) / scale`` in the collocation
+    residuals, the path constraints, and ``-W_r h g(x_r, u_r, t_r, P) / scale`` in the lifted integral.  So
+    ``d^2(lam . c)`` is the sum over the points of the Hessian of the point Lagrangian in ``(x_r, u_r, P)``:
+    a Function a ``degree``-th the size of the interval's, which is what makes compiling it affordable
+    (gcc's time grows faster than linearly with a function's size).  Same inputs and meaning as the
+    Hessian :meth:`TranscribedProblem.mapped_nlp` derives directly (checked equal in the tests).
+    """
+    nx, nu, n_path, n_int, d = model.nx, model.nu, model.n_path, model.n_integrands, collocation.degree
+    n_p = len(p_scale)
+    _, _, W = collocation.coefficients
+    (xs, us, ps, sigma, weight), terms = _point_terms(model, state_scale, point_scale, p_scale, integral_scale)
+    mu_rate, mu_path, mu_integral = ca.SX.sym("mu_rate", nx), ca.SX.sym("mu_path", n_path), ca.SX.sym("mu_I", n_int)
+    lagrangian = ca.dot(ca.vertcat(mu_rate, mu_path, mu_integral), terms)
+    point_hessian = ca.Function("collocation_point_hess", [xs, us, ps, sigma, weight, mu_rate, mu_path, mu_integral],
+                                [ca.cse(ca.triu(ca.hessian(lagrangian, ca.vertcat(xs, us, ps))[0]))])
+    z, timing, p, lam = ca.MX.sym("z", n_z), ca.MX.sym("timing", 2), ca.MX.sym("p", n_p), ca.MX.sym("lam", n_constraints)
+    n_zp, n_y = n_z + n_p, nx + nu + n_p
+    hessian = ca.MX(n_zp, n_zp)
+    for r in range(d):
+        x_index = nx + r * nx + np.arange(nx)
+        u_index = nx + d * nx + r * nu + np.arange(nu)
+        index = np.concatenate([x_index, u_index, n_z + np.arange(n_p)])   # increasing: triu maps to triu
+        selection = ca.DM.triplet(list(index), list(range(n_y)), ca.DM.ones(n_y), n_zp, n_y)
+        H_r = point_hessian(z[list(x_index)], z[list(u_index)], p, timing[0] + collocation.tau[r] * timing[1],
+                            W[r] * timing[1], lam[r * nx:(r + 1) * nx],
+                            lam[d * nx + r * n_path:d * nx + (r + 1) * n_path],
+                            lam[d * (nx + n_path):d * (nx + n_path) + n_int])
+        hessian = hessian + ca.mtimes([selection, H_r, selection.T])
+    if model.n_check:
+        hessian = hessian + _check_hessian(model, collocation, state_scale, p_scale, z, timing, p, lam,
+                                           n_constraints - (d + 1) * model.n_check)
+    return ca.Function("collocation_interval_hess", [z, timing, p, lam], [hessian])
+
+
+def interval_constraint_jacobian(model: PointModel, collocation: Collocation, state_scale: np.ndarray,
+                                 point_scale: np.ndarray, p_scale: np.ndarray, integral_scale: np.ndarray,
+                                 n_z: int, linear_jacobian: ca.Function) -> ca.Function:
+    """The interval equations' Jacobian assembled like the Hessian (see :func:`interval_lagrangian_hessian`):
+    the linear part (``linear_jacobian``, a function of the interval's width only) plus, at each collocation
+    point, the Jacobian of its model terms in ``(x_r, u_r, P)`` and, at each check point, the check's
+    Jacobian mapped through the interpolation.  Checked equal to CasADi's Jacobian of the whole interval."""
+    nx, nu, n_path, n_int, d = model.nx, model.nu, model.n_path, model.n_integrands, collocation.degree
+    n_p, n_check = len(p_scale), model.n_check
+    _, _, W = collocation.coefficients
+    (xs, us, ps, sigma, weight), terms = _point_terms(model, state_scale, point_scale, p_scale, integral_scale)
+    point_jacobian = ca.Function("collocation_point_jac", [xs, us, ps, sigma, weight],
+                                 [ca.cse(ca.jacobian(terms, ca.vertcat(xs, us, ps)))])
+    m, n_zp, n_y, n_terms = linear_jacobian.size1_out(0), n_z + n_p, nx + nu + n_p, terms.shape[0]
+    z, timing, p = ca.MX.sym("z", n_z), ca.MX.sym("timing", 2), ca.MX.sym("p", n_p)
+    jacobian = linear_jacobian(timing)
+    for r in range(d):
+        x_index = nx + r * nx + np.arange(nx)
+        u_index = nx + d * nx + r * nu + np.arange(nu)
+        columns = ca.DM.triplet(list(range(n_y)), list(np.concatenate([x_index, u_index, n_z + np.arange(n_p)])),
+                                ca.DM.ones(n_y), n_y, n_zp)
+        rows = np.concatenate([r * nx + np.arange(nx), d * nx + r * n_path + np.arange(n_path),
+                               d * (nx + n_path) + np.arange(n_int)])
+        placement = ca.DM.triplet(list(rows), list(range(n_terms)), ca.DM.ones(n_terms), m, n_terms)
+        J_r = point_jacobian(z[list(x_index)], z[list(u_index)], p, timing[0] + collocation.tau[r] * timing[1],
+                             W[r] * timing[1])
+        jacobian = jacobian + ca.mtimes([placement, J_r, columns])
+    if n_check:
+        (cx, cds, cps, check_sigma), values = _check_terms(model, state_scale, p_scale)
+        check_jacobian = ca.Function("collocation_check_jac", [cx, cds, cps, check_sigma],
+                                     [ca.cse(ca.jacobian(values, ca.vertcat(cx, cds, cps)))])
+        first = m - (d + 1) * n_check
+        for e, (mid, M, x_mid, d_mid) in enumerate(_check_maps(collocation, nx, n_z, n_p, z, timing, p)):
+            placement = ca.DM.triplet(list(first + e * n_check + np.arange(n_check)), list(range(n_check)),
+                                      ca.DM.ones(n_check), m, n_check)
+            J_e = check_jacobian(x_mid, d_mid, p, timing[0] + mid * timing[1])
+            jacobian = jacobian + ca.mtimes([placement, J_e, M])
+    return ca.Function("collocation_interval_jac", [z, timing, p], [jacobian])
+
+
+def _check_maps(collocation: Collocation, nx: int, n_z: int, n_p: int, z: ca.MX, timing: ca.MX, p: ca.MX
+                ) -> list[tuple[float, ca.MX, ca.MX, ca.MX]]:
+    """Per check point: its local time, the linear map ``M`` from ``(z, p)`` to ``(x, dx/ds, p)`` there, and
+    the interpolated state and slope."""
+    d = collocation.degree
+    n_zp = n_z + n_p
+    rows = np.repeat(np.arange(nx), d + 1)   # node j's component i lies at z[j nx + i] (x0, then Xc)
+    cols = (np.arange(d + 1)[None, :] * nx + np.arange(nx)[:, None]).ravel()
+    p_map = ca.DM.triplet(list(range(n_p)), list(n_z + np.arange(n_p)), ca.DM.ones(n_p), n_p, n_zp)
+    maps = []
+    for mid, basis, slopes in collocation.check_point_basis():
+        value_map = ca.DM.triplet(list(rows), list(cols), ca.DM(np.tile(basis, nx)), nx, n_zp)
+        slope_map = ca.DM.triplet(list(rows), list(cols), ca.DM(np.tile(slopes, nx)), nx, n_zp)
+        zp = ca.vertcat(z, p)
+        maps.append((mid, ca.vertcat(value_map, slope_map / timing[1], p_map), ca.mtimes(value_map, zp),
+                     ca.mtimes(slope_map, zp) / timing[1]))
+    return maps
+
+
+def _check_hessian(model: PointModel, collocation: Collocation, state_scale: np.ndarray, p_scale: np.ndarray,
+                   z: ca.MX, timing: ca.MX, p: ca.MX, lam: ca.MX, first: int) -> ca.MX:
+    """Hessian (upper triangle, in (z, p)) of the between-point checks' Lagrangian: each check is a function
+    of the interpolated state ``x = sum_j L_j X_j``, its slope ``sum_j L_j' X_j / h`` and the parameters,
+    all linear in the interval's start and collocation states, so its Hessian is ``M^T H_y M``."""
+    nx, n_check, n_p = model.nx, model.n_check, len(p_scale)
+    (xs, ds, ps, sigma), values = _check_terms(model, state_scale, p_scale)
+    mu = ca.SX.sym("mu", n_check)
+    y = ca.vertcat(xs, ds, ps)
+    check_hessian = ca.Function("collocation_check_hess", [xs, ds, ps, sigma, mu],
+                                [ca.cse(ca.hessian(ca.dot(mu, values), y)[0])])
+    n_zp = z.shape[0] + n_p
+    total = ca.MX(n_zp, n_zp)
+    for e, (mid, M, x_mid, d_mid) in enumerate(_check_maps(collocation, nx, z.shape[0], n_p, z, timing, p)):
+        H_y = check_hessian(x_mid, d_mid, p, timing[0] + mid * timing[1], lam[first + e * n_check:first + (e + 1) * n_check])
+        total = total + ca.triu(ca.mtimes([M.T, H_y, M]))
+    return total
