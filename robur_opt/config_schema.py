@@ -131,11 +131,13 @@ MOTOR_SCHEMA: dict[str, dict[str, Key]] = {
         "torque_constant_N_m_per_A": _f("N m/A", 1e-4, 1.0),
         "winding_resistance_ohm": _f("ohm", 1e-3, 100.0),
         "gear_ratio": _f("", 1.0, 1000.0),
+        "gear_ratio_range": _range("", 1.0, 1000.0),
         "gear_efficiency": _f("", 0.05, 1.0),
         "rotor_inertia_kg_m2": _f("kg m^2", 1e-10, 1e-2),
         "max_current_A": _f("A", 1e-6, 1e6),
-        "max_output_speed_rad_s": _f("rad/s", 1e-3, 1e6),
+        "max_motor_speed_rad_s": _f("rad/s", 1e-3, 1e7),
         "max_electrical_power_W": _f("W", 1e-3, 1e7),
+        "mass_kg": _f("kg", 1e-4, 10.0),
     },
 }
 """The motor TOML (``robur_opt/data/motor.toml``), one motor and gearbox, flat keys."""

@@ -20,7 +20,7 @@ import numpy as np
 from robur_opt.io import FileSet
 from robur_opt.models.linkage import LinkageConfigurationError
 from robur_opt.models.motor import BrushlessMotor
-from robur_opt.models.motor_drive import drive_wingbeat, turns_per_period
+from robur_opt.models.motor_drive import crank_motion_feasibility, drive_wingbeat, mechanism_motors, turns_per_period
 from robur_opt.models.wing_drive import WingDrive
 from robur_opt.ocp.solution import status_problem
 
@@ -51,13 +51,22 @@ class Setpoints:
 
     def write(self, path: str | Path) -> tuple[Path, Path]:
         """The CSV at ``path`` and its JSON sidecar beside it, replaced together."""
+        with FileSet() as files:
+            return self.stage(files, path)
+
+    def stage(self, files: FileSet, path: str | Path) -> tuple[Path, Path]:
+        """Stage the CSV at ``path`` and its sidecar in ``files`` (replaced with the rest of that set)."""
         path = Path(path)
         sidecar_path = path.with_suffix(".json")
         names = list(self.columns)
-        with FileSet() as files:
-            files.write_csv(path, names, zip(*[self.columns[name] for name in names]))
-            files.write_json(sidecar_path, self.sidecar)
+        files.write_csv(path, names, zip(*[self.columns[name] for name in names]))
+        files.write_json(sidecar_path, self.sidecar)
         return path, sidecar_path
+
+
+def _motor_constants(motor: dict[str, Any]) -> dict[str, Any]:
+    """A motor's constants apart from the gearhead (a mechanism solve chooses its own ratio)."""
+    return {k: v for k, v in motor.items() if k not in ("gear_ratio", "gear_ratio_range")}
 
 
 def resample_periodic(t: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
@@ -65,44 +74,64 @@ def resample_periodic(t: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np
     return np.column_stack([np.interp(grid, t, values[:, k]) for k in range(values.shape[1])])
 
 
-def motor_setpoints(record: dict[str, Any], t: np.ndarray, q: np.ndarray, tau: np.ndarray,
-                    crank: np.ndarray | None = None, rate_Hz: float = 1000.0, periods: int = 1,
-                    motor: BrushlessMotor | None = None, drive: WingDrive | None = None, force: bool = False,
-                    source: str = "") -> Setpoints:
+DRIVE_SERIES = ("drive_coordinates", "motor_speed_rad_s", "motor_acceleration_rad_s2")
+"""The dense series a mechanism-in-the-loop solve adds (n x 4 each): its own crank inputs and the motors'
+exact output speeds and accelerations."""
+
+
+def motor_setpoints(record: dict[str, Any], series: dict[str, np.ndarray], rate_Hz: float = 1000.0,
+                    periods: int = 1, motor: BrushlessMotor | None = None, drive: WingDrive | None = None,
+                    force: bool = False, source: str = "") -> Setpoints:
     """The set-points of a solve (its ``solution.json`` record and dense series); raises
     :class:`SetpointsRefused`.
 
     Parameters
     ----------
-    record: the solve's record (``period_s``, ``converged``, ``verification``, ``mechanism_in_the_loop``).
-    t, q, tau: one period of the dense series [s, rad, N m]; q and tau n x 4 in the flight model's order.
-    crank: the solve's own crank inputs (n x 4), for a mechanism-in-the-loop solve; else None.
+    record: the solve's record (``period_s``, ``converged``, ``verification``; ``drive`` for a mechanism
+        solve: its gear ratios and crank modes).
+    series: one period of the dense series: ``t`` [s], ``q`` [rad] and ``tau`` [N m] (n x 4 in the flight
+        model's order) and, for a mechanism-in-the-loop solve, :data:`DRIVE_SERIES`.
     rate_Hz: set-point rate; periods: periods written; motor, drive: default to the embedded TOML files.
     force: write what the status or the limits would refuse; source: where the solve came from.
 
     Returns
     -------
     Setpoints: the table, its sidecar, and what ``force`` overrode.
+
+    A mechanism solve's motion is its own (its crank inputs, and its exact motor speeds and accelerations
+    interpolated, not differenced) and is checked by the same function as its verification
+    (:func:`robur_opt.models.motor_drive.motor_feasibility`) behind the gear ratios it chose.  Any other
+    solve goes through the closed-form inverse kinematics and periodic differences, at the motor's ratio.
     """
     motor = motor or BrushlessMotor.from_config()
     drive = drive or WingDrive.from_config()
     period = float(record["period_s"])
     n = max(8, int(round(period * rate_Hz)))
     grid = np.arange(n) * period / n
-    q_grid, tau_grid = resample_periodic(t, q, grid), resample_periodic(t, tau, grid)
-    # a mechanism-in-the-loop solution carries its own crank inputs: export those, not a new inverse
-    crank_grid = None if crank is None else resample_periodic(t, crank, grid)
-    if crank_grid is not None and "mechanism_in_the_loop" in record:
-        mechanism = record["mechanism_in_the_loop"]
-        mechanism = mechanism if isinstance(mechanism, dict) else {}
-        if (mechanism.get("front"), mechanism.get("rear")) != (drive.front.as_dict(), drive.rear.as_dict()):
+    t = series["t"]
+    mechanism = record.get("drive") if isinstance(record.get("drive"), dict) else None
+    own_motion = mechanism is not None and all(name in series for name in DRIVE_SERIES)
+    if own_motion:
+        if {name: {k: mechanism[name][k] for k in ("a_m", "b_m", "L_m")} for name in ("front", "rear")} \
+                != {"front": drive.front.as_dict(), "rear": drive.rear.as_dict()}:
             raise SetpointsRefused("the solution was optimised for other mechanism dimensions than "
                                    "mechanism.toml's", forceable=False)
+        solved_with = (record.get("mechanism_in_the_loop") or {}).get("motor")
+        if isinstance(solved_with, dict) and _motor_constants(solved_with) != _motor_constants(motor.as_dict()):
+            raise SetpointsRefused("the solution was optimised for another motor than the one given: its limits "
+                                   "were verified for that motor (solve again with --motor)", forceable=False)
     problem = status_problem(record)
     if problem and not force:
         raise SetpointsRefused(f"{source or 'the solve'} holds {problem}")
+    tau_grid = resample_periodic(t, series["tau"], grid)
     try:
-        motors = drive_wingbeat(drive, motor, grid, q_grid, tau_grid, period, crank_grid)
+        if own_motion:
+            motors = crank_motion_feasibility(
+                drive, mechanism_motors(motor, {name: mechanism[name]["gear_ratio"] for name in ("front", "rear")}),
+                grid, period, *(resample_periodic(t, series[name], grid) for name in DRIVE_SERIES), tau_grid,
+                {name: mechanism[name]["crank_mode"] for name in ("front", "rear")})
+        else:
+            motors = drive_wingbeat(drive, motor, grid, resample_periodic(t, series["q"], grid), tau_grid, period)
     except LinkageConfigurationError as error:
         raise SetpointsRefused(f"the mechanisms cannot make this wingbeat ({error}): there are no motor angles "
                                "to write", forceable=False) from None
@@ -123,9 +152,12 @@ def motor_setpoints(record: dict[str, Any], t: np.ndarray, q: np.ndarray, tau: n
         "period_s": period, "frequency_Hz": 1.0 / period, "rate_Hz": n / period, "periods": periods,
         "units": UNITS, "front": drive.front.as_dict(), "rear": drive.rear.as_dict(),
         "bevel_ratio": drive.bevel_ratio, "feasibility": motors.report, "forced": bool(force and forced_over),
+        "drive": mechanism if own_motion else {
+            name: {"gear_ratio": motor.gear_ratio, **link.as_dict(), "crank_mode": motors.cranks[name].mode}
+            for name, link in (("front", drive.front), ("rear", drive.rear))},
         "source": {"solution": source, "status": record.get("status"), "converged": record.get("converged"),
                    "verified": problem is None,
                    "crank_inputs": "the solution's own (mechanism in the loop)"
-                   if crank_grid is not None else "closed-form inverse kinematics"},
+                   if own_motion else "closed-form inverse kinematics"},
     }
     return Setpoints(columns, sidecar, forced_over)

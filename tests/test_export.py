@@ -70,10 +70,9 @@ def test_periodic_derivative_of_a_revolving_angle():
 
 def _motor_file(folder, max_current_A):
     path = folder / f"motor_{max_current_A:g}.toml"
-    fields = BrushlessMotor.__dataclass_fields__.keys()
-    values = vars(BrushlessMotor.from_config()) | {"max_current_A": max_current_A, "max_electrical_power_W": 1e6,
-                                                   "max_output_speed_rad_s": 1e6}
-    path.write_text("\n".join(f"{k} = {float(v)!r}" for k, v in values.items() if k in fields) + "\n")
+    values = BrushlessMotor.from_config().as_dict() | {"max_current_A": max_current_A, "max_electrical_power_W": 1e6,
+                                                       "max_motor_speed_rad_s": 1e7}
+    path.write_text("\n".join(f"{k} = {v!r}" for k, v in values.items()) + "\n")
     return path
 
 

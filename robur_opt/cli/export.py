@@ -3,7 +3,9 @@
 Output contract: ``FILE.csv`` with ``t_s``, ``u1_rad``, ``u2_rad`` (front mechanism, dihedral), ``u3_rad``,
 ``u4_rad`` (rear mechanism, shoulder incidence), the speeds ``uN_rad_s``, torques ``uN_N_m``, currents and
 electrical powers; ``FILE.json`` beside it with ``period_s``, ``frequency_Hz``, ``front`` and ``rear``
-``{a_m, b_m, L_m}``, ``bevel_ratio``, ``feasibility`` (with a boolean ``feasible``) and the source.
+``{a_m, b_m, L_m}``, ``bevel_ratio``, ``drive`` (``front`` and ``rear`` ``{gear_ratio, a_m, b_m, L_m,
+crank_mode}``: a mechanism solve's own), ``feasibility`` (with a boolean ``feasible`` and ``binding_limits``)
+and the source.
 The pair is replaced together or not at all.  Refused (no file, exit 7, the reason on stderr) unless
 ``--force``: a trajectory the mechanisms or motors cannot make, and a solve that did not converge or did
 not verify.  ``--out`` must end in ``.csv`` and may not name an input (the solve's files, the motor file).
@@ -23,7 +25,7 @@ from robur_opt.errors import EXIT_REFUSED, UserInputError
 from robur_opt.io import output_file, read_json, read_npz
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.ocp.solution import SOLUTION_FILES, status_problem
-from robur_opt.setpoints import SetpointsRefused, motor_setpoints
+from robur_opt.setpoints import DRIVE_SERIES, SetpointsRefused, motor_setpoints
 
 
 def register(subcommands: argparse._SubParsersAction) -> None:
@@ -73,17 +75,20 @@ def run(args: argparse.Namespace) -> int:
             or not 0 < record["period_s"] < 100:
         raise UserInputError(f"{args.solution}/solution.json: key period_s must be a period in (0, 100) s")
     t_ocp, q_ocp, tau_ocp = data["t"], data["q"], data["tau"]
-    crank_ocp = data.get("drive_coordinates")
     if t_ocp.ndim != 1 or len(t_ocp) < 4 or q_ocp.shape != (len(t_ocp), 4) or tau_ocp.shape != q_ocp.shape \
             or not (np.all(np.isfinite(q_ocp)) and np.all(np.isfinite(tau_ocp)) and np.all(np.diff(t_ocp) > 0)):
         raise UserInputError(f"{args.solution}/trajectory.npz: t, q, tau must be finite, t increasing, q and tau "
                              "n x 4")
-    if crank_ocp is not None and (crank_ocp.shape != q_ocp.shape or not np.all(np.isfinite(crank_ocp))):
-        raise UserInputError(f"{args.solution}/trajectory.npz: drive_coordinates must be finite, n x 4")
+    series = {"t": t_ocp, "q": q_ocp, "tau": tau_ocp}
+    for name in DRIVE_SERIES:
+        if name in data:
+            if data[name].shape != q_ocp.shape or not np.all(np.isfinite(data[name])):
+                raise UserInputError(f"{args.solution}/trajectory.npz: {name} must be finite, n x 4")
+            series[name] = data[name]
     motor = BrushlessMotor.from_config(args.motor)
     try:
-        setpoints = motor_setpoints(record, t_ocp, q_ocp, tau_ocp, crank_ocp, args.rate, args.periods, motor,
-                                    force=args.force, source=str(args.solution))
+        setpoints = motor_setpoints(record, series, args.rate, args.periods, motor, force=args.force,
+                                    source=str(args.solution))
     except SetpointsRefused as refusal:
         return _refuse(refusal.reason + (" (report above)" if refusal.report else ""), refusal.report,
                        refusal.forceable)

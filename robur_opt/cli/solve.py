@@ -116,14 +116,17 @@ def run_solve(args: argparse.Namespace) -> int:
     seed = make_seed(args, model, args.speed, folding)
     if args.mechanism:
         modes = {"auto": ("revolving", "oscillating"), "revolving": ("revolving",), "oscillating": ("oscillating",)}
-        mechanism = MechanismSettings(motor=motor)
+        mechanism = MechanismSettings(motor=motor, motor_source=str(args.motor) if args.motor else "embedded motor.toml")
         solution, record = solve_mechanism_wingbeat(model, settings, transcription, seed, mechanism, ipopt, args.out,
                                                     modes[args.front_crank], modes[args.rear_crank])
         cost = record["mechanism_cost"]
+        drive = record["drive"]
         print(f"mechanism in the loop: {record['specific_power_W_per_kg']:.3f} W/kg electrical against "
               f"{cost['free_joint_mechanical_specific_power_W_per_kg']:.3f} W/kg mechanical with free joints "
-              f"(x{cost['electrical_over_free_joint_mechanical']:.2f}); crank modes "
-              f"{record['mechanism_in_the_loop']['crank_modes']}; motor limits met on re-simulation: "
+              f"(x{cost['electrical_over_free_joint_mechanical']:.2f}); "
+              + "; ".join(f"{name} crank {d['crank_mode']}, gear ratio {d['gear_ratio']:.2f}"
+                          for name, d in drive.items())
+              + f"; binding: {', '.join(record['binding_limits']) or 'none'}; motor limits met on re-simulation: "
               f"{record['verification'].get('motor_limits_met')}")
     else:
         solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, warm, args.out)

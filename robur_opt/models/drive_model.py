@@ -12,7 +12,7 @@ Loads (both wings, by virtual work, as in :mod:`robur_opt.models.motor_drive`)::
     T_front = 2 tau_dihedral - 2 k_g tau_incidence,  T_rear = 2 k_g tau_incidence        (lever torques)
     tau_u = T dtheta/du                                                   (output torque of each motor [N m])
 
-Motor (gear ratio n, efficiency eta, rotor inertia J_r, torque constant Kt, resistance R), with the output
+Motor (gear ratio n of the mechanism's gearheads, efficiency eta, rotor inertia J_r, torque constant Kt, resistance R), with the output
 power split ``o_plus - o_minus = tau_u udot`` (``o_plus, o_minus >= 0``)::
 
     current  i     = (tau_u / (n eta) + J_r n uddot) / Kt
@@ -72,18 +72,20 @@ def drive_kinematics(drive: WingDrive, c: Any, cd: Any, cdd: Any) -> dict[str, A
 
 
 def motor_loads(drive: WingDrive, motor: BrushlessMotor, kinematics: dict[str, Any], tau_dihedral: Any,
-                tau_incidence: Any, o_plus: Any, o_minus: Any) -> dict[str, Any]:
-    """Output torques, output power, current and electrical power of the 4 motors (see the module docstring)
-    from the one-wing torques of dihedral and shoulder incidence and the output-power split ``o_plus,
-    o_minus`` (4 each)."""
+                tau_incidence: Any, o_plus: Any, o_minus: Any, gear_ratios: Any = None) -> dict[str, Any]:
+    """Output torques, output power, current, electrical power and rotor speed of the 4 motors (see the
+    module docstring) from the one-wing torques of dihedral and shoulder incidence and the output-power split
+    ``o_plus, o_minus`` (4 each).  ``gear_ratios``: (front, rear), expressions or numbers (the motor's own
+    ``gear_ratio`` for both when None)."""
     k = drive.bevel_ratio
     lever_front = 2.0 * tau_dihedral - 2.0 * k * tau_incidence
     lever_rear = 2.0 * k * tau_incidence
     tau_u = kinematics["dtheta_du"] * ca.vertcat(lever_front, lever_front, lever_rear, lever_rear)
-    n, eta = motor.gear_ratio, motor.gear_efficiency
+    front, rear = (motor.gear_ratio, motor.gear_ratio) if gear_ratios is None else (gear_ratios[0], gear_ratios[1])
+    n, eta = ca.vertcat(front, front, rear, rear), motor.gear_efficiency
     ud, udd = kinematics["ud"], kinematics["udd"]
     current = (tau_u / (n * eta) + motor.rotor_inertia_kg_m2 * n * udd) / motor.torque_constant_N_m_per_A
     electrical = (motor.winding_resistance_ohm * current**2 + o_plus / eta - eta * o_minus
                   + motor.rotor_inertia_kg_m2 * n**2 * udd * ud)
     return {"tau_u": tau_u, "output_power": tau_u * ud, "current": current, "electrical_power": electrical,
-            "lever_torques": ca.vertcat(lever_front, lever_rear)}
+            "rotor_speed": n * ud, "lever_torques": ca.vertcat(lever_front, lever_rear)}

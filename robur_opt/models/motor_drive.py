@@ -25,6 +25,9 @@ from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.wing_drive import WingDrive
 
 MOTORS = (("front", "u1"), ("front", "u2"), ("rear", "u3"), ("rear", "u4"))
+BINDING_MARGIN = 0.03
+"""A limit with less margin than this (a fraction of the limit, or of the configuration margin) is reported
+as binding: the mechanism OCP holds the motor limits 2 % inside."""
 
 
 def turns_per_period(values: np.ndarray) -> float:
@@ -71,16 +74,30 @@ def _given_crank(link, t, alpha, phi) -> CrankTrajectory:
     return CrankTrajectory(t, link.theta(alpha, phi), alpha, phi, u1, u2, mode)
 
 
+def mechanism_motors(motor: BrushlessMotor, gear_ratios: dict[str, float] | None = None) -> dict[str, BrushlessMotor]:
+    """The motors of each mechanism (``front``, ``rear``): ``motor`` behind each mechanism's gearhead
+    (``gear_ratios``: name -> ratio; the motor's own ratio for both when None)."""
+    if gear_ratios is None:
+        return {"front": motor, "rear": motor}
+    return {name: motor.with_gear_ratio(gear_ratios[name]) for name in ("front", "rear")}
+
+
+def lever_torques(drive: WingDrive, tau_one_wing: np.ndarray) -> dict[str, np.ndarray]:
+    """Lever torques of the front and rear mechanisms [N m] from one-wing joint torques (n x 4 or n x 2)."""
+    k = drive.bevel_ratio
+    return {"front": 2 * tau_one_wing[:, 0] - k * 2 * tau_one_wing[:, 1], "rear": k * 2 * tau_one_wing[:, 1]}
+
+
 def drive_wingbeat(drive: WingDrive, motor: BrushlessMotor, t: np.ndarray, q: np.ndarray, tau_one_wing: np.ndarray,
-                   period: float, crank_inputs: np.ndarray | None = None) -> MotorTrajectory:
-    """Motors for joint angles ``q`` (n x 4) and one-wing torques (n x 4) on a uniform grid over one period.
+                   period: float, crank_inputs: np.ndarray | None = None,
+                   gear_ratios: dict[str, float] | None = None) -> MotorTrajectory:
+    """Motors for joint angles ``q`` (n x 4) and one-wing torques (n x 4) on a uniform grid over one period,
+    motor speeds and accelerations by periodic central differences of the motor angles.
 
     The crank inputs come from the closed-form inverse kinematics (a revolving crank where the wingbeat
     allows, else an oscillating one), or are given as ``crank_inputs`` (n x 4: ``alpha_f, phi_f, alpha_r,
-    phi_r``, e.g. a mechanism-in-the-loop solution's own), in which case ``q`` is not used."""
+    phi_r``), in which case ``q`` is not used.  ``gear_ratios``: see :func:`mechanism_motors`."""
     t = np.asarray(t, float)
-    k = drive.bevel_ratio
-    lever = {"front": 2 * tau_one_wing[:, 0] - k * 2 * tau_one_wing[:, 1], "rear": k * 2 * tau_one_wing[:, 1]}
     if crank_inputs is None:
         theta_front, theta_rear = drive.mechanism_angles(q[:, 0], q[:, 1])
         cranks = {"front": _crank(drive.front, t, theta_front, period),
@@ -88,26 +105,66 @@ def drive_wingbeat(drive: WingDrive, motor: BrushlessMotor, t: np.ndarray, q: np
     else:
         cranks = {"front": _given_crank(drive.front, t, crank_inputs[:, 0], crank_inputs[:, 1]),
                   "rear": _given_crank(drive.rear, t, crank_inputs[:, 2], crank_inputs[:, 3])}
-    links = {"front": drive.front, "rear": drive.rear}
+    speeds, accelerations = {}, {}
+    for (name, label), angle in zip(MOTORS, _motor_angles(cranks)):
+        speeds[label] = periodic_derivative(t, angle, period)
+        accelerations[label] = periodic_derivative(t, speeds[label], period)
+    return motor_feasibility(drive, mechanism_motors(motor, gear_ratios), t, period, cranks, speeds, accelerations,
+                             lever_torques(drive, tau_one_wing))
+
+
+def crank_motion_feasibility(drive: WingDrive, motors: dict[str, BrushlessMotor], t: np.ndarray, period: float,
+                             crank_inputs: np.ndarray, speeds: np.ndarray, accelerations: np.ndarray,
+                             tau_one_wing: np.ndarray, modes: dict[str, str]) -> MotorTrajectory:
+    """:func:`motor_feasibility` of a mechanism-in-the-loop motion: crank inputs ``alpha_f, phi_f, alpha_r,
+    phi_r`` (n x 4) with the motors' own output speeds and accelerations (n x 4, ``u1..u4``: exact, from the
+    solution's polynomials, or interpolated from them, never differenced), one-wing torques (n x 4) and each
+    crank's mode (``front``, ``rear``)."""
+    cranks = {}
+    for name, link, (ia, ip) in (("front", drive.front, (0, 1)), ("rear", drive.rear, (2, 3))):
+        alpha, phi = crank_inputs[:, ia], crank_inputs[:, ip]
+        u1, u2 = link.motor_angles(alpha, phi)
+        cranks[name] = CrankTrajectory(t, link.theta(alpha, phi), alpha, phi, u1, u2, modes[name])
+    labels = [label for _, label in MOTORS]
+    return motor_feasibility(drive, motors, t, period, cranks, dict(zip(labels, speeds.T)),
+                             dict(zip(labels, accelerations.T)), lever_torques(drive, tau_one_wing))
+
+
+def _motor_angles(cranks: dict[str, CrankTrajectory]) -> list[np.ndarray]:
+    return [cranks["front"].u1, cranks["front"].u2, cranks["rear"].u1, cranks["rear"].u2]
+
+
+def motor_feasibility(drive: WingDrive, motors: dict[str, BrushlessMotor], t: np.ndarray, period: float,
+                      cranks: dict[str, CrankTrajectory], speeds: dict[str, np.ndarray],
+                      accelerations: dict[str, np.ndarray], lever: dict[str, np.ndarray]) -> MotorTrajectory:
+    """The one feasibility check of a drive motion, used by the mechanism OCP's verification and by export.
+
+    Given, at times ``t``, each mechanism's crank motion (``cranks``), each motor's output speed and
+    acceleration (``speeds``, ``accelerations``: label -> array; exact or differenced) and the lever torques
+    (``lever``), the exact motor model (:meth:`BrushlessMotor.operating_point`, ``motors``: the motor of each
+    mechanism) gives the columns and the report: per mechanism the rod condition, the configuration margins
+    and the lever torque; per motor current, speed and electrical power against their limits, each with its
+    worst point and margin (``1 - worst / limit``); ``feasible`` when every margin is positive, and
+    ``binding_limits``, the motor limits within :data:`BINDING_MARGIN` of binding (e.g. ``"u1 current"``).
+    """
     columns: dict[str, np.ndarray] = {"t_s": t}
     report: dict[str, Any] = {"mechanisms": {}, "motors": {}}
+    links = {"front": drive.front, "rear": drive.rear}
+    angles = dict(zip((label for _, label in MOTORS), _motor_angles(cranks)))
     for name in ("front", "rear"):
-        link, crank = links[name], cranks[name]
+        link, crank, motor = links[name], cranks[name], motors[name]
         torques = link.motor_torques(crank.alpha, crank.phi, lever[name])
         margins = link.configuration_margins(crank.alpha, crank.phi)
         report["mechanisms"][name] = {
-            "crank_mode": crank.mode,
+            "crank_mode": crank.mode, "gear_ratio": motor.gear_ratio,
             "rod_condition_margin": link.L / (math.sqrt(2) * link.b) - 1.0,
             **{f"min_{key}_margin": _worst(t, values) for key, values in margins.items() if key != "dead_point"},
             "lever_torque_max_N_m": float(np.max(np.abs(lever[name]))),
         }
         for i, label in enumerate(("u1", "u2") if name == "front" else ("u3", "u4")):
-            angle = crank.u1 if i == 0 else crank.u2
-            speed = periodic_derivative(t, angle, period)
-            acceleration = periodic_derivative(t, speed, period)
-            torque = torques[i]
-            point = motor.operating_point(torque, speed, acceleration)
-            columns[f"{label}_rad"] = angle
+            speed, torque = speeds[label], torques[i]
+            point = motor.operating_point(torque, speed, accelerations[label])
+            columns[f"{label}_rad"] = angles[label]
             columns[f"{label}_rad_s"] = speed
             columns[f"{label}_N_m"] = torque
             columns[f"{label}_current_A"] = point["current_A"]
@@ -121,9 +178,13 @@ def drive_wingbeat(drive: WingDrive, motor: BrushlessMotor, t: np.ndarray, q: np
             }
     checks = [m["rod_condition_margin"] for m in report["mechanisms"].values()]
     checks += [v["margin"] for m in report["mechanisms"].values() for key, v in m.items() if key.startswith("min_")]
-    checks += [v["margin"] for m in report["motors"].values() for v in (m["current"], m["speed"], m["electrical_power"])]
-    report["feasible"] = bool(all(c > 0 for c in checks))
+    motor_margins = {f"{label} {kind}": m[kind]["margin"] for label, m in report["motors"].items()
+                     for kind in ("current", "speed", "electrical_power")}
+    report["feasible"] = bool(all(c > 0 for c in checks + list(motor_margins.values())))
+    report["binding_limits"] = [name for name, margin in motor_margins.items() if margin < BINDING_MARGIN]
     report["mean_electrical_power_W"] = float(sum(m["mean_electrical_power_W"] for m in report["motors"].values()))
+    report["mean_electrical_power_no_regeneration_W"] = float(
+        sum(m["mean_electrical_power_no_regeneration_W"] for m in report["motors"].values()))
     return MotorTrajectory(t, period, cranks, columns, report)
 
 

@@ -42,7 +42,7 @@ from robur_opt.models.dynamics import N_BODY, FlightModel
 from robur_opt.models.linkage import LinkageConfigurationError
 from robur_opt.models.linkage_trajectory import crank_trajectory
 from robur_opt.models.motor import BrushlessMotor
-from robur_opt.models.motor_drive import turns_per_period
+from robur_opt.models.motor_drive import MotorTrajectory, crank_motion_feasibility, mechanism_motors, turns_per_period
 from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
 from robur_opt.models.wing_drive import WingDrive
@@ -58,6 +58,7 @@ N_U = N_Q + 4 + 16                   # accelerations, wrist split (2 x 2), motor
 ACC, WRIST_PLUS, WRIST_MINUS = slice(0, N_Q), slice(N_Q, N_Q + 2), slice(N_Q + 2, N_Q + 4)
 O_PLUS, O_MINUS = slice(N_Q + 4, N_Q + 8), slice(N_Q + 8, N_Q + 12)
 E_PLUS, E_MINUS = slice(N_Q + 12, N_Q + 16), slice(N_Q + 16, N_Q + 20)
+GEAR_RATIOS = slice(4, 6)   # in the parameter vector P: (period, area, aspect ratio, pitch, gear ratios)
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,8 @@ class MechanismSettings:
     max_lever_sine: float = 0.98       # |sin theta| <= this (theta within +-78.5 deg)
     limit_margin: float = 0.02         # the OCP holds current, speed and power this fraction below the limits
                                        # (what the checked points cannot see); re-simulation checks the limits
+    motor_source: str = "embedded motor.toml"   # where ``motor`` came from (its name or file), for the record
+    gear_ratio_bounds: dict[str, tuple[float, float]] | None = None   # front/rear; default: the motor's range
 
     def __post_init__(self) -> None:
         for name in ("front_crank", "rear_crank"):
@@ -83,11 +86,19 @@ class MechanismSettings:
             raise UserInputError(f"max_lever_sine={self.max_lever_sine} must lie in (0, 1)")
         if not 0 <= self.limit_margin < 0.5:
             raise UserInputError(f"limit_margin={self.limit_margin} must lie in [0, 0.5)")
+        for name, (low, high) in (self.gear_ratio_bounds or {}).items():
+            if name not in ("front", "rear") or not 1.0 <= low <= high:
+                raise UserInputError(f"gear_ratio_bounds[{name!r}]=({low}, {high}) must name front or rear and "
+                                     "satisfy 1 <= lower <= upper")
+
+    def gear_ratio_range(self, name: str) -> tuple[float, float]:
+        """The gear ratios mechanism ``name`` may have: ``gear_ratio_bounds`` or the motor's range."""
+        return (self.gear_ratio_bounds or {}).get(name, self.motor.gear_ratio_range)
 
     def limits(self) -> tuple[float, float, float]:
-        """Current [A], output speed [rad/s] and electrical power [W] the OCP holds the motors to."""
+        """Current [A], rotor speed [rad/s] and electrical power [W] the OCP holds the motors to."""
         keep = 1.0 - self.limit_margin
-        return (keep * self.motor.max_current_A, keep * self.motor.max_output_speed_rad_s,
+        return (keep * self.motor.max_current_A, keep * self.motor.max_motor_speed_rad_s,
                 keep * self.motor.max_electrical_power_W)
 
 
@@ -114,13 +125,13 @@ class MechanismFlightOCP(PeriodicFlightOCP):
         self.reference = reference or self._seed_reference
         self._drive_guess = self._fit_drive_guess()
         c, cd, cdd = (ca.SX.sym(n, N_DRIVE) for n in ("c", "cd", "cdd"))
-        tau = ca.SX.sym("tau", 2)
+        tau, gear = ca.SX.sym("tau", 2), ca.SX.sym("gear_ratios", 2)
         kin = drive_kinematics(self.drive, c, cd, cdd)
-        loads = self._complementary_loads(kin, tau)
-        self._motion = ca.Function("drive_motion", [c, cd, cdd, tau],
+        loads = self._complementary_loads(kin, tau, gear)
+        self._motion = ca.Function("drive_motion", [c, cd, cdd, tau, gear],
                                    [kin["q"], kin["qd"], kin["qdd"], kin["u"], kin["ud"], kin["udd"], loads["tau_u"],
                                     loads["current"], loads["electrical_power"], kin["motor_jacobian"], kin["lever"]],
-                                   ["c", "cd", "cdd", "tau"],
+                                   ["c", "cd", "cdd", "tau", "gear_ratios"],
                                    ["q", "qd", "qdd", "u", "ud", "udd", "tau_u", "current", "electrical_power",
                                     "motor_jacobian", "lever"])
 
@@ -209,14 +220,15 @@ class MechanismFlightOCP(PeriodicFlightOCP):
         Q, Qd, Qdd = self.reference(s)
         c, cd, cdd = self._drive_motion_guess(s)
         n = len(s)
-        motion = self._motion.map(n)(c.T, cd.T, cdd.T, np.zeros((2, n)))
+        gear = self._gear_ratio_guess()
+        motion = self._motion.map(n)(c.T, cd.T, cdd.T, np.zeros((2, n)), gear)
         q, qd, qdd = (np.asarray(v).T for v in motion[:3])
         Qf = np.hstack([Q[:, :N_BODY], q, Q[:, N_BODY + 2:]])
         Qdf = np.hstack([Qd[:, :N_BODY], qd, Qd[:, N_BODY + 2:]])
         Qddf = np.hstack([Qdd[:, :N_BODY], qdd, Qdd[:, N_BODY + 2:]])
         _, tau, _, _ = self.model.inverse_dynamics.map(n)(Qf.T, Qdf.T, Qddf.T, self.seed.genes[0:2])
         tau = np.asarray(tau).T
-        loads = self._motion.map(n)(c.T, cd.T, cdd.T, tau[:, :2].T)
+        loads = self._motion.map(n)(c.T, cd.T, cdd.T, tau[:, :2].T, gear)
         output_power = np.asarray(loads[6]).T * np.asarray(loads[4]).T
         electrical = np.asarray(loads[8]).T
         wrist_power = tau[:, 2:] * Qdf[:, N_BODY + 2:]
@@ -237,12 +249,12 @@ class MechanismFlightOCP(PeriodicFlightOCP):
 
     def _point_model(self, n_params: int) -> PointModel:
         x, u, t, P = ca.SX.sym("x", 2 * N_Q), ca.SX.sym("u", N_U), ca.SX.sym("t"), ca.SX.sym("P", n_params)
-        morphology = P[1:3]
+        morphology, gear = P[1:3], P[GEAR_RATIOS]
         Q, Qd, Qdd, kin = self._joint_coordinates(x, u)
         reaction, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, morphology)
-        loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], u[O_PLUS], u[O_MINUS])
+        loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], u[O_PLUS], u[O_MINUS], gear)
         mech = self.mechanism
-        current, speed, _ = mech.limits()
+        current, rotor_speed, _ = mech.limits()
         weight = float(total_mass(self.config, self.seed.genes[0])) * self.model.gravity
         ranges = self.joint_ranges[:2]
         pieces = [  # (expression, lower, upper, scale)
@@ -251,7 +263,7 @@ class MechanismFlightOCP(PeriodicFlightOCP):
             (u[O_PLUS] - u[O_MINUS] - loads["output_power"], 0.0, 0.0, 5.0),
             (u[E_PLUS] - u[E_MINUS] - loads["electrical_power"], 0.0, 0.0, 5.0),
             (loads["current"], -current, current, current),
-            (kin["ud"], -speed, speed, speed),
+            (loads["rotor_speed"], -rotor_speed, rotor_speed, rotor_speed),
             (kin["motor_jacobian"], mech.min_motor_jacobian, np.inf, 1.0),
             (kin["lever"], -mech.max_lever_sine, mech.max_lever_sine, 1.0),
             (Q[N_BODY:N_BODY + 2], ranges[:, 0], ranges[:, 1], 1.0),
@@ -273,13 +285,13 @@ class MechanismFlightOCP(PeriodicFlightOCP):
         u = ca.vertcat(xdot[N_Q:], ca.SX.zeros(N_U - N_Q))
         Q, Qd, Qdd, kin = self._joint_coordinates(x, u)
         _, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, P[1:3])
-        loads = self._complementary_loads(kin, tau)
+        loads = self._complementary_loads(kin, tau, P[GEAR_RATIOS])
         mech = self.mechanism
-        current, speed, power = mech.limits()
+        current, rotor_speed, power = mech.limits()
         ranges = self.joint_ranges[:2]
         pieces = [
             (loads["current"], -current, current, current),
-            (kin["ud"], -speed, speed, speed),
+            (loads["rotor_speed"], -rotor_speed, rotor_speed, rotor_speed),
             (loads["electrical_power"], -np.inf, power, power),
             (kin["motor_jacobian"], mech.min_motor_jacobian, np.inf, 1.0),
             (kin["lever"], -mech.max_lever_sine, mech.max_lever_sine, 1.0),
@@ -288,11 +300,25 @@ class MechanismFlightOCP(PeriodicFlightOCP):
         values, *bounds = _stack(pieces)
         return ca.Function("mechanism_limits", [x, dxds, t, P], [values]), tuple(bounds)
 
-    def _complementary_loads(self, kin: dict[str, Any], tau: Any) -> dict[str, Any]:
+    def _complementary_loads(self, kin: dict[str, Any], tau: Any, gear: Any) -> dict[str, Any]:
         """Motor loads with the output-power split taken complementary (what the optimum makes it): for
         numeric evaluation and the between-point checks, where the split is no variable."""
-        power = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], 0, 0)["output_power"]
-        return motor_loads(self.drive, self.motor, kin, tau[0], tau[1], ca.fmax(power, 0), ca.fmax(-power, 0))
+        power = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], 0, 0, gear)["output_power"]
+        return motor_loads(self.drive, self.motor, kin, tau[0], tau[1], ca.fmax(power, 0), ca.fmax(-power, 0), gear)
+
+    def _gear_ratio_bounds(self) -> np.ndarray:
+        return np.array([self.mechanism.gear_ratio_range(name) for name in ("front", "rear")], dtype=float)
+
+    def _gear_ratio_guess(self) -> np.ndarray:
+        bounds = self._gear_ratio_bounds()
+        return np.clip(self.motor.gear_ratio, bounds[:, 0], bounds[:, 1])
+
+    def design_parameters(self) -> dict[str, tuple[Any, Any, np.ndarray, Any]]:
+        """The gear ratio of each mechanism's gearheads (front, rear), within the motor's ``gear_ratio_range``
+        or the settings' ``gear_ratio_bounds`` (equal bounds fix it)."""
+        bounds, guess = self._gear_ratio_bounds(), self._gear_ratio_guess()
+        # scaled by the motor's nominal ratio, not the bounds: one interval Function serves every range
+        return {"gear_ratios": (bounds[:, 0], bounds[:, 1], guess, np.full(2, self.motor.gear_ratio))}
 
     def _held_controls(self) -> np.ndarray:
         return np.arange(N_BODY, N_Q)   # drive and wrist accelerations
@@ -324,7 +350,8 @@ class MechanismFlightOCP(PeriodicFlightOCP):
     def coordinates(self, solution: Any, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         x, xdot = self._states_at(solution, s)
         c, cd, cdd = self._drive_of(x, xdot)
-        q, qd, qdd = (np.asarray(v).T for v in self._motion.map(len(s))(c.T, cd.T, cdd.T, np.zeros((2, len(s))))[:3])
+        q, qd, qdd = (np.asarray(v).T for v in self._motion.map(len(s))(c.T, cd.T, cdd.T, np.zeros((2, len(s))),
+                                                                      self._gear_ratio_guess())[:3])
         wrist, wrist_rate = slice(N_BODY + N_DRIVE, N_Q), slice(N_Q + N_BODY + N_DRIVE, 2 * N_Q)
         Q = np.hstack([x[:, :N_BODY], q, x[:, wrist]])
         Qd = np.hstack([x[:, N_Q:N_Q + N_BODY], qd, x[:, wrist_rate]])
@@ -335,7 +362,7 @@ class MechanismFlightOCP(PeriodicFlightOCP):
         """Motor angles, speeds, accelerations, output torques, currents (driving reflection, as in the OCP)
         and electrical powers at normalised times ``s`` for one-wing joint torques ``tau`` (n x 4)."""
         c, cd, cdd = self._drive_of(*self._states_at(solution, s))
-        out = self._motion.map(len(s))(c.T, cd.T, cdd.T, tau[:, :2].T)
+        out = self._motion.map(len(s))(c.T, cd.T, cdd.T, tau[:, :2].T, solution.design["gear_ratios"])
         names = ("u", "ud", "udd", "tau_u", "current", "electrical_power", "motor_jacobian", "lever")
         values = dict(zip(names, (np.asarray(v).T for v in out[3:])))
         values["c"] = c
@@ -350,46 +377,95 @@ class MechanismFlightOCP(PeriodicFlightOCP):
     def extra_series(self, solution: Any, s: np.ndarray, tau: np.ndarray) -> dict[str, np.ndarray]:
         m = self.motors(solution, s, tau)
         return {"drive_coordinates": m["c"], "motor_angle_rad": m["u"], "motor_speed_rad_s": m["ud"],
-                "motor_torque_N_m": m["tau_u"], "motor_current_A": m["current"],
+                "motor_acceleration_rad_s2": m["udd"], "motor_torque_N_m": m["tau_u"], "motor_current_A": m["current"],
                 "motor_electrical_W": m["electrical_power"]}
 
-    def _limit_margins(self, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray) -> dict[str, float]:
+    def drive_feasibility(self, solution: Any, s: np.ndarray, tau: np.ndarray) -> MotorTrajectory:
+        """The one feasibility check (:func:`robur_opt.models.motor_drive.motor_feasibility`, as export runs
+        it) of the solution's exact drive motion at normalised times ``s`` under one-wing torques ``tau``."""
         m = self.motors(solution, s, tau)
-        exact = self.motor.operating_point(m["tau_u"], m["ud"], m["udd"])
-        motor = self.motor
+        return crank_motion_feasibility(self.drive, self.chosen_motors(solution), s * solution.period_s,
+                                        solution.period_s, m["c"], m["ud"], m["udd"], tau, self.crank_modes)
+
+    @property
+    def crank_modes(self) -> dict[str, str]:
+        return {"front": self.mechanism.front_crank, "rear": self.mechanism.rear_crank}
+
+    def chosen_motors(self, solution: Any) -> dict[str, BrushlessMotor]:
+        """Each mechanism's motor behind the gearhead the solution chose."""
+        front, rear = solution.design["gear_ratios"]
+        return mechanism_motors(self.motor, {"front": float(front), "rear": float(rear)})
+
+    def _limit_margins(self, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
+        report = self.drive_feasibility(solution, s, tau).report
+        motors, mechanisms = report["motors"].values(), report["mechanisms"].values()
         return {
-            "max_current_to_limit": float(np.max(np.abs(exact["current_A"])) / motor.max_current_A),
-            "max_speed_to_limit": float(np.max(np.abs(m["ud"])) / motor.max_output_speed_rad_s),
-            "max_electrical_power_to_limit": float(np.max(exact["electrical_power_W"]) / motor.max_electrical_power_W),
-            "min_motor_jacobian": float(np.min(m["motor_jacobian"])),
-            "max_lever_sine": float(np.max(np.abs(m["lever"]))),
-            "mean_electrical_power_no_regeneration_W": float(np.mean(np.sum(np.maximum(exact["electrical_power_W"], 0),
-                                                                            axis=1))),
+            "max_current_to_limit": max(m["current"]["worst"] / m["current"]["limit"] for m in motors),
+            "max_speed_to_limit": max(m["speed"]["worst"] / m["speed"]["limit"] for m in motors),
+            "max_electrical_power_to_limit": max(m["electrical_power"]["worst"] / m["electrical_power"]["limit"]
+                                                 for m in motors),
+            "min_motor_jacobian": min(m["min_motor_jacobian_margin"]["margin"] for m in mechanisms),
+            "max_lever_sine": 1.0 - min(m["min_lever_margin"]["margin"] for m in mechanisms),
+            "mean_electrical_power_no_regeneration_W": report["mean_electrical_power_no_regeneration_W"],
             "mean_wing_mechanical_power_W": float(np.mean(power_series(tau, tau, Qd[:, N_BODY:])["abs"])),
+            "feasible": report["feasible"], "binding_limits": report["binding_limits"],
         }
 
     def verification_extras(self, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
-        margins = self._limit_margins(solution, s, Qd, tau)
-        met = (margins["max_current_to_limit"] <= 1.0 and margins["max_speed_to_limit"] <= 1.0
-               and margins["max_electrical_power_to_limit"] <= 1.0)
-        return {"motor_limits": margins, "motor_limits_met": bool(met), "checks_passed": bool(met),
-                "motor_limits_definition": "exact motor model (operating_point) along the re-simulated motion, "
-                                           "against the motors' limits (the OCP holds them "
-                                           f"{self.mechanism.limit_margin:.0%} lower)"}
+        """The motor and linkage limits checked along the re-simulated motion and along the decoded dense
+        series the export samples: both must hold (the worst of the two is reported)."""
+        resimulated = self._limit_margins(solution, s, Qd, tau)
+        decoded = self._dense_margins(solution)
+        margins = {key: (max if key.startswith("max_") else min)(resimulated[key], decoded[key])
+                   for key in resimulated if key.startswith(("max_", "min_"))}
+        met = resimulated["feasible"] and decoded["feasible"]
+        return {"motor_limits": margins | {"feasible": met}, "motor_limits_resimulated": resimulated,
+                "motor_limits_met": met, "checks_passed": met,
+                "motor_limits_definition": "the export's feasibility check (motor_drive.motor_feasibility: exact "
+                                           "motor model, linkage margins) along the re-simulated motion and along "
+                                           "the decoded dense series the export samples, against the motors' "
+                                           f"limits (the OCP holds them {self.mechanism.limit_margin:.0%} lower)"}
 
-    def extra_record(self, solution: Any) -> dict[str, Any]:
+    def _dense_margins(self, solution: Any) -> dict[str, Any]:
         tr = solution.dense
         s = tr["t"] / solution.period_s
-        margins = self._limit_margins(solution, s, np.hstack([np.zeros((len(s), N_BODY)), tr["qdot"]]), tr["tau"])
+        return self._limit_margins(solution, s, np.hstack([np.zeros((len(s), N_BODY)), tr["qdot"]]), tr["tau"])
+
+    def binding_limits(self, solution: Any, margins: dict[str, Any]) -> list[str]:
+        """What holds the optimum: motor limits within 3 % of binding, a gear ratio at a bound of its range,
+        and the configuration margins at the OCP's bounds."""
+        binding = list(margins["binding_limits"])
+        for name, ratio, (low, high) in zip(("front", "rear"), solution.design["gear_ratios"], self._gear_ratio_bounds()):
+            for bound, value in (("lower", low), ("upper", high)) if low < high else ():
+                if abs(ratio - value) <= 1e-3 * value:
+                    binding.append(f"{name} gear ratio at its {bound} bound {value:g}")
+        if margins["min_motor_jacobian"] <= self.mechanism.min_motor_jacobian + 0.01:
+            binding.append("parallel-singularity margin (1 + J_phi)")
+        if margins["max_lever_sine"] >= self.mechanism.max_lever_sine - 0.005:
+            binding.append("lever sine")
+        return binding
+
+    def extra_record(self, solution: Any) -> dict[str, Any]:
+        margins = self._dense_margins(solution)
         turns = self._drive_guess["turns"]
-        return {"mechanism_in_the_loop": {
-            "crank_modes": {"front": self.mechanism.front_crank, "rear": self.mechanism.rear_crank},
-            "crank_turns_per_beat": {"front": float(turns[0] / (2 * math.pi)), "rear": float(turns[2] / (2 * math.pi))},
-            "front": self.drive.front.as_dict(), "rear": self.drive.rear.as_dict(),
-            "bevel_ratio": self.drive.bevel_ratio, "motor": dict(vars(self.motor)),
-            "dense_grid": margins,
-            "drive_coordinates": list(DRIVE_COORDINATES), "motors": list(MOTOR_LABELS),
-        }}
+        gear = solution.design["gear_ratios"]
+        links = {"front": self.drive.front, "rear": self.drive.rear}
+        return {
+            "drive": {name: {"gear_ratio": float(gear[k]), **links[name].as_dict(), "crank_mode": self.crank_modes[name]}
+                      for k, name in enumerate(("front", "rear"))},
+            "motor": self.mechanism.motor_source,
+            "binding_limits": self.binding_limits(solution, margins),
+            "electrical_specific_power_W_per_kg": solution.specific_power_W_per_kg,
+            "mechanism_in_the_loop": {
+                "crank_modes": self.crank_modes,
+                "crank_turns_per_beat": {"front": float(turns[0] / (2 * math.pi)),
+                                         "rear": float(turns[2] / (2 * math.pi))},
+                "front": self.drive.front.as_dict(), "rear": self.drive.rear.as_dict(),
+                "bevel_ratio": self.drive.bevel_ratio, "motor": self.motor.as_dict(),
+                "gear_ratio_bounds": {name: list(b) for name, b in zip(("front", "rear"), self._gear_ratio_bounds())},
+                "dense_grid": margins,
+                "drive_coordinates": list(DRIVE_COORDINATES), "motors": list(MOTOR_LABELS),
+            }}
 
 
 def _stack(pieces: list[tuple[Any, Any, Any, Any]]) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:

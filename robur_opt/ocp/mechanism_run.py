@@ -59,13 +59,17 @@ def solve_mechanism_wingbeat(
     model: FlightModel, settings: FlightOCPSettings, transcription: Collocation, seed: Seed,
     mechanism: MechanismSettings | None = None, ipopt: IpoptSettings | None = None, out: Path | None = None,
     front_modes: tuple[str, ...] = ("revolving",), rear_modes: tuple[str, ...] = ("revolving",),
+    free_joint: tuple[OCPSolution, dict[str, Any]] | None = None,
 ) -> tuple[OCPSolution, dict[str, Any]]:
-    """The mechanism-in-the-loop optimum over the crank-mode combinations asked for, with the cost report."""
+    """The mechanism-in-the-loop optimum over the crank-mode combinations asked for, with the cost report.
+
+    ``free_joint``: the free-joint optimum at the same speed and settings (solution, record), when the caller
+    has it already (it is then neither solved again nor written to ``OUT/free_joints``)."""
     mechanism = mechanism or MechanismSettings()
     for mode in (*front_modes, *rear_modes):
         if mode not in CRANK_MODES:
             raise UserInputError(f"crank mode {mode!r} must be one of {', '.join(CRANK_MODES)}")
-    free, free_record = solve_wingbeat(model, settings, transcription, seed, ipopt)
+    free, free_record = free_joint or solve_wingbeat(model, settings, transcription, seed, ipopt)
     if free_record["converged"]:
         reference_seed, reference = seed_from_solution(free), free.coordinates
     else:
@@ -106,6 +110,7 @@ def solve_mechanism_wingbeat(
     }
     if out is not None:   # written only now: an interrupt before this point changes no file
         _, seed_series = seed_record(model, seed, settings.speed_m_s)
-        write_solution(Path(out) / "free_joints", free, free_record, seed_series)
+        if free_joint is None:
+            write_solution(Path(out) / "free_joints", free, free_record, seed_series)
         write_solution(Path(out), solution, record, seed_series)
     return solution, record

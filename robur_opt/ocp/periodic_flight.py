@@ -39,7 +39,8 @@ from robur_opt.models.dynamics import N_BODY, N_COORDINATES, N_JOINTS, FlightMod
 from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
 from robur_opt.models.wingbeat import gene_bounds, joint_motion, sample_joint_motion
-from robur_opt.ocp.collocation import Collocation, PointModel, TranscribedProblem, transcribe
+from robur_opt.ocp.collocation import Collocation, PointModel, transcribe
+from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 JOINT_RANGE_KEYS = ("dihedral_range_rad", "shoulder_incidence_range_rad", "wrist_sweep_range_rad",
                     "wrist_incidence_range_rad")
@@ -239,6 +240,11 @@ class PeriodicFlightOCP:
         return {}
 
     # -- the NLP --------------------------------------------------------------------------------
+    def design_parameters(self) -> dict[str, tuple[Any, Any, np.ndarray, Any]]:
+        """Further global design variables of a mode, appended to the parameter vector ``P`` after the
+        period, morphology, pitch (and sinusoid genes): name -> (lower, upper, guess, scale).  None here."""
+        return {}
+
     def _point_model(self, n_params: int) -> PointModel:
         """The SX model of one collocation point: dynamics, path constraints, integrands."""
         nx, nu, _ = self.sizes()
@@ -317,7 +323,10 @@ class PeriodicFlightOCP:
             problem.variable("sinusoid_genes", 9, lower[3:], upper[3:], np.clip(seed.genes[3:], lower[3:], upper[3:]),
                              np.maximum(np.abs(seed.genes[3:]), 0.1))
             params.append("sinusoid_genes")
-        model = self._point_model(13 if self.sinusoidal else 4)
+        for name, (lower, upper, guess, scale) in self.design_parameters().items():
+            problem.variable(name, len(guess), lower, upper, guess, scale)
+            params.append(name)
+        model = self._point_model(sum(problem.blocks[name][1] for name in params))
         info = self._state_info()
         weight = float(total_mass(self.config, seed.genes[0])) * self.model.gravity
         integral_scale = np.array([5.0, 0.1] + ([] if self.free_flight else [weight, weight, 0.2 * weight]))

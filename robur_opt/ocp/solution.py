@@ -46,6 +46,7 @@ class OCPSolution:
     regularisation_W: float
     dense: dict[str, np.ndarray] = field(default_factory=dict)
     sinusoid_genes: np.ndarray | None = None   # all 12 genes when the joints are sinusoidal
+    design: dict[str, np.ndarray] = field(default_factory=dict)   # a mode's design variables (e.g. gear ratios)
     record: dict[str, Any] = field(default_factory=dict)   # the solution.json content, once recorded
 
     @property
@@ -76,8 +77,7 @@ class OCPSolution:
         make or that did not converge or verify (``force`` writes it anyway).  Returns the CSV path."""
         from robur_opt.setpoints import motor_setpoints
 
-        setpoints = motor_setpoints(self.record, self.dense["t"], self.dense["q"], self.dense["tau"],
-                                    self.dense.get("drive_coordinates"), rate_Hz, periods, motor, force=force,
+        setpoints = motor_setpoints(self.record, self.dense, rate_Hz, periods, motor, force=force,
                                     source="in-memory solution")
         return setpoints.write(path)[0]
 
@@ -115,6 +115,7 @@ def decode(ocp: PeriodicFlightOCP, problem: Any, result: NlpResult, dense_per_in
         start=start, points=points, controls=controls, mean_power_W=float(integrals[0]),
         regularisation_W=float(integrals[1]),
     )
+    solution.design = {name: problem.block_values(w, name) for name in ocp.design_parameters()}
     if ocp.sinusoidal:
         solution.sinusoid_genes = np.concatenate([solution.morphology, [1.0 / solution.period_s],
                                                   problem.block_values(w, "sinusoid_genes")])

@@ -1,0 +1,47 @@
+"""The gear ratios the mechanism-in-the-loop OCP chooses against a brute-force scan of fixed ratios."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from robur_opt.models.dynamics import default_flight_model
+from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.mechanism_flight import MechanismFlightOCP, MechanismSettings
+from robur_opt.ocp.periodic_flight import FlightOCPSettings
+from robur_opt.ocp.run import solve_ocp
+from robur_opt.ocp.seed import default_seed
+
+SCAN_STEP = 0.15   # relative step of the scan either side of the chosen ratio
+
+
+def test_optimised_front_gear_ratio_beats_a_scan_of_fixed_ratios():
+    """On a small problem (N = 6, both cranks oscillating) the front ratio the OCP chooses gives less
+    electrical power than the same problem with the front ratio fixed one scan step below or above it (the
+    rear ratio held at its chosen value, each fixed-ratio problem started from the optimum with its
+    multipliers): the scan's best lies within one step of the OCP's choice.  A choice at a bound of the
+    range is reported among the binding limits."""
+    model = default_flight_model()
+    settings, transcription = FlightOCPSettings(10.0), Collocation(6, 3, "radau")
+    seed = default_seed(model, 10.0)   # started from the seed sinusoid (shares the derived interval functions
+    chosen = MechanismSettings(front_crank="oscillating", rear_crank="oscillating")   # with the other tests)
+    optimum, record = solve_ocp(MechanismFlightOCP(model, settings, transcription, seed, chosen),
+                                verify_solution=False)
+    assert record["converged"], record["status"]
+    front, rear = optimum.design["gear_ratios"]
+    low, high = chosen.motor.gear_ratio_range
+    assert low * (1 - 1e-6) <= min(front, rear) and max(front, rear) <= high * (1 + 1e-6)
+    at_bound = [f"front gear ratio at its {b} bound {v:g}" for b, v in (("lower", low), ("upper", high))
+                if abs(front - v) <= 1e-3 * v]
+    assert set(at_bound) <= set(record["binding_limits"])
+    warm = {"w": optimum.result.w, "lam_g": optimum.result.lam_g, "lam_x": optimum.result.lam_x}
+    scanned = []
+    for factor in (1 - SCAN_STEP, 1 + SCAN_STEP):
+        fixed = dataclasses.replace(chosen, gear_ratio_bounds={"front": (front * factor,) * 2, "rear": (rear, rear)})
+        ocp = MechanismFlightOCP(model, settings, transcription, seed, fixed)
+        _, fixed_record = solve_ocp(ocp, warm_start=warm, verify_solution=False)
+        assert fixed_record["converged"], (factor, fixed_record["status"])
+        scanned.append(fixed_record["mean_power_W"])
+    assert record["mean_power_W"] <= min(scanned) * (1 + 1e-6), (record["mean_power_W"], scanned)
+    assert optimum.mean_power_W == pytest.approx(record["mean_power_W"])
