@@ -26,8 +26,8 @@ EXIT_CODES = {
     EXIT_DIVERGED: "simulate: the flight diverged",
     EXIT_EMPTY_ARCHIVE: "evolve: the archive is empty (no feasible wingbeat)",
     EXIT_SOLVE_FAILED: "solve/sweep/demo: IPOPT did not converge",
-    EXIT_NOT_VERIFIED: "solve/demo: the answer failed verification",
-    EXIT_REFUSED: "export: refused (infeasible, unconverged or unverified) without --force",
+    EXIT_NOT_VERIFIED: "solve/demo: the answer failed verification; size: no catalogue motor flies a speed",
+    EXIT_REFUSED: "export: refused (infeasible, unconverged or unverified) without --force; demo: the motors cannot make the answer",
     EXIT_INTERNAL: "internal error (a bug), with its traceback",
     EXIT_INTERRUPTED: "interrupted; earlier results intact",
 }

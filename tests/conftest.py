@@ -42,3 +42,14 @@ def solved_wind_tunnel(tmp_path_factory):
     folder = tmp_path_factory.mktemp("solved_wind_tunnel")
     assert main(["solve", "--speed", "10", "--wind-tunnel", "--N", "8", "--out", str(folder)]) == 0
     return folder
+
+
+@pytest.fixture(scope="session")
+def demo_folder(tmp_path_factory):
+    """``robur-opt demo`` on the embedded defaults, run once: GA, the free-joint optimum (``ocp/``), the
+    mechanism-in-the-loop answer (``mechanism/``) and its set-points (read only)."""
+    from robur_opt.cli.main import main
+
+    folder = tmp_path_factory.mktemp("demo")
+    assert main(["demo", "--out", str(folder)]) == 0
+    return folder

@@ -1,19 +1,44 @@
-"""The README's first command: ``robur-opt demo`` on the embedded defaults."""
+"""The README's first command: ``robur-opt demo`` on the embedded defaults, ending in motor set-points the
+motors can make (the mechanism-in-the-loop answer, exported)."""
 
 from __future__ import annotations
 
 import csv
 import json
 
+import numpy as np
+
 from robur_opt.cli.main import main
 
 
-def test_demo_runs_ga_ocp_and_motor_angles(tmp_path):
-    assert main(["demo", "--out", str(tmp_path)]) == 0
-    summary = json.loads((tmp_path / "demo.json").read_text())
+def test_demo_runs_ga_ocp_mechanism_and_set_points(demo_folder):
+    summary = json.loads((demo_folder / "demo.json").read_text())
     assert summary["ocp"]["converged"] and summary["ocp"]["verification"]["passed"]
     assert summary["ocp"]["specific_power_W_per_kg"] < summary["ga"]["seed"]["specific_power_W_per_kg"]
-    rows = list(csv.DictReader((tmp_path / "motor_angles.csv").open()))
-    assert {"t_s", "u1_rad", "u2_rad", "u3_rad", "u4_rad"} <= set(rows[0])
-    for name in ("demo.png", "ga/archive.csv", "ocp/solution.json", "ocp/trajectory.npz"):
-        assert (tmp_path / name).exists()
+    mechanism = summary["mechanism"]
+    assert mechanism["converged"] and mechanism["verification"]["passed"]
+    assert mechanism["verification"]["motor_limits_met"]
+    # the motors cost more than the free joints' mechanical power (losses, the linkage's constraints)
+    assert mechanism["electrical_over_free_joint_mechanical"] > 1.0
+    assert summary["motor_setpoints"]["written"] and summary["motor_setpoints"]["feasible"]
+    rows = list(csv.DictReader((demo_folder / "motor_angles.csv").open()))
+    assert {"t_s", "u1_rad", "u2_rad", "u3_rad", "u4_rad", "u1_current_A"} <= set(rows[0])
+    for name in ("demo.png", "motor_angles.json", "ga/archive.csv", "ocp/solution.json", "ocp/trajectory.npz",
+                 "mechanism/solution.json", "mechanism/trajectory.npz"):
+        assert (demo_folder / name).exists()
+
+
+def test_demo_set_points_are_the_export_of_its_mechanism_answer(demo_folder, tmp_path):
+    """``robur-opt export DEMO/mechanism`` succeeds (feasible) and writes the demo's motor_angles.csv."""
+    exported = tmp_path / "m.csv"
+    assert main(["export", str(demo_folder / "mechanism"), "--out", str(exported)]) == 0
+    demo = np.genfromtxt(demo_folder / "motor_angles.csv", delimiter=",", names=True)
+    export = np.genfromtxt(exported, delimiter=",", names=True)
+    assert demo.dtype.names == export.dtype.names
+    for name in demo.dtype.names:
+        np.testing.assert_array_equal(demo[name], export[name])
+    demo_sidecar = json.loads((demo_folder / "motor_angles.json").read_text())
+    export_sidecar = json.loads(exported.with_suffix(".json").read_text())
+    assert export_sidecar["feasibility"]["feasible"]
+    assert demo_sidecar["feasibility"] == export_sidecar["feasibility"]
+    assert demo_sidecar["drive"] == export_sidecar["drive"]

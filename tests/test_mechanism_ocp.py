@@ -10,9 +10,9 @@ import pytest
 
 from robur_opt.cli.main import main
 from robur_opt.models.dynamics import default_flight_model
+from robur_opt.models.motor import BrushlessMotor
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.mechanism_flight import MechanismFlightOCP, MechanismSettings
-from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
 from robur_opt.ocp.periodic_flight import FlightOCPSettings
 from robur_opt.ocp.seed import default_seed
 
@@ -31,16 +31,17 @@ def test_assembled_derivatives_with_between_point_checks_equal_the_interval_deri
 
 
 @pytest.fixture(scope="module")
-def mechanism_solution(tmp_path_factory):
-    out = tmp_path_factory.mktemp("mechanism")
-    solution, record = solve_mechanism_wingbeat(MODEL, FlightOCPSettings(10.0), Collocation(12, 3, "radau"),
-                                                default_seed(MODEL, 10.0), out=out,
-                                                front_modes=("oscillating",), rear_modes=("oscillating",))
-    return solution, record, out
+def mechanism_solution(demo_folder):
+    """The demo's mechanism-in-the-loop answer (N = 12, both cranks oscillating, from the demo's free-joint
+    optimum): its dense series, its record and its folder."""
+    out = demo_folder / "mechanism"
+    with np.load(out / "trajectory.npz") as data:
+        dense = dict(data)
+    return dense, json.loads((out / "solution.json").read_text()), out
 
 
 def test_mechanism_in_the_loop_converges_and_meets_its_limits_on_resimulation(mechanism_solution):
-    solution, record, out = mechanism_solution
+    dense, record, out = mechanism_solution
     assert record["converged"], record["status"]
     verification = record["verification"]
     assert verification["passed"], verification
@@ -49,23 +50,31 @@ def test_mechanism_in_the_loop_converges_and_meets_its_limits_on_resimulation(me
         assert limits[key] <= 1.0, (key, limits[key])
     assert limits["min_motor_jacobian"] >= 0.05 * 0.99
     # the dense series honour the limits too (conservative current, as in the OCP)
-    motor = solution.ocp.motor
-    assert np.max(np.abs(solution.dense["motor_current_A"])) <= motor.max_current_A
-    saved = json.loads((out / "solution.json").read_text())
+    motor = BrushlessMotor.from_config()
+    assert np.max(np.abs(dense["motor_current_A"])) <= motor.max_current_A
+    saved = record
     assert saved["mechanism_in_the_loop"]["crank_modes"] == {"front": "oscillating", "rear": "oscillating"}
-    assert (out / "free_joints" / "solution.json").exists()
+    # output contract: the drive the optimiser chose, what binds, the electrical figure
+    low, high = BrushlessMotor.from_config().gear_ratio_range
+    for name in ("front", "rear"):
+        drive = saved["drive"][name]
+        assert set(drive) >= {"gear_ratio", "a_m", "b_m", "L_m", "crank_mode"}
+        assert low * (1 - 1e-6) <= drive["gear_ratio"] <= high * (1 + 1e-6)   # IPOPT relaxes bounds by 1e-8
+        assert drive["crank_mode"] == "oscillating"
+    assert isinstance(saved["binding_limits"], list) and saved["motor"] == "embedded motor.toml"
+    assert saved["electrical_specific_power_W_per_kg"] == pytest.approx(saved["specific_power_W_per_kg"])
 
 
 def test_mechanism_cost_is_reported_against_the_free_joint_optimum(mechanism_solution):
-    solution, record, _ = mechanism_solution
+    dense, record, _ = mechanism_solution
     cost = record["mechanism_cost"]
     assert cost["free_joint_converged"]
     # electrical power (no regeneration) covers at least the net mechanical power the motors deliver, and
     # the free-joint optimum (no mechanism, no motor losses) needs less
-    s = solution.dense["t"] / solution.period_s
-    wing = solution.dense["tau"][:, :2] * solution.dense["qdot"][:, :2]
+    s = dense["t"] / record["period_s"]
+    wing = dense["tau"][:, :2] * dense["qdot"][:, :2]
     net_driven_power = 2 * np.trapezoid(wing.sum(axis=1), s)
-    assert solution.mean_power_W >= net_driven_power
+    assert record["mean_power_W"] >= net_driven_power
     assert cost["mechanism_electrical_specific_power_W_per_kg"] > cost["free_joint_mechanical_specific_power_W_per_kg"]
     assert cost["electrical_over_free_joint_mechanical"] > 1.0
 
@@ -79,14 +88,50 @@ def test_mechanism_option_rejects_wind_tunnel(tmp_path, capsys):
 def test_export_of_a_mechanism_solution_uses_its_own_crank_inputs(mechanism_solution, tmp_path):
     """The exported motor angles are the optimised ones (not a new inverse kinematics), and the feasibility
     report agrees with the re-simulation: no refusal."""
-    solution, _, out = mechanism_solution
+    dense, _, out = mechanism_solution
     csv_path = tmp_path / "motors.csv"
     assert main(["export", str(out), "--rate", "400", "--out", str(csv_path)]) == 0
     sidecar = json.loads(csv_path.with_suffix(".json").read_text())
     assert sidecar["feasibility"]["feasible"]
     assert sidecar["source"]["crank_inputs"].startswith("the solution's own")
     data = np.genfromtxt(csv_path, delimiter=",", names=True)
-    t = solution.dense["t"]
+    t = dense["t"]
     for k, name in enumerate(("u1_rad", "u2_rad", "u3_rad", "u4_rad")):
-        expected = np.interp(data["t_s"], t, solution.dense["motor_angle_rad"][:, k])
+        expected = np.interp(data["t_s"], t, dense["motor_angle_rad"][:, k])
         np.testing.assert_allclose(data[name], expected, atol=2e-3)
+
+
+@pytest.mark.parametrize("rate_Hz", [250.0, 1000.0, 2500.0])
+def test_export_and_verification_run_one_feasibility_check(mechanism_solution, tmp_path, rate_Hz):
+    """Verification and export run the same check (motor_feasibility) on the same motion: the verified answer
+    exports at any rate, the export's worst current, speed and power (sampled from the decoded motion) never
+    exceed what the verification found along it, and they come within the sampling of it; the sidecar
+    carries the solve's drive."""
+    _, record, out = mechanism_solution
+    assert record["verification"]["passed"]
+    csv_path = tmp_path / "motors.csv"
+    assert main(["export", str(out), "--rate", str(rate_Hz), "--out", str(csv_path)]) == 0
+    sidecar = json.loads(csv_path.with_suffix(".json").read_text())
+    assert sidecar["drive"] == record["drive"]
+    verified = record["verification"]["motor_limits"]
+    decoded = record["mechanism_in_the_loop"]["dense_grid"]
+    motors = sidecar["feasibility"]["motors"].values()
+    for kind, key in (("current", "max_current_to_limit"), ("speed", "max_speed_to_limit"),
+                      ("electrical_power", "max_electrical_power_to_limit")):
+        exported = max(m[kind]["worst"] / m[kind]["limit"] for m in motors)
+        assert exported <= verified[key] * (1 + 1e-3), (kind, exported, verified[key])
+        assert exported >= decoded[key] * (1 - 0.05), (kind, exported, decoded[key])
+
+
+def test_export_refuses_a_mechanism_solution_with_another_motor(mechanism_solution, tmp_path, capsys):
+    """The limits of a mechanism solve were verified for its motor: another motor file is refused, --force
+    or not (solve again with that motor)."""
+    _, _, out = mechanism_solution
+    motor = tmp_path / "motor.toml"
+    values = BrushlessMotor.from_config().as_dict() | {"max_current_A": 3.0}
+    motor.write_text("\n".join(f"{k} = {v!r}" for k, v in values.items()) + "\n")
+    for extra in ([], ["--force"]):
+        code = main(["export", str(out), "--motor", str(motor), "--out", str(tmp_path / "m.csv"), *extra])
+        assert code == 7
+        assert "optimised for another motor" in capsys.readouterr().err
+    assert not (tmp_path / "m.csv").exists()
