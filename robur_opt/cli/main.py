@@ -14,7 +14,7 @@ import sys
 import traceback
 from collections.abc import Sequence
 
-from robur_opt.cli import demo, evolve, export, linkage, simulate, solve, study
+from robur_opt.cli import demo, evolve, export, linkage, simulate, size, solve, study
 from robur_opt.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_USAGE, UserInputError
 
 
@@ -39,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     study.register(subcommands)
     solve.register(subcommands)
     export.register(subcommands)
+    size.register(subcommands)
     return parser
 
 
