@@ -15,9 +15,10 @@ from pathlib import Path
 
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.ocp.collocation import Collocation
-from robur_opt.ocp.periodic_flight import FlightOCPSettings
-from robur_opt.ocp.mechanism_flight import MechanismFlightOCP, MechanismSettings
+from robur_opt.ocp.mechanism_flight import MechanismFlightOCP
 from robur_opt.ocp.mechanism_run import seed_from_solution
+from robur_opt.ocp.mechanism_settings import MechanismSettings
+from robur_opt.ocp.periodic_flight import FlightOCPSettings
 from robur_opt.ocp.run import solve_ocp, solve_wingbeat
 from robur_opt.ocp.seed import default_seed, seed_from_archive
 from robur_opt.ocp.solver import IpoptSettings

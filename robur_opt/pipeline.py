@@ -32,8 +32,8 @@ from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.vehicle import load_vehicle_config
 from robur_opt.models.wingbeat import GENE_NAMES, genes_as_dict
 from robur_opt.ocp.collocation import Collocation
-from robur_opt.ocp.mechanism_flight import MechanismSettings
 from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
+from robur_opt.ocp.mechanism_settings import MechanismSettings
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
 from robur_opt.ocp.run import solve_wingbeat
 from robur_opt.ocp.seed import pick_member, trim_pitch

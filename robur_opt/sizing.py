@@ -23,8 +23,8 @@ from typing import Any, Callable
 from robur_opt.models.dynamics import FlightModel, default_flight_model
 from robur_opt.models.motor import BrushlessMotor, CatalogueEntry, motor_catalogue
 from robur_opt.ocp.collocation import Collocation
-from robur_opt.ocp.mechanism_flight import MechanismSettings
 from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
+from robur_opt.ocp.mechanism_settings import MechanismSettings
 from robur_opt.ocp.periodic_flight import FlightOCPSettings
 from robur_opt.ocp.seed import default_seed
 from robur_opt.ocp.solution import is_verified

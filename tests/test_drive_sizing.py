@@ -8,7 +8,8 @@ import pytest
 
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.ocp.collocation import Collocation
-from robur_opt.ocp.mechanism_flight import MechanismFlightOCP, MechanismSettings
+from robur_opt.ocp.mechanism_flight import MechanismFlightOCP
+from robur_opt.ocp.mechanism_settings import MechanismSettings
 from robur_opt.ocp.periodic_flight import FlightOCPSettings
 from robur_opt.ocp.run import solve_ocp
 from robur_opt.ocp.seed import default_seed

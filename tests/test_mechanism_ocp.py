@@ -12,7 +12,8 @@ from robur_opt.cli.main import main
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.ocp.collocation import Collocation
-from robur_opt.ocp.mechanism_flight import MechanismFlightOCP, MechanismSettings
+from robur_opt.ocp.mechanism_flight import MechanismFlightOCP
+from robur_opt.ocp.mechanism_settings import MechanismSettings
 from robur_opt.ocp.periodic_flight import FlightOCPSettings
 from robur_opt.ocp.seed import default_seed
 

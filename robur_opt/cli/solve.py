@@ -18,8 +18,8 @@ from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.wingbeat import GENE_NAMES
 from robur_opt.ocp.collocation import Collocation
-from robur_opt.ocp.mechanism_flight import MechanismSettings
 from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
+from robur_opt.ocp.mechanism_settings import MechanismSettings
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
 from robur_opt.ocp.run import seed_record, solve_wingbeat, warm_start_from
 from robur_opt.ocp.seed import default_seed, seed_from_archive

@@ -30,27 +30,25 @@ periodicity and the power, the motor limits along the re-simulated motion with t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
 
 from robur_opt.errors import UserInputError
-from robur_opt.models.drive_model import DRIVE_COORDINATES, MOTOR_LABELS, drive_kinematics, motor_loads
+from robur_opt.models.drive_model import drive_kinematics, motor_loads
 from robur_opt.models.dynamics import N_BODY, FlightModel
 from robur_opt.models.linkage import LinkageConfigurationError
 from robur_opt.models.linkage_trajectory import crank_trajectory
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.motor_drive import MotorTrajectory, crank_motion_feasibility, mechanism_motors, turns_per_period
-from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
-from robur_opt.models.wing_drive import WingDrive
 from robur_opt.ocp.collocation import Collocation, PointModel
+from robur_opt.ocp.mechanism_report import mechanism_record, verification_limits
+from robur_opt.ocp.mechanism_settings import MechanismSettings
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
 from robur_opt.periodic_signal import FourierSeries
 
-CRANK_MODES = ("revolving", "oscillating")
 GUESS_HARMONICS = 6   # the guess's crank inputs keep what a coarse collocation grid can follow
 N_DRIVE = 4
 N_Q = N_BODY + N_DRIVE + 2           # body, drive coordinates, wrist joints
@@ -59,47 +57,6 @@ ACC, WRIST_PLUS, WRIST_MINUS = slice(0, N_Q), slice(N_Q, N_Q + 2), slice(N_Q + 2
 O_PLUS, O_MINUS = slice(N_Q + 4, N_Q + 8), slice(N_Q + 8, N_Q + 12)
 E_PLUS, E_MINUS = slice(N_Q + 12, N_Q + 16), slice(N_Q + 16, N_Q + 20)
 GEAR_RATIOS = slice(4, 6)   # in the parameter vector P: (period, area, aspect ratio, pitch, gear ratios)
-
-
-@dataclass(frozen=True)
-class MechanismSettings:
-    """The drive, its motors, the crank modes and the configuration margins (see the module docstring)."""
-
-    drive: WingDrive = field(default_factory=WingDrive.from_config)
-    motor: BrushlessMotor = field(default_factory=BrushlessMotor.from_config)
-    front_crank: str = "revolving"
-    rear_crank: str = "revolving"
-    min_motor_jacobian: float = 0.05   # 1 + J_phi >= this
-    max_lever_sine: float = 0.98       # |sin theta| <= this (theta within +-78.5 deg)
-    limit_margin: float = 0.02         # the OCP holds current, speed and power this fraction below the limits
-                                       # (what the checked points cannot see); re-simulation checks the limits
-    motor_source: str = "embedded motor.toml"   # where ``motor`` came from (its name or file), for the record
-    gear_ratio_bounds: dict[str, tuple[float, float]] | None = None   # front/rear; default: the motor's range
-
-    def __post_init__(self) -> None:
-        for name in ("front_crank", "rear_crank"):
-            if getattr(self, name) not in CRANK_MODES:
-                raise UserInputError(f"{name}={getattr(self, name)!r} must be one of {', '.join(CRANK_MODES)}")
-        if not 0 < self.min_motor_jacobian < 1:
-            raise UserInputError(f"min_motor_jacobian={self.min_motor_jacobian} must lie in (0, 1)")
-        if not 0 < self.max_lever_sine < 1:
-            raise UserInputError(f"max_lever_sine={self.max_lever_sine} must lie in (0, 1)")
-        if not 0 <= self.limit_margin < 0.5:
-            raise UserInputError(f"limit_margin={self.limit_margin} must lie in [0, 0.5)")
-        for name, (low, high) in (self.gear_ratio_bounds or {}).items():
-            if name not in ("front", "rear") or not 1.0 <= low <= high:
-                raise UserInputError(f"gear_ratio_bounds[{name!r}]=({low}, {high}) must name front or rear and "
-                                     "satisfy 1 <= lower <= upper")
-
-    def gear_ratio_range(self, name: str) -> tuple[float, float]:
-        """The gear ratios mechanism ``name`` may have: ``gear_ratio_bounds`` or the motor's range."""
-        return (self.gear_ratio_bounds or {}).get(name, self.motor.gear_ratio_range)
-
-    def limits(self) -> tuple[float, float, float]:
-        """Current [A], rotor speed [rad/s] and electrical power [W] the OCP holds the motors to."""
-        keep = 1.0 - self.limit_margin
-        return (keep * self.motor.max_current_A, keep * self.motor.max_motor_speed_rad_s,
-                keep * self.motor.max_electrical_power_W)
 
 
 ReferenceMotion = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -306,17 +263,18 @@ class MechanismFlightOCP(PeriodicFlightOCP):
         power = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], 0, 0, gear)["output_power"]
         return motor_loads(self.drive, self.motor, kin, tau[0], tau[1], ca.fmax(power, 0), ca.fmax(-power, 0), gear)
 
-    def _gear_ratio_bounds(self) -> np.ndarray:
+    def gear_ratio_bounds(self) -> np.ndarray:
+        """(front, rear) x (lower, upper) gear ratios this problem allows."""
         return np.array([self.mechanism.gear_ratio_range(name) for name in ("front", "rear")], dtype=float)
 
     def _gear_ratio_guess(self) -> np.ndarray:
-        bounds = self._gear_ratio_bounds()
+        bounds = self.gear_ratio_bounds()
         return np.clip(self.motor.gear_ratio, bounds[:, 0], bounds[:, 1])
 
     def design_parameters(self) -> dict[str, tuple[Any, Any, np.ndarray, Any]]:
         """The gear ratio of each mechanism's gearheads (front, rear), within the motor's ``gear_ratio_range``
         or the settings' ``gear_ratio_bounds`` (equal bounds fix it)."""
-        bounds, guess = self._gear_ratio_bounds(), self._gear_ratio_guess()
+        bounds, guess = self.gear_ratio_bounds(), self._gear_ratio_guess()
         # scaled by the motor's nominal ratio, not the bounds: one interval Function serves every range
         return {"gear_ratios": (bounds[:, 0], bounds[:, 1], guess, np.full(2, self.motor.gear_ratio))}
 
@@ -396,76 +354,16 @@ class MechanismFlightOCP(PeriodicFlightOCP):
         front, rear = solution.design["gear_ratios"]
         return mechanism_motors(self.motor, {"front": float(front), "rear": float(rear)})
 
-    def _limit_margins(self, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
-        report = self.drive_feasibility(solution, s, tau).report
-        motors, mechanisms = report["motors"].values(), report["mechanisms"].values()
-        return {
-            "max_current_to_limit": max(m["current"]["worst"] / m["current"]["limit"] for m in motors),
-            "max_speed_to_limit": max(m["speed"]["worst"] / m["speed"]["limit"] for m in motors),
-            "max_electrical_power_to_limit": max(m["electrical_power"]["worst"] / m["electrical_power"]["limit"]
-                                                 for m in motors),
-            "min_motor_jacobian": min(m["min_motor_jacobian_margin"]["margin"] for m in mechanisms),
-            "max_lever_sine": 1.0 - min(m["min_lever_margin"]["margin"] for m in mechanisms),
-            "mean_electrical_power_no_regeneration_W": report["mean_electrical_power_no_regeneration_W"],
-            "mean_wing_mechanical_power_W": float(np.mean(power_series(tau, tau, Qd[:, N_BODY:])["abs"])),
-            "feasible": report["feasible"], "binding_limits": report["binding_limits"],
-        }
-
     def verification_extras(self, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
-        """The motor and linkage limits checked along the re-simulated motion and along the decoded dense
-        series the export samples: both must hold (the worst of the two is reported)."""
-        resimulated = self._limit_margins(solution, s, Qd, tau)
-        decoded = self._dense_margins(solution)
-        margins = {key: (max if key.startswith("max_") else min)(resimulated[key], decoded[key])
-                   for key in resimulated if key.startswith(("max_", "min_"))}
-        met = resimulated["feasible"] and decoded["feasible"]
-        return {"motor_limits": margins | {"feasible": met}, "motor_limits_resimulated": resimulated,
-                "motor_limits_met": met, "checks_passed": met,
-                "motor_limits_definition": "the export's feasibility check (motor_drive.motor_feasibility: exact "
-                                           "motor model, linkage margins) along the re-simulated motion and along "
-                                           "the decoded dense series the export samples, against the motors' "
-                                           f"limits (the OCP holds them {self.mechanism.limit_margin:.0%} lower)"}
-
-    def _dense_margins(self, solution: Any) -> dict[str, Any]:
-        tr = solution.dense
-        s = tr["t"] / solution.period_s
-        return self._limit_margins(solution, s, np.hstack([np.zeros((len(s), N_BODY)), tr["qdot"]]), tr["tau"])
-
-    def binding_limits(self, solution: Any, margins: dict[str, Any]) -> list[str]:
-        """What holds the optimum: motor limits within 3 % of binding, a gear ratio at a bound of its range,
-        and the configuration margins at the OCP's bounds."""
-        binding = list(margins["binding_limits"])
-        for name, ratio, (low, high) in zip(("front", "rear"), solution.design["gear_ratios"], self._gear_ratio_bounds()):
-            for bound, value in (("lower", low), ("upper", high)) if low < high else ():
-                if abs(ratio - value) <= 1e-3 * value:
-                    binding.append(f"{name} gear ratio at its {bound} bound {value:g}")
-        if margins["min_motor_jacobian"] <= self.mechanism.min_motor_jacobian + 0.01:
-            binding.append("parallel-singularity margin (1 + J_phi)")
-        if margins["max_lever_sine"] >= self.mechanism.max_lever_sine - 0.005:
-            binding.append("lever sine")
-        return binding
+        """The motor and linkage limits along the re-simulated motion and the decoded dense series."""
+        return verification_limits(self, solution, s, Qd, tau)
 
     def extra_record(self, solution: Any) -> dict[str, Any]:
-        margins = self._dense_margins(solution)
-        turns = self._drive_guess["turns"]
-        gear = solution.design["gear_ratios"]
-        links = {"front": self.drive.front, "rear": self.drive.rear}
-        return {
-            "drive": {name: {"gear_ratio": float(gear[k]), **links[name].as_dict(), "crank_mode": self.crank_modes[name]}
-                      for k, name in enumerate(("front", "rear"))},
-            "motor": self.mechanism.motor_source,
-            "binding_limits": self.binding_limits(solution, margins),
-            "electrical_specific_power_W_per_kg": solution.specific_power_W_per_kg,
-            "mechanism_in_the_loop": {
-                "crank_modes": self.crank_modes,
-                "crank_turns_per_beat": {"front": float(turns[0] / (2 * math.pi)),
-                                         "rear": float(turns[2] / (2 * math.pi))},
-                "front": self.drive.front.as_dict(), "rear": self.drive.rear.as_dict(),
-                "bevel_ratio": self.drive.bevel_ratio, "motor": self.motor.as_dict(),
-                "gear_ratio_bounds": {name: list(b) for name, b in zip(("front", "rear"), self._gear_ratio_bounds())},
-                "dense_grid": margins,
-                "drive_coordinates": list(DRIVE_COORDINATES), "motors": list(MOTOR_LABELS),
-            }}
+        return mechanism_record(self, solution)
+
+    def crank_turns(self) -> np.ndarray:
+        """Turns gained per beat by the drive coordinates [rad] (2 pi on a revolving crank's alpha)."""
+        return self._drive_guess["turns"]
 
 
 def _stack(pieces: list[tuple[Any, Any, Any, Any]]) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:

@@ -21,7 +21,8 @@ from robur_opt.errors import UserInputError
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.motor_drive import drive_wingbeat
 from robur_opt.ocp.collocation import Collocation
-from robur_opt.ocp.mechanism_flight import CRANK_MODES, MechanismFlightOCP, MechanismSettings
+from robur_opt.ocp.mechanism_flight import MechanismFlightOCP
+from robur_opt.ocp.mechanism_settings import CRANK_MODES, MechanismSettings
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
 from robur_opt.ocp.run import seed_record, solve_ocp, solve_wingbeat
 from robur_opt.ocp.solution import OCPSolution, write_solution
