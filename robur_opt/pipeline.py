@@ -149,7 +149,9 @@ def solve(seed: Seed, intervals: int = 25, degree: int = 3, scheme: str = "radau
     transcription = Collocation(intervals, degree, scheme)
     if mechanism:
         solution, _ = solve_mechanism_wingbeat(model, problem, transcription, seed,
-                                               MechanismSettings(motor=motor or BrushlessMotor.from_config()),
+                                               MechanismSettings(motor=motor or BrushlessMotor.from_config(),
+                                                                 motor_source="embedded motor.toml" if motor is None
+                                                                 else "a motor given to robur_opt.solve"),
                                                ipopt, None if out is None else Path(out), crank_modes, crank_modes)
     else:
         solution, _ = solve_wingbeat(model, problem, transcription, seed, ipopt, None,

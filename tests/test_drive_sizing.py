@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pytest
 
 from robur_opt.models.dynamics import default_flight_model
@@ -46,3 +47,27 @@ def test_optimised_front_gear_ratio_beats_a_scan_of_fixed_ratios():
         scanned.append(fixed_record["mean_power_W"])
     assert record["mean_power_W"] <= min(scanned) * (1 + 1e-6), (record["mean_power_W"], scanned)
     assert optimum.mean_power_W == pytest.approx(record["mean_power_W"])
+
+
+def test_a_revolving_crank_answer_verifies_with_its_peak_current_under_the_limit_along_the_motion():
+    """Revolving front crank, oscillating rear (N = 12, from the seed sinusoid): converged and verified, the
+    verified peak current under the limit, and the exact peak on a grid ten times finer than the decoded one
+    (torques by the inverse dynamics there) under the limit too and no more than 1 % above the verified one:
+    the limits hold along the motion, not only where they were checked."""
+    model = default_flight_model()
+    settings = FlightOCPSettings(10.0)
+    mechanism = MechanismSettings(front_crank="revolving", rear_crank="oscillating")
+    ocp = MechanismFlightOCP(model, settings, Collocation(12, 3, "radau"), default_seed(model, 10.0), mechanism)
+    solution, record = solve_ocp(ocp)
+    assert record["converged"] and record["verification"]["passed"], record["verification"]
+    assert record["drive"]["front"]["crank_mode"] == "revolving"
+    assert record["mechanism_in_the_loop"]["crank_turns_per_beat"]["front"] in (-1.0, 1.0)
+    verified = record["verification"]["motor_limits"]["max_current_to_limit"]
+    assert verified <= 1.0
+    fine = np.linspace(0.0, 1.0, 10 * len(solution.dense["t"]))
+    Q, Qd, Qdd = solution.coordinates(fine)
+    tau = np.asarray(model.inverse_dynamics.map(len(fine))(Q.T, Qd.T, Qdd.T, solution.morphology)[1]).T
+    report = ocp.drive_feasibility(solution, fine, tau).report
+    exact = max(m["current"]["worst"] / m["current"]["limit"] for m in report["motors"].values())
+    assert report["feasible"] and exact <= 1.0
+    assert exact <= verified * 1.01, (exact, verified)

@@ -11,7 +11,8 @@ from nbclient import NotebookClient
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 
 
-@pytest.mark.parametrize("name", ["linkage_singularities.ipynb", "ocp_walkthrough.ipynb", "speed_study.ipynb"])
+@pytest.mark.parametrize("name", ["linkage_singularities.ipynb", "ocp_walkthrough.ipynb",
+                                  pytest.param("speed_study.ipynb", marks=pytest.mark.slow)])   # a study: 2 min
 def test_notebook_executes(name, tmp_path, monkeypatch):
     monkeypatch.setenv("MPLBACKEND", "Agg")
     notebook = nbformat.read(NOTEBOOKS / name, as_version=4)

@@ -41,19 +41,22 @@ def seed_from_solution(solution: OCPSolution) -> Seed:
                 solution.specific_power_W_per_kg)
 
 
-def free_joint_electrical(solution: OCPSolution, mechanism: MechanismSettings, samples: int = 400) -> dict[str, Any]:
+def free_joint_electrical(solution: OCPSolution, mechanism: MechanismSettings,
+                          gear_ratios: dict[str, float] | None = None, samples: int = 400) -> dict[str, Any]:
     """The free-joint optimum driven through the mechanism and motors (closed-form crank inputs, exact motor
-    model, limits not enforced): mean electrical power and the feasibility report's verdict."""
+    model, limits not enforced) behind ``gear_ratios`` (front, rear; the motor's own when None): mean
+    electrical power and the feasibility report's verdict."""
     period = solution.period_s
     t = np.arange(samples) * period / samples
     s = t / period
     tau = resample_periodic(solution.dense["t"], solution.dense["tau"], t)
     q = solution.coordinates(s)[0][:, 3:]
-    motors = drive_wingbeat(mechanism.drive, mechanism.motor, t, q, tau, period)
+    motors = drive_wingbeat(mechanism.drive, mechanism.motor, t, q, tau, period, gear_ratios=gear_ratios)
     no_regeneration = sum(m["mean_electrical_power_no_regeneration_W"] for m in motors.report["motors"].values())
     return {"mean_electrical_power_no_regeneration_W": float(no_regeneration), "feasible": motors.report["feasible"],
             "max_current_A": float(max(m["current"]["worst"] for m in motors.report["motors"].values())),
-            "crank_modes": {k: v["crank_mode"] for k, v in motors.report["mechanisms"].items()}}
+            "crank_modes": {k: v["crank_mode"] for k, v in motors.report["mechanisms"].items()},
+            "gear_ratios": {k: v["gear_ratio"] for k, v in motors.report["mechanisms"].items()}}
 
 
 def solve_mechanism_wingbeat(
@@ -94,7 +97,9 @@ def solve_mechanism_wingbeat(
     good = [a for a in attempts if a[1]["converged"] and a[1]["verification"]["passed"]]
     solution, record = min(good or attempts, key=lambda a: a[1]["mean_power_W"] if a[1]["converged"] else np.inf)
     mass = solution.total_mass_kg
-    through_drive = free_joint_electrical(free, mechanism) if free_record["converged"] else None
+    # through the gearheads the mechanism answer chose (the comparison isolates what the wingbeat changes)
+    through_drive = free_joint_electrical(free, mechanism, {k: v["gear_ratio"] for k, v in record["drive"].items()}) \
+        if free_record["converged"] else None
     record["mechanism_cost"] = {
         "free_joint_mechanical_specific_power_W_per_kg": free_record["specific_power_W_per_kg"],
         "free_joint_converged": free_record["converged"],
@@ -107,6 +112,8 @@ def solve_mechanism_wingbeat(
         "combinations": [{"front": r["mechanism_in_the_loop"]["crank_modes"]["front"],
                           "rear": r["mechanism_in_the_loop"]["crank_modes"]["rear"], "status": r["status"],
                           "verified": r["verification"]["passed"],
+                          "why_not_verified": _why_not_verified(r) if r["converged"] else None,
+                          "gear_ratios": {k: v["gear_ratio"] for k, v in r["drive"].items()},
                           "specific_power_W_per_kg": r["specific_power_W_per_kg"]} for _, r in attempts],
     }
     if out is not None:   # written only now: an interrupt before this point changes no file
@@ -115,3 +122,20 @@ def solve_mechanism_wingbeat(
             write_solution(Path(out) / "free_joints", free, free_record, seed_series)
         write_solution(Path(out), solution, record, seed_series)
     return solution, record
+
+
+def _why_not_verified(record: dict[str, Any]) -> list[str]:
+    """The verification's failed checks, named (empty when it passed)."""
+    verification = record["verification"]
+    tolerances = verification.get("tolerances", {})
+    reasons = []
+    if verification.get("periodicity_residual", 0.0) >= tolerances.get("periodicity_residual", float("inf")):
+        reasons.append(f"periodicity residual {verification['periodicity_residual']:.3g}")
+    if verification.get("power_relative_error", 0.0) >= tolerances.get("power_relative_error", float("inf")):
+        reasons.append(f"re-simulated power {verification['power_relative_error']:.1%} off")
+    limits = verification.get("motor_limits", {})
+    for key in ("max_current_to_limit", "max_speed_to_limit", "max_electrical_power_to_limit"):
+        if limits.get(key, 0.0) > 1.0:
+            reasons.append(f"{key.removeprefix('max_').removesuffix('_to_limit').replace('_', ' ')} "
+                           f"{limits[key]:.3f} of its limit")
+    return reasons

@@ -1,0 +1,52 @@
+"""Wall time of the mechanism-in-the-loop solve at 10 m/s, every crank-mode combination it tries included
+(what ``robur-opt solve --speed 10 --mechanism --N 25`` does), with each combination's build, iterations,
+solve time, verdict and gear ratios, beside the figure measured before the derived interval functions were
+shared between combinations.
+
+    python benchmarks/mechanism_speed.py [--N 25] [--modes revolving oscillating]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from robur_opt.models.dynamics import default_flight_model
+from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
+from robur_opt.ocp.periodic_flight import FlightOCPSettings
+from robur_opt.ocp.seed import default_seed
+
+BEFORE = {25: 464.4}
+"""``robur-opt solve --speed 10 --mechanism --N 25`` wall time [s] measured on this machine on 2026-12-16 at
+commit 44f9e33 (fixed 10:1 gearing, every combination built from scratch): free joints, then four
+combinations of 16 s build and 65 s solve each."""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--N", type=int, default=25)
+    parser.add_argument("--modes", nargs="+", default=["revolving", "oscillating"])
+    args = parser.parse_args()
+    model = default_flight_model()
+    start = time.perf_counter()
+    _, record = solve_mechanism_wingbeat(model, FlightOCPSettings(10.0), Collocation(args.N, 3, "radau"),
+                                         default_seed(model, 10.0), front_modes=tuple(args.modes),
+                                         rear_modes=tuple(args.modes))
+    wall = time.perf_counter() - start
+    print(f"{'front':>11s} {'rear':>11s} {'status':>22s} {'verified':>8s} {'W/kg':>7s} {'ratios':>13s}  why not")
+    for c in record["mechanism_cost"]["combinations"]:
+        ratios = f"{c['gear_ratios']['front']:.1f}/{c['gear_ratios']['rear']:.1f}"
+        print(f"{c['front']:>11s} {c['rear']:>11s} {c['status']:>22s} {str(c['verified']):>8s} "
+              f"{c['specific_power_W_per_kg']:7.2f} {ratios:>13s}  {'; '.join(c['why_not_verified'] or [])}")
+    print(f"kept: {record['drive']['front']['crank_mode']}/{record['drive']['rear']['crank_mode']}, "
+          f"{record['specific_power_W_per_kg']:.2f} W/kg electrical against "
+          f"{record['mechanism_cost']['free_joint_mechanical_specific_power_W_per_kg']:.2f} W/kg free-joint "
+          f"mechanical; binding: {', '.join(record['binding_limits']) or 'none'}")
+    before = BEFORE.get(args.N)
+    print(f"wall time N = {args.N}: {wall:.1f} s" + (f" (before: {before:.1f} s, ratio {before / wall:.2f}x)"
+                                                    if before and args.modes == ["revolving", "oscillating"] else ""))
+
+
+if __name__ == "__main__":
+    main()
