@@ -26,8 +26,8 @@ from robur_opt.models.wing_drive import WingDrive
 
 MOTORS = (("front", "u1"), ("front", "u2"), ("rear", "u3"), ("rear", "u4"))
 BINDING_MARGIN = 0.03
-"""A limit with less margin than this (a fraction of the limit, or of the configuration margin) is reported
-as binding: the mechanism OCP holds the motor limits 2 % inside."""
+"""A motor limit with less margin than this (a fraction of the limit) is reported as binding: the mechanism
+OCP holds the motor limits 2 % inside."""
 
 
 def turns_per_period(values: np.ndarray) -> float:
@@ -68,12 +68,6 @@ def _crank(link, t, theta, period) -> CrankTrajectory:
         return crank_trajectory(link, t, theta, period, mode="oscillating")
 
 
-def _given_crank(link, t, alpha, phi) -> CrankTrajectory:
-    u1, u2 = link.motor_angles(alpha, phi)
-    mode = "revolving" if turns_per_period(alpha) != 0 else "oscillating"
-    return CrankTrajectory(t, link.theta(alpha, phi), alpha, phi, u1, u2, mode)
-
-
 def mechanism_motors(motor: BrushlessMotor, gear_ratios: dict[str, float] | None = None) -> dict[str, BrushlessMotor]:
     """The motors of each mechanism (``front``, ``rear``): ``motor`` behind each mechanism's gearhead
     (``gear_ratios``: name -> ratio; the motor's own ratio for both when None)."""
@@ -89,24 +83,17 @@ def lever_torques(drive: WingDrive, tau_one_wing: np.ndarray) -> dict[str, np.nd
 
 
 def drive_wingbeat(drive: WingDrive, motor: BrushlessMotor, t: np.ndarray, q: np.ndarray, tau_one_wing: np.ndarray,
-                   period: float, crank_inputs: np.ndarray | None = None,
-                   gear_ratios: dict[str, float] | None = None) -> MotorTrajectory:
-    """Motors for joint angles ``q`` (n x 4) and one-wing torques (n x 4) on a uniform grid over one period,
-    motor speeds and accelerations by periodic central differences of the motor angles.
-
-    The crank inputs come from the closed-form inverse kinematics (a revolving crank where the wingbeat
-    allows, else an oscillating one), or are given as ``crank_inputs`` (n x 4: ``alpha_f, phi_f, alpha_r,
-    phi_r``), in which case ``q`` is not used.  ``gear_ratios``: see :func:`mechanism_motors`."""
+                   period: float, gear_ratios: dict[str, float] | None = None) -> MotorTrajectory:
+    """Motors for joint angles ``q`` (n x 4) and one-wing torques (n x 4) on a uniform grid over one period:
+    crank inputs by the closed-form inverse kinematics (a revolving crank where the wingbeat allows, else an
+    oscillating one), motor speeds and accelerations by periodic central differences of the motor angles.
+    ``gear_ratios``: see :func:`mechanism_motors`.  (A mechanism-in-the-loop solution has its own crank
+    motion: :func:`crank_motion_feasibility`.)"""
     t = np.asarray(t, float)
-    if crank_inputs is None:
-        theta_front, theta_rear = drive.mechanism_angles(q[:, 0], q[:, 1])
-        cranks = {"front": _crank(drive.front, t, theta_front, period),
-                  "rear": _crank(drive.rear, t, theta_rear, period)}
-    else:
-        cranks = {"front": _given_crank(drive.front, t, crank_inputs[:, 0], crank_inputs[:, 1]),
-                  "rear": _given_crank(drive.rear, t, crank_inputs[:, 2], crank_inputs[:, 3])}
+    theta_front, theta_rear = drive.mechanism_angles(q[:, 0], q[:, 1])
+    cranks = {"front": _crank(drive.front, t, theta_front, period), "rear": _crank(drive.rear, t, theta_rear, period)}
     speeds, accelerations = {}, {}
-    for (name, label), angle in zip(MOTORS, _motor_angles(cranks)):
+    for (_, label), angle in zip(MOTORS, _motor_angles(cranks)):
         speeds[label] = periodic_derivative(t, angle, period)
         accelerations[label] = periodic_derivative(t, speeds[label], period)
     return motor_feasibility(drive, mechanism_motors(motor, gear_ratios), t, period, cranks, speeds, accelerations,
