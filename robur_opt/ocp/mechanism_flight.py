@@ -8,9 +8,12 @@ the power splits: of the wrist joints' mechanical power (as in the free-joint pr
 output power ``o+ - o- = tau_u udot`` and of its electrical power ``e+ - e- = P_elec``.
 
 * Each crank either *revolves* (``alpha(T) = alpha(0) +- 2 pi``) or *oscillates* (``alpha`` periodic); the
-  choice is discrete, so it is a setting and :func:`solve_mechanism_modes` solves the combinations asked for
-  and keeps the best converged one: the optimum chooses.
-* Path constraints: the motors' current ``|i| <= i_max`` and output speed ``|udot| <= speed_max``, electrical
+  choice is discrete, so it is a setting and :func:`robur_opt.ocp.mechanism_run.solve_mechanism_wingbeat`
+  solves the combinations asked for and keeps the best converged and verified one: the optimum chooses.
+* Design variables: the gear ratio ``n`` of each mechanism's gearheads (front, rear) within the motor's
+  ``gear_ratio_range`` (``MechanismSettings.gear_ratio_bounds``; equal bounds fix it), in the parameter
+  vector after period, morphology and pitch (:data:`GEAR_RATIOS`).
+* Path constraints: the motors' current ``|i| <= i_max`` and rotor speed ``|n udot| <= speed_max``, electrical
   power ``e+ <= P_max`` (a bound), the distance to the parallel singularity ``1 + J_phi >= margin``, the
   lever sine ``|(L - lambda)/(2 a)| <= max`` (keeps ``theta = asin(.)`` regular), and the joint ranges of
   dihedral and shoulder incidence; the half-phase stays where every mean input angle assembles.
@@ -24,7 +27,8 @@ output power ``o+ - o- = tau_u udot`` and of its electrical power ``e+ - e- = P_
   OCP holds current, speed and power ``limit_margin`` (2 %) below the limits; re-simulation checks the limits.
 
 Verification re-simulates the body with the joint motion the mechanism makes and checks, besides the
-periodicity and the power, the motor limits along the re-simulated motion with the exact motor model.
+periodicity and the power, the motor and linkage limits with the export's own check
+(:func:`robur_opt.models.motor_drive.motor_feasibility`, see :mod:`robur_opt.ocp.mechanism_report`).
 """
 
 from __future__ import annotations
