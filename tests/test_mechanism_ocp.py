@@ -114,6 +114,14 @@ def test_export_and_verification_run_one_feasibility_check(mechanism_solution, t
     assert main(["export", str(out), "--rate", str(rate_Hz), "--out", str(csv_path)]) == 0
     sidecar = json.loads(csv_path.with_suffix(".json").read_text())
     assert sidecar["drive"] == record["drive"]
+    # the report names both linkage conditions and every motor limit with its worst point and margin
+    for mechanism in sidecar["feasibility"]["mechanisms"].values():
+        for key in ("rod_condition_for_half_phases_used", "min_sqrt_argument_margin", "min_lever_margin",
+                    "min_motor_jacobian_margin"):
+            assert {"margin", "t_s"} <= set(mechanism[key]) and mechanism[key]["margin"] > 0, key
+    for limits in sidecar["feasibility"]["motors"].values():
+        for kind in ("current", "speed", "electrical_power"):
+            assert {"worst", "limit", "margin", "t_s"} <= set(limits[kind]) and limits[kind]["margin"] > 0
     verified = record["verification"]["motor_limits"]
     decoded = record["mechanism_in_the_loop"]["dense_grid"]
     motors = sidecar["feasibility"]["motors"].values()

@@ -144,7 +144,8 @@ def motor_feasibility(drive: WingDrive, motors: dict[str, BrushlessMotor], t: np
         margins = link.configuration_margins(crank.alpha, crank.phi)
         report["mechanisms"][name] = {
             "crank_mode": crank.mode, "gear_ratio": motor.gear_ratio,
-            "rod_condition_margin": link.L / (math.sqrt(2) * link.b) - 1.0,
+            "rod_condition_margin": link.L / (math.sqrt(2) * link.b) - 1.0,   # published: |phi| <= 45 deg
+            "rod_condition_for_half_phases_used": _rod_condition(link, t, crank.phi),
             **{f"min_{key}_margin": _worst(t, values) for key, values in margins.items() if key != "dead_point"},
             "lever_torque_max_N_m": float(np.max(np.abs(lever[name]))),
         }
@@ -163,7 +164,7 @@ def motor_feasibility(drive: WingDrive, motors: dict[str, BrushlessMotor], t: np
                 "mean_electrical_power_W": float(np.mean(point["electrical_power_W"])),
                 "mean_electrical_power_no_regeneration_W": float(np.mean(np.maximum(point["electrical_power_W"], 0))),
             }
-    checks = [m["rod_condition_margin"] for m in report["mechanisms"].values()]
+    checks = [m["rod_condition_for_half_phases_used"]["margin"] for m in report["mechanisms"].values()]
     checks += [v["margin"] for m in report["mechanisms"].values() for key, v in m.items() if key.startswith("min_")]
     motor_margins = {f"{label} {kind}": m[kind]["margin"] for label, m in report["motors"].items()
                      for kind in ("current", "speed", "electrical_power")}
@@ -173,6 +174,15 @@ def motor_feasibility(drive: WingDrive, motors: dict[str, BrushlessMotor], t: np
     report["mean_electrical_power_no_regeneration_W"] = float(
         sum(m["mean_electrical_power_no_regeneration_W"] for m in report["motors"].values()))
     return MotorTrajectory(t, period, cranks, columns, report)
+
+
+def _rod_condition(link: Any, t: np.ndarray, phi: np.ndarray) -> dict[str, float]:
+    """``L > 2 b |sin phi|`` at the largest half-phase used (the published ``L > sqrt(2) b`` is this at
+    45 deg): the rod closes at every crank angle; margin ``L / (2 b |sin phi|) - 1`` and where."""
+    sine = np.abs(np.sin(np.asarray(phi, float)))
+    i = int(np.argmax(sine))
+    margin = link.L / (2.0 * link.b * max(sine[i], 1e-12)) - 1.0   # finite (JSON): huge when phi = 0
+    return {"margin": float(margin), "t_s": float(t[i]), "half_phase_rad": float(abs(phi[i]))}
 
 
 def _worst(t: np.ndarray, values: np.ndarray) -> dict[str, float]:
