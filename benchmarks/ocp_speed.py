@@ -31,7 +31,7 @@ def main() -> None:
     parser.add_argument("--sweep-speeds", type=float, nargs="*", default=[6, 8, 10, 12, 16, 20])
     parser.add_argument("--mechanism-N", type=int, nargs="*", default=[12],
                         help="also time the mechanism-in-the-loop problem (oscillating cranks) at these N")
-    parser.add_argument("--compile", nargs="+", choices=("never", "cached", "always"), default=["never", "always"],
+    parser.add_argument("--compile", nargs="+", choices=("never", "cached", "auto", "always"), default=["never", "always"],
                         help="how the interval functions run; the first 'always' build includes the compilation "
                              "when the cache misses")
     args = parser.parse_args()

@@ -23,6 +23,7 @@ import logging
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -37,9 +38,13 @@ from robur_opt.errors import UserInputError
 LOG = logging.getLogger(__name__)
 OPTIMISATION_FLAGS = tuple(os.environ.get("ROBUR_OPT_CFLAGS", "-O2").split())
 COMPILE_FLAGS = OPTIMISATION_FLAGS + ("-fPIC", "-shared")
-COMPILE_POLICIES = ("never", "cached", "always")
+COMPILE_POLICIES = ("never", "cached", "auto", "always")
 """``never``: CasADi's virtual machine; ``cached``: a compiled library if one is in the cache, else the
-virtual machine; ``always``: compile on a cache miss (and wait for it)."""
+virtual machine; ``always``: compile on a cache miss (and wait for it); ``auto`` (a solve's default):
+``always`` for a problem kind whose compilation is affordable (about a minute, once per kind: the interval
+functions take the scales as inputs, so one library serves every seed and speed), ``cached`` for one whose
+compilation is not (the mechanism in the loop: minutes and GBs); the problem decides
+(:meth:`robur_opt.ocp.periodic_flight.PeriodicFlightOCP.compile_policy`); here ``auto`` means ``always``."""
 
 
 def cache_folder() -> Path:
@@ -101,6 +106,8 @@ def _build(source_path: Path, library: Path, flags: Sequence[str], label: str, l
     command = [os.environ.get("CC", "gcc"), *flags, str(source_path), "-o", str(temporary), *libraries, "-lm"]
     LOG.info("compiling %s (%d kB of C, %s), cached as %s", label, source_path.stat().st_size // 1024,
              " ".join(flags), library)
+    print(f"robur-opt: compiling {label} once ({source_path.stat().st_size // 1024} kB of C, cached in "
+          f"{library.parent}) ...", file=sys.stderr, flush=True)
     start = time.perf_counter()
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:

@@ -12,18 +12,21 @@ def _assembled_and_direct_derivatives(problem, block_index: int = 1, seed: int =
     whole interval, all at a perturbed guess (random multipliers for the Hessian)."""
     block = problem.local_blocks[block_index]
     f = block.function
-    z, timing, p = f.sx_in(0), f.sx_in(1), f.sx_in(2)
-    c = f(z, timing, p)
+    z, timing, p, sc = f.sx_in(0), f.sx_in(1), f.sx_in(2), f.sx_in(3)
+    c = f(z, timing, p, sc)
     lam = ca.SX.sym("lam", c.shape[0])
-    direct = ca.Function("direct", [z, timing, p, lam], [ca.triu(ca.hessian(ca.dot(lam, c), ca.vertcat(z, p))[0])])
-    direct_jacobian = ca.Function("direct_jacobian", [z, timing, p], [ca.jacobian(c, ca.vertcat(z, p))])
+    direct = ca.Function("direct", [z, timing, p, lam, sc],
+                         [ca.triu(ca.hessian(ca.dot(lam, c), ca.vertcat(z, p))[0])])
+    direct_jacobian = ca.Function("direct_jacobian", [z, timing, p, sc], [ca.jacobian(c, ca.vertcat(z, p))])
     rng = np.random.default_rng(seed)
     w = np.concatenate(problem.w_guess) / np.concatenate(problem.w_scale)
     args = [w[block.z_indices] * (1 + 0.05 * rng.normal(size=len(block.z_indices))), list(block.timing),
-            w[block.p_indices], rng.normal(size=c.shape[0])]
+            w[block.p_indices], rng.normal(size=c.shape[0]), block.scales]
+    jacobian_args = args[:3] + args[4:]
     dense = lambda value: np.array(ca.densify(value))  # noqa: E731
     return {"hessian": dense(block.hessian(*args)), "direct_hessian": dense(direct(*args)),
-            "jacobian": dense(block.jacobian(*args[:3])), "direct_jacobian": dense(direct_jacobian(*args[:3]))}
+            "jacobian": dense(block.jacobian(*jacobian_args)),
+            "direct_jacobian": dense(direct_jacobian(*jacobian_args))}
 
 
 @pytest.fixture

@@ -45,10 +45,11 @@ def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-iter", type=int, default=1500, help="IPOPT iteration limit")
     parser.add_argument("--tol", type=finite_number, default=1e-6, help="IPOPT tolerance")
     parser.add_argument("--verbose", action="store_true", help="print IPOPT's iterations")
-    parser.add_argument("--compile", choices=COMPILE_POLICIES, default="cached",
-                        help="interval functions as compiled C: never | cached (if in the cache, default) | always "
-                             "(compile on a miss, once per problem kind: about 40 s for free joints, several minutes "
-                             "and GBs of memory for --mechanism)")
+    parser.add_argument("--compile", choices=COMPILE_POLICIES, default="auto",
+                        help="interval functions as compiled C: never | cached (if in the cache) | auto (default: "
+                             "compile once per problem kind on first use, about a minute; --mechanism runs the "
+                             "virtual machine unless cached) | always (compile on a miss, --mechanism included: "
+                             "minutes and GBs, see docs/ocp.md)")
 
 
 def make_settings(args: argparse.Namespace, speed: float, folding: bool) -> tuple[FlightOCPSettings, Collocation, IpoptSettings]:

@@ -25,6 +25,7 @@ import numpy as np
 
 from robur_opt.errors import UserInputError
 from robur_opt.ocp.interval_derivatives import (
+    ScaleLayout,
     interval_constraint_jacobian,
     interval_functions,
     interval_lagrangian_hessian,
@@ -222,10 +223,17 @@ def transcribe(
     s0, h = timing[0], timing[1]
     p_scale = np.concatenate([problem.w_scale[problem_index(problem, name)] for name in params])
     sp = ca.SX.sym("p", len(p_scale))
-    x0 = sx0 * ca.DM(state_info["scale"])
-    xc = sxc * ca.repmat(ca.DM(state_info["scale"]), 1, d)
-    uc = suc * ca.repmat(ca.DM(point_info["scale"]), 1, d)
-    P = sp * ca.DM(p_scale)
+    # the scales are an input of the interval functions (one Function and library for every seed and speed)
+    layout = ScaleLayout.of(model, len(p_scale))
+    scales = layout.vector(state=state_info["scale"], point=point_info["scale"], params=p_scale,
+                           integrals=integral_scale, path=model.path_scale,
+                           check=model.check_scale if model.n_check else np.zeros(0))
+    sc = ca.SX.sym("scales", layout.size)
+    S = layout.split(sc)
+    x0 = sx0 * S["state"]
+    xc = sxc * ca.repmat(S["state"], 1, d)
+    uc = suc * ca.repmat(S["point"], 1, d)
+    P = sp * S["params"]
     period = P[0]
     held = np.asarray(constant_per_interval if constant_per_interval is not None else [], dtype=int)
 
@@ -238,9 +246,9 @@ def transcribe(
                 slope = slope + C[j + 1, r] * xc[:, j]
             rate, path, integrand = (model.function(xc[:, r], uc[:, r], period * (s0 + collocation.tau[r] * h), P)
                                      if with_model else (0, ca.SX.zeros(model.n_path), 0))
-            residuals.append((slope / h - period * rate) / ca.DM(state_info["scale"]))
+            residuals.append((slope / h - period * rate) / S["state"])
             if model.n_path:
-                paths.append(path / ca.DM(model.path_scale))
+                paths.append(path / S["path"])
             integral = integral + W[r] * h * integrand
         holds = [suc[held, r] - suc[held, 0] for r in range(1, d)] if held.size else []
         if model.n_check:
@@ -248,25 +256,21 @@ def transcribe(
             for mid, values, slopes in collocation.check_point_basis():
                 x_mid = sum(values[j] * nodes[j] for j in range(d + 1))
                 dxds_mid = sum(slopes[j] * nodes[j] for j in range(d + 1)) / h
-                checks.append(model.check(x_mid, dxds_mid, period * (s0 + mid * h), P) / ca.DM(model.check_scale)
+                checks.append(model.check(x_mid, dxds_mid, period * (s0 + mid * h), P) / S["check"]
                               if with_model else ca.SX.zeros(model.n_check))
-        return ca.vertcat(*residuals, *paths, (sI * ca.DM(integral_scale) - integral) / ca.DM(integral_scale),
-                          *holds, *checks)
+        return ca.vertcat(*residuals, *paths, (sI * S["integrals"] - integral) / S["integrals"], *holds, *checks)
 
     def derive() -> tuple[ca.Function, ca.Function, ca.Function]:
         local = equations(with_model=True)
         z = ca.vertcat(sx0, ca.vec(sxc), ca.vec(suc), sI)
-        function = ca.Function("collocation_interval", [z, timing, sp], [ca.cse(local)])
-        linear_jacobian = ca.Function("collocation_linear_jac", [timing],
+        function = ca.Function("collocation_interval", [z, timing, sp, sc], [ca.cse(local)])
+        linear_jacobian = ca.Function("collocation_linear_jac", [timing, sc],
                                       [ca.jacobian(equations(False), ca.vertcat(z, sp))])
-        jacobian = interval_constraint_jacobian(model, collocation, state_info["scale"], point_info["scale"], p_scale,
-                                                integral_scale, z.shape[0], linear_jacobian)
-        hessian = interval_lagrangian_hessian(model, collocation, state_info["scale"], point_info["scale"], p_scale,
-                                              integral_scale, z.shape[0], local.shape[0])
+        jacobian = interval_constraint_jacobian(model, collocation, layout, z.shape[0], linear_jacobian)
+        hessian = interval_lagrangian_hessian(model, collocation, layout, z.shape[0], local.shape[0])
         return function, jacobian, hessian
 
-    function, jacobian, hessian = interval_functions(
-        derive, model, collocation, (state_info["scale"], point_info["scale"], p_scale, integral_scale, held))
+    function, jacobian, hessian = interval_functions(derive, model, collocation, (held,))
     p_indices = np.concatenate([problem.indices(name) for name in params])
     x0_idx, xc_idx, uc_idx, i_idx = (problem.indices(n) for n in ("X0", "Xc", "Uc", "I"))
     n_res, n_path = d * nx, d * model.n_path
@@ -285,7 +289,8 @@ def transcribe(
                                 np.ones(n_hold), check_bounds[2]])
         groups = [("collocation", n_res), ("path", n_path), ("interval integrals", n_int),
                   ("piecewise-constant controls", n_hold), ("path between collocation points", n_check)]
-        problem.add_local(LocalBlock(function, z_indices, p_indices, (float(starts[k]), 1.0 / N), hessian, jacobian),
+        problem.add_local(LocalBlock(function, z_indices, p_indices, (float(starts[k]), 1.0 / N), scales, hessian,
+                                     jacobian),
                           lower, upper, scale,
                           [g for g in groups if g[1]])
     x_end = []

@@ -14,7 +14,8 @@ from __future__ import annotations
 import hashlib
 import os
 from collections import OrderedDict
-from typing import TYPE_CHECKING, Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable
 
 import casadi as ca
 import numpy as np
@@ -29,7 +30,7 @@ INTERVAL_COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_OCP_CFLAGS", "-O1").spl
 point-assembled Hessian (4 MB of C) compiles in 31 s and runs 4x faster than in CasADi's virtual machine,
 the Jacobian in 23 s and 5x; the Hessian derived of the whole interval (15 MB) took 175 s at -O1 and
 6.5 minutes at -O2, and -O0 ran only 1.5x faster than the virtual machine."""
-INTERVAL_DERIVATIVES_VERSION = "point-jacobian-hessian-2"
+INTERVAL_DERIVATIVES_VERSION = "point-jacobian-hessian-3-scale-inputs"
 """Part of the cache key of compiled interval functions: change it when the way the Jacobian or Hessian is
 built from the interval Function changes."""
 
@@ -40,15 +41,51 @@ DERIVED_KEPT = 4
 """How many derived interval-function triples stay in memory (least recently used dropped)."""
 
 
+@dataclass(frozen=True)
+class ScaleLayout:
+    """Where each group of scales lies in the ``scales`` input of the interval functions: the states', the
+    point variables', the parameters', the lifted integrals', the path constraints' and the checks' (the
+    scales are inputs, not constants, so one Function, and one compiled library, serves every seed, speed
+    and vehicle whose scales differ)."""
+
+    sizes: tuple[tuple[str, int], ...]
+
+    @classmethod
+    def of(cls, model: "PointModel", n_params: int) -> "ScaleLayout":
+        return cls((("state", model.nx), ("point", model.nu), ("params", n_params),
+                    ("integrals", model.n_integrands), ("path", model.n_path), ("check", model.n_check)))
+
+    @property
+    def size(self) -> int:
+        return sum(n for _, n in self.sizes)
+
+    @property
+    def n_params(self) -> int:
+        return dict(self.sizes)["params"]
+
+    def split(self, scales: Any) -> dict[str, Any]:
+        """The groups of a ``scales`` vector (symbolic or numeric), by name."""
+        out, start = {}, 0
+        for name, n in self.sizes:
+            out[name] = scales[start:start + n]
+            start += n
+        return out
+
+    def vector(self, **groups: np.ndarray) -> np.ndarray:
+        """The ``scales`` vector of named groups."""
+        return np.concatenate([np.broadcast_to(np.asarray(groups[name], float), (n,)) for name, n in self.sizes])
+
+
 def interval_functions(derive: Callable[[], tuple[ca.Function, ca.Function, ca.Function]], model: "PointModel",
                        collocation: "Collocation", arrays: tuple[np.ndarray, ...]) -> tuple[ca.Function, ...]:
     """``derive()`` (the interval Function, its Jacobian and its Lagrangian Hessian), or what it gave before
-    for the same point model (its serialised functions), scales and held controls (``arrays``) and the same
-    scheme and degree.  The functions take the interval's timing as an input, so N is not part of the key."""
+    for the same point model (its serialised functions), the same held controls (``arrays``) and the same
+    scheme and degree.  The functions take the interval's timing and the scales as inputs, so neither N nor
+    the scales are part of the key."""
     digest = hashlib.sha256(f"{INTERVAL_DERIVATIVES_VERSION}:{collocation.scheme}:{collocation.degree}".encode())
     for function in (model.function, model.check):
         digest.update(function.serialize().encode() if function is not None else b"-")
-    for array in (*arrays, model.path_scale, model.check_scale if model.check is not None else np.zeros(0)):
+    for array in arrays:
         digest.update(np.ascontiguousarray(array, dtype=float).tobytes() + b"|")
     key = digest.hexdigest()
     if key in _DERIVED:
@@ -69,33 +106,32 @@ def compiled_interval_functions(interval: ca.Function, jacobian: ca.Function, he
     return compiled_group(interval.name(), [interval, jacobian, hessian], key, policy, INTERVAL_COMPILE_FLAGS)
 
 
-def _point_terms(model: PointModel, state_scale: np.ndarray, point_scale: np.ndarray, p_scale: np.ndarray,
-                 integral_scale: np.ndarray) -> tuple[tuple[ca.SX, ...], ca.SX]:
+def _point_terms(model: PointModel, layout: ScaleLayout) -> tuple[tuple[ca.SX, ...], ca.SX]:
     """The nonlinear terms one collocation point puts into its interval's equations, on scaled symbols
-    ``(x, u, p, sigma, weight)`` (``sigma`` its normalised time, ``weight`` = ``W_r h``): ``-T f / scale``
-    (collocation residual), ``path / scale`` and ``-weight g / scale`` (lifted integral), in that order."""
-    xs, us, ps = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu), ca.SX.sym("p", len(p_scale))
-    sigma, weight = ca.SX.sym("sigma"), ca.SX.sym("weight")
-    P = ps * ca.DM(p_scale)
-    rate, path, integrand = model.function(xs * ca.DM(state_scale), us * ca.DM(point_scale), P[0] * sigma, P)
-    terms = ca.vertcat(-P[0] * rate / ca.DM(state_scale),
-                       path / ca.DM(model.path_scale) if model.n_path else ca.SX(0, 1),
-                       -weight * integrand / ca.DM(integral_scale))
-    return (xs, us, ps, sigma, weight), terms
+    ``(x, u, p, sigma, weight, scales)`` (``sigma`` its normalised time, ``weight`` = ``W_r h``):
+    ``-T f / scale`` (collocation residual), ``path / scale`` and ``-weight g / scale`` (lifted integral)."""
+    xs, us, ps = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu), ca.SX.sym("p", layout.n_params)
+    sigma, weight, sc = ca.SX.sym("sigma"), ca.SX.sym("weight"), ca.SX.sym("scales", layout.size)
+    S = layout.split(sc)
+    P = ps * S["params"]
+    rate, path, integrand = model.function(xs * S["state"], us * S["point"], P[0] * sigma, P)
+    terms = ca.vertcat(-P[0] * rate / S["state"], path / S["path"] if model.n_path else ca.SX(0, 1),
+                       -weight * integrand / S["integrals"])
+    return (xs, us, ps, sigma, weight, sc), terms
 
 
-def _check_terms(model: PointModel, state_scale: np.ndarray, p_scale: np.ndarray) -> tuple[tuple[ca.SX, ...], ca.SX]:
-    """A check point's scaled values on scaled symbols ``(x, dx/ds, p, sigma)``."""
-    xs, ds, ps, sigma = ca.SX.sym("x", model.nx), ca.SX.sym("dxds", model.nx), ca.SX.sym("p", len(p_scale)), \
-        ca.SX.sym("sigma")
-    P = ps * ca.DM(p_scale)
-    values = model.check(xs * ca.DM(state_scale), ds * ca.DM(state_scale), P[0] * sigma, P) / ca.DM(model.check_scale)
-    return (xs, ds, ps, sigma), values
+def _check_terms(model: PointModel, layout: ScaleLayout) -> tuple[tuple[ca.SX, ...], ca.SX]:
+    """A check point's scaled values on scaled symbols ``(x, dx/ds, p, sigma, scales)``."""
+    xs, ds, ps = ca.SX.sym("x", model.nx), ca.SX.sym("dxds", model.nx), ca.SX.sym("p", layout.n_params)
+    sigma, sc = ca.SX.sym("sigma"), ca.SX.sym("scales", layout.size)
+    S = layout.split(sc)
+    P = ps * S["params"]
+    values = model.check(xs * S["state"], ds * S["state"], P[0] * sigma, P) / S["check"]
+    return (xs, ds, ps, sigma, sc), values
 
 
-def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, state_scale: np.ndarray,
-                                point_scale: np.ndarray, p_scale: np.ndarray, integral_scale: np.ndarray,
-                                n_z: int, n_constraints: int) -> ca.Function:
+def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, layout: ScaleLayout, n_z: int,
+                                n_constraints: int) -> ca.Function:
     """The interval Lagrangian's Hessian assembled from one *point* Hessian called at each collocation point.
 
     Of an interval's equations only the model terms are nonlinear, and each involves one collocation point
@@ -107,14 +143,16 @@ def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, sta
     Hessian :meth:`TranscribedProblem.mapped_nlp` derives directly (checked equal in the tests).
     """
     nx, nu, n_path, n_int, d = model.nx, model.nu, model.n_path, model.n_integrands, collocation.degree
-    n_p = len(p_scale)
+    n_p = layout.n_params
     _, _, W = collocation.coefficients
-    (xs, us, ps, sigma, weight), terms = _point_terms(model, state_scale, point_scale, p_scale, integral_scale)
+    (xs, us, ps, sigma, weight, sc), terms = _point_terms(model, layout)
     mu_rate, mu_path, mu_integral = ca.SX.sym("mu_rate", nx), ca.SX.sym("mu_path", n_path), ca.SX.sym("mu_I", n_int)
     lagrangian = ca.dot(ca.vertcat(mu_rate, mu_path, mu_integral), terms)
-    point_hessian = ca.Function("collocation_point_hess", [xs, us, ps, sigma, weight, mu_rate, mu_path, mu_integral],
+    point_hessian = ca.Function("collocation_point_hess",
+                                [xs, us, ps, sigma, weight, mu_rate, mu_path, mu_integral, sc],
                                 [ca.cse(ca.triu(ca.hessian(lagrangian, ca.vertcat(xs, us, ps))[0]))])
     z, timing, p, lam = ca.MX.sym("z", n_z), ca.MX.sym("timing", 2), ca.MX.sym("p", n_p), ca.MX.sym("lam", n_constraints)
+    scales = ca.MX.sym("scales", layout.size)
     n_zp, n_y = n_z + n_p, nx + nu + n_p
     hessian = ca.MX(n_zp, n_zp)
     for r in range(d):
@@ -125,30 +163,30 @@ def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, sta
         H_r = point_hessian(z[list(x_index)], z[list(u_index)], p, timing[0] + collocation.tau[r] * timing[1],
                             W[r] * timing[1], lam[r * nx:(r + 1) * nx],
                             lam[d * nx + r * n_path:d * nx + (r + 1) * n_path],
-                            lam[d * (nx + n_path):d * (nx + n_path) + n_int])
+                            lam[d * (nx + n_path):d * (nx + n_path) + n_int], scales)
         hessian = hessian + ca.mtimes([selection, H_r, selection.T])
     if model.n_check:
-        hessian = hessian + _check_hessian(model, collocation, state_scale, p_scale, z, timing, p, lam,
-                                           n_constraints - (d + 1) * model.n_check)
-    return ca.Function("collocation_interval_hess", [z, timing, p, lam], [hessian])
+        hessian = hessian + _check_hessian(model, collocation, layout, z, timing, p, lam,
+                                           n_constraints - (d + 1) * model.n_check, scales)
+    return ca.Function("collocation_interval_hess", [z, timing, p, lam, scales], [hessian])
 
 
-def interval_constraint_jacobian(model: PointModel, collocation: Collocation, state_scale: np.ndarray,
-                                 point_scale: np.ndarray, p_scale: np.ndarray, integral_scale: np.ndarray,
-                                 n_z: int, linear_jacobian: ca.Function) -> ca.Function:
+def interval_constraint_jacobian(model: PointModel, collocation: Collocation, layout: ScaleLayout, n_z: int,
+                                 linear_jacobian: ca.Function) -> ca.Function:
     """The interval equations' Jacobian assembled like the Hessian (see :func:`interval_lagrangian_hessian`):
-    the linear part (``linear_jacobian``, a function of the interval's width only) plus, at each collocation
+    the linear part (``linear_jacobian``, a function of the interval's width and the scales) plus, at each collocation
     point, the Jacobian of its model terms in ``(x_r, u_r, P)`` and, at each check point, the check's
     Jacobian mapped through the interpolation.  Checked equal to CasADi's Jacobian of the whole interval."""
     nx, nu, n_path, n_int, d = model.nx, model.nu, model.n_path, model.n_integrands, collocation.degree
-    n_p, n_check = len(p_scale), model.n_check
+    n_p, n_check = layout.n_params, model.n_check
     _, _, W = collocation.coefficients
-    (xs, us, ps, sigma, weight), terms = _point_terms(model, state_scale, point_scale, p_scale, integral_scale)
-    point_jacobian = ca.Function("collocation_point_jac", [xs, us, ps, sigma, weight],
+    (xs, us, ps, sigma, weight, sc), terms = _point_terms(model, layout)
+    point_jacobian = ca.Function("collocation_point_jac", [xs, us, ps, sigma, weight, sc],
                                  [ca.cse(ca.jacobian(terms, ca.vertcat(xs, us, ps)))])
     m, n_zp, n_y, n_terms = linear_jacobian.size1_out(0), n_z + n_p, nx + nu + n_p, terms.shape[0]
     z, timing, p = ca.MX.sym("z", n_z), ca.MX.sym("timing", 2), ca.MX.sym("p", n_p)
-    jacobian = linear_jacobian(timing)
+    scales = ca.MX.sym("scales", layout.size)
+    jacobian = linear_jacobian(timing, scales)
     for r in range(d):
         x_index = nx + r * nx + np.arange(nx)
         u_index = nx + d * nx + r * nu + np.arange(nu)
@@ -158,19 +196,19 @@ def interval_constraint_jacobian(model: PointModel, collocation: Collocation, st
                                d * (nx + n_path) + np.arange(n_int)])
         placement = ca.DM.triplet(list(rows), list(range(n_terms)), ca.DM.ones(n_terms), m, n_terms)
         J_r = point_jacobian(z[list(x_index)], z[list(u_index)], p, timing[0] + collocation.tau[r] * timing[1],
-                             W[r] * timing[1])
+                             W[r] * timing[1], scales)
         jacobian = jacobian + ca.mtimes([placement, J_r, columns])
     if n_check:
-        (cx, cds, cps, check_sigma), values = _check_terms(model, state_scale, p_scale)
-        check_jacobian = ca.Function("collocation_check_jac", [cx, cds, cps, check_sigma],
+        (cx, cds, cps, check_sigma, csc), values = _check_terms(model, layout)
+        check_jacobian = ca.Function("collocation_check_jac", [cx, cds, cps, check_sigma, csc],
                                      [ca.cse(ca.jacobian(values, ca.vertcat(cx, cds, cps)))])
         first = m - (d + 1) * n_check
         for e, (mid, M, x_mid, d_mid) in enumerate(_check_maps(collocation, nx, n_z, n_p, z, timing, p)):
             placement = ca.DM.triplet(list(first + e * n_check + np.arange(n_check)), list(range(n_check)),
                                       ca.DM.ones(n_check), m, n_check)
-            J_e = check_jacobian(x_mid, d_mid, p, timing[0] + mid * timing[1])
+            J_e = check_jacobian(x_mid, d_mid, p, timing[0] + mid * timing[1], scales)
             jacobian = jacobian + ca.mtimes([placement, J_e, M])
-    return ca.Function("collocation_interval_jac", [z, timing, p], [jacobian])
+    return ca.Function("collocation_interval_jac", [z, timing, p, scales], [jacobian])
 
 
 def _check_maps(collocation: Collocation, nx: int, n_z: int, n_p: int, z: ca.MX, timing: ca.MX, p: ca.MX
@@ -192,20 +230,21 @@ def _check_maps(collocation: Collocation, nx: int, n_z: int, n_p: int, z: ca.MX,
     return maps
 
 
-def _check_hessian(model: PointModel, collocation: Collocation, state_scale: np.ndarray, p_scale: np.ndarray,
-                   z: ca.MX, timing: ca.MX, p: ca.MX, lam: ca.MX, first: int) -> ca.MX:
+def _check_hessian(model: PointModel, collocation: Collocation, layout: ScaleLayout, z: ca.MX, timing: ca.MX,
+                   p: ca.MX, lam: ca.MX, first: int, scales: ca.MX) -> ca.MX:
     """Hessian (upper triangle, in (z, p)) of the between-point checks' Lagrangian: each check is a function
     of the interpolated state ``x = sum_j L_j X_j``, its slope ``sum_j L_j' X_j / h`` and the parameters,
     all linear in the interval's start and collocation states, so its Hessian is ``M^T H_y M``."""
-    nx, n_check, n_p = model.nx, model.n_check, len(p_scale)
-    (xs, ds, ps, sigma), values = _check_terms(model, state_scale, p_scale)
+    nx, n_check, n_p = model.nx, model.n_check, layout.n_params
+    (xs, ds, ps, sigma, sc), values = _check_terms(model, layout)
     mu = ca.SX.sym("mu", n_check)
     y = ca.vertcat(xs, ds, ps)
-    check_hessian = ca.Function("collocation_check_hess", [xs, ds, ps, sigma, mu],
+    check_hessian = ca.Function("collocation_check_hess", [xs, ds, ps, sigma, mu, sc],
                                 [ca.cse(ca.hessian(ca.dot(mu, values), y)[0])])
     n_zp = z.shape[0] + n_p
     total = ca.MX(n_zp, n_zp)
     for e, (mid, M, x_mid, d_mid) in enumerate(_check_maps(collocation, nx, z.shape[0], n_p, z, timing, p)):
-        H_y = check_hessian(x_mid, d_mid, p, timing[0] + mid * timing[1], lam[first + e * n_check:first + (e + 1) * n_check])
+        H_y = check_hessian(x_mid, d_mid, p, timing[0] + mid * timing[1],
+                            lam[first + e * n_check:first + (e + 1) * n_check], scales)
         total = total + ca.triu(ca.mtimes([M.T, H_y, M]))
     return total

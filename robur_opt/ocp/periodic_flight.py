@@ -240,6 +240,20 @@ class PeriodicFlightOCP:
         return {}
 
     # -- the NLP --------------------------------------------------------------------------------
+    @property
+    def compiles_on_first_use(self) -> bool:
+        """Whether ``compile="auto"`` compiles this problem kind on a cache miss (about a minute with gcc -O1,
+        once: the free-flight library serves every seed, speed and folding setting) rather than running
+        CasADi's virtual machine.  Not the wind tunnel, whose point model holds its speed (a library per
+        speed)."""
+        return self.free_flight
+
+    def compile_policy(self, requested: str) -> str:
+        """The compile policy a solve of this problem uses for ``requested`` (``auto`` resolved)."""
+        if requested != "auto":
+            return requested
+        return "always" if self.compiles_on_first_use else "cached"
+
     def design_parameters(self) -> dict[str, tuple[Any, Any, np.ndarray, Any]]:
         """Further global design variables of a mode, appended to the parameter vector ``P`` after the
         period, morphology, pitch (and sinusoid genes): name -> (lower, upper, guess, scale).  None here."""

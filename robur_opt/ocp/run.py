@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import asdict
@@ -54,6 +55,7 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
               verify_solution: bool = True) -> tuple[OCPSolution, dict[str, Any]]:
     """Build, solve, decode, verify and record any periodic flight problem (free joints or mechanism)."""
     ipopt = ipopt or IpoptSettings()
+    ipopt = dataclasses.replace(ipopt, compile=ocp.compile_policy(ipopt.compile))
     model, settings, seed = ocp.model, ocp.settings, ocp.seed
     build_start = time.perf_counter()
     problem, objective, _ = ocp.build()

@@ -36,8 +36,9 @@ LOG = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class IpoptSettings:
     """IPOPT options exposed to users (``extra`` is passed through as ``ipopt.<key>``), and ``compile``: how
-    the interval functions run (``never``: CasADi's virtual machine; ``cached``: compiled C when the cache has
-    it; ``always``: compile on a cache miss, about a minute for the free-flight problem, then reused)."""
+    the interval functions run (:data:`robur_opt.codegen.COMPILE_POLICIES`; ``auto``, the default, compiles
+    a free-flight problem kind (free joints or sinusoids) once on first use and runs the wind tunnel and the
+    mechanism in the loop in CasADi's virtual machine unless their library is cached)."""
 
     linear_solver: str = "mumps"
     tol: float = 1e-6
@@ -45,7 +46,7 @@ class IpoptSettings:
     mu_strategy: str = "adaptive"
     print_level: int = 0
     max_cpu_time: float = 1800.0
-    compile: str = "cached"
+    compile: str = "auto"
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:

@@ -21,14 +21,15 @@ from robur_opt.ocp.interval_derivatives import compiled_interval_functions
 class LocalBlock:
     """Nonlinear constraints that involve one interval's variables and the global parameters only."""
 
-    function: ca.Function       # (z_scaled, timing, p_scaled) -> constraint values (divided by their scales)
+    function: ca.Function       # (z_scaled, timing, p_scaled, scales) -> constraint values (divided by their scales)
     z_indices: np.ndarray       # global indices of z in w
     p_indices: np.ndarray       # global indices of p in w
     timing: tuple[float, float]  # (start, width) of the interval in normalised time: inputs, so that one
                                  # Function (and its compiled library) serves every N
-    hessian: ca.Function | None = None  # (z, timing, p, lam) -> upper triangle of the Lagrangian's Hessian
-                                        # in (z, p); derived from ``function`` when None
-    jacobian: ca.Function | None = None  # (z, timing, p) -> Jacobian in (z, p); derived when None
+    scales: np.ndarray           # the variables' and constraints' scales, an input for the same reason
+    hessian: ca.Function | None = None  # (z, timing, p, lam, scales) -> upper triangle of the Lagrangian's
+                                        # Hessian in (z, p); derived from ``function`` when None
+    jacobian: ca.Function | None = None  # (z, timing, p, scales) -> Jacobian in (z, p); derived when None
 
 
 @dataclass
@@ -128,17 +129,17 @@ class TranscribedProblem:
         """
         blocks = self.local_blocks
         f = blocks[0].function
-        if any(b.function is not f for b in blocks):
-            raise ValueError("mapped_nlp needs one shared interval Function")
+        if any(b.function is not f or not np.array_equal(b.scales, blocks[0].scales) for b in blocks):
+            raise ValueError("mapped_nlp needs one shared interval Function and scales")
         n_blocks = len(blocks)
         w_sx = ca.vertcat(*self.symbols)
         n = w_sx.shape[0]
-        z, timing, p = f.sx_in(0), f.sx_in(1), f.sx_in(2)
-        c = f(z, timing, p)
+        z, timing, p, sc = f.sx_in(0), f.sx_in(1), f.sx_in(2), f.sx_in(3)
+        c = f(z, timing, p, sc)
         zp = ca.vertcat(z, p)
         lam = ca.SX.sym("lam", c.shape[0])
-        interval_jac = blocks[0].jacobian or ca.Function(f"{f.name()}_jac", [z, timing, p], [ca.jacobian(c, zp)])
-        interval_hess = blocks[0].hessian or ca.Function(f"{f.name()}_hess", [z, timing, p, lam],
+        interval_jac = blocks[0].jacobian or ca.Function(f"{f.name()}_jac", [z, timing, p, sc], [ca.jacobian(c, zp)])
+        interval_hess = blocks[0].hessian or ca.Function(f"{f.name()}_hess", [z, timing, p, lam, sc],
                                                          [ca.triu(ca.hessian(ca.dot(lam, c), zp)[0])])
         interval, interval_jac, interval_hess = compiled_interval_functions(f, interval_jac, interval_hess, compile)
         m, n_z = c.shape[0], z.shape[0]
@@ -148,8 +149,9 @@ class TranscribedProblem:
         Z = ca.reshape(w[list(z_index.ravel(order="F"))], n_z, n_blocks)
         P = w[list(blocks[0].p_indices)]
         S0 = ca.DM([list(b.timing) for b in blocks]).T
-        g_local = ca.vec(interval.map(n_blocks)(Z, S0, P))
-        g_local_exact = ca.vec(f.map(n_blocks)(Z, S0, P))   # differentiable, for CasADi's own use
+        SC = ca.DM(blocks[0].scales)   # one column: broadcast to every interval by map
+        g_local = ca.vec(interval.map(n_blocks)(Z, S0, P, SC))
+        g_local_exact = ca.vec(f.map(n_blocks)(Z, S0, P, SC))   # differentiable, for CasADi's own use
         g_scale = np.concatenate(self.g_scale) if self.g else np.zeros(0)
         global_g = ca.vertcat(*self.g) / ca.DM(g_scale) if self.g else ca.SX(0, 1)
         if ca.depends_on(ca.jacobian(global_g, w_sx), w_sx) or ca.depends_on(ca.jacobian(objective, w_sx), w_sx):
@@ -178,11 +180,12 @@ class TranscribedProblem:
             result.nz[:] = ca.mtimes(summation, values)   # sums the entries intervals share (parameters)
             return result
 
-        J_local = scatter(interval_jac.sparsity_out(0), interval_jac.map(n_blocks)(Z, S0, P).nz[:],
+        J_local = scatter(interval_jac.sparsity_out(0), interval_jac.map(n_blocks)(Z, S0, P, SC).nz[:],
                           (m * n_blocks, n), False)
         lam_g, lam_f = ca.MX.sym("lam_g", g.shape[0]), ca.MX.sym("lam_f")
         LAM = ca.reshape(lam_g[: m * n_blocks], m, n_blocks)
-        H = scatter(interval_hess.sparsity_out(0), interval_hess.map(n_blocks)(Z, S0, P, LAM).nz[:], (n, n), True)
+        H = scatter(interval_hess.sparsity_out(0), interval_hess.map(n_blocks)(Z, S0, P, LAM, SC).nz[:], (n, n),
+                    True)
         f_value, f_gradient = ca.Function("objective", [w_sx], [objective, ca.gradient(objective, w_sx)])(w)
         p_empty = ca.MX.sym("p", 0)
         nlp = {"x": w, "f": f_value, "g": ca.vertcat(g_local_exact, g_global)}
