@@ -3,7 +3,10 @@
 solve time, verdict and gear ratios, beside the figure measured before the derived interval functions were
 shared between combinations.
 
-    python benchmarks/mechanism_speed.py [--N 25] [--modes revolving oscillating]
+    python benchmarks/mechanism_speed.py [--N 25] [--modes revolving oscillating] [--compile auto|never|always]
+
+``auto`` (the default) runs the mechanism in CasADi's virtual machine unless its compiled library is in the
+cache (``always`` builds it: about 8 minutes of gcc and 3.7 GB, once).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
 from robur_opt.ocp.periodic_flight import FlightOCPSettings
 from robur_opt.ocp.seed import default_seed
+from robur_opt.ocp.solver import IpoptSettings
 
 BEFORE = {25: 464.4}
 """``robur-opt solve --speed 10 --mechanism --N 25`` wall time [s] measured on this machine on 2026-12-16 at
@@ -27,12 +31,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--N", type=int, default=25)
     parser.add_argument("--modes", nargs="+", default=["revolving", "oscillating"])
+    parser.add_argument("--compile", choices=("never", "cached", "auto", "always"), default="auto")
     args = parser.parse_args()
     model = default_flight_model()
     start = time.perf_counter()
     _, record = solve_mechanism_wingbeat(model, FlightOCPSettings(10.0), Collocation(args.N, 3, "radau"),
-                                         default_seed(model, 10.0), front_modes=tuple(args.modes),
-                                         rear_modes=tuple(args.modes))
+                                         default_seed(model, 10.0), ipopt=IpoptSettings(compile=args.compile),
+                                         front_modes=tuple(args.modes), rear_modes=tuple(args.modes))
     wall = time.perf_counter() - start
     print(f"{'front':>11s} {'rear':>11s} {'status':>22s} {'verified':>8s} {'W/kg':>7s} {'ratios':>13s}  why not")
     for c in record["mechanism_cost"]["combinations"]:
@@ -44,7 +49,8 @@ def main() -> None:
           f"{record['mechanism_cost']['free_joint_mechanical_specific_power_W_per_kg']:.2f} W/kg free-joint "
           f"mechanical; binding: {', '.join(record['binding_limits']) or 'none'}")
     before = BEFORE.get(args.N)
-    print(f"wall time N = {args.N}: {wall:.1f} s" + (f" (before: {before:.1f} s, ratio {before / wall:.2f}x)"
+    library = record["solver"]["interval_functions"]
+    print(f"wall time N = {args.N} ({library}): {wall:.1f} s" + (f" (before: {before:.1f} s, ratio {before / wall:.2f}x)"
                                                     if before and args.modes == ["revolving", "oscillating"] else ""))
 
 

@@ -144,6 +144,7 @@ class NlpResult:
     solve_time_s: float
     linear_solver: str
     violations: dict[str, float]
+    compiled: bool = False   # the interval functions ran as compiled C (else CasADi's virtual machine)
 
 
 def solve_transcribed(
@@ -192,6 +193,7 @@ def solve_transcribed(
         status=str(stats["return_status"]), converged=bool(stats["success"]),
         iterations=int(stats.get("iter_count", -1)), build_time_s=build_time, solve_time_s=solve_time,
         linear_solver=linear_solver, violations=constraint_violations(problem, g_scaled, lbg, ubg),
+        compiled=problem.compiled,
     )
 
 

@@ -59,6 +59,7 @@ class TranscribedProblem:
     g_upper: list[np.ndarray] = field(default_factory=list)
     g_scale: list[np.ndarray] = field(default_factory=list)
     g_groups: list[tuple[str, int]] = field(default_factory=list)
+    compiled: bool = False   # set by mapped_nlp: whether the interval functions run as compiled C
 
     @property
     def size(self) -> int:
@@ -142,6 +143,7 @@ class TranscribedProblem:
         interval_hess = blocks[0].hessian or ca.Function(f"{f.name()}_hess", [z, timing, p, lam, sc],
                                                          [ca.triu(ca.hessian(ca.dot(lam, c), zp)[0])])
         interval, interval_jac, interval_hess = compiled_interval_functions(f, interval_jac, interval_hess, compile)
+        self.compiled = interval is not f   # what ran: compiled C, or CasADi's virtual machine
         m, n_z = c.shape[0], z.shape[0]
         w = ca.MX.sym("w", n)
         z_index = np.column_stack([b.z_indices for b in blocks])
