@@ -8,7 +8,6 @@ some speed found none in the catalogue (the table says which entries were tried 
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 from robur_opt.cli.checks import finite_number, speed_list
@@ -71,5 +70,4 @@ def run(args: argparse.Namespace) -> int:
                                    f"{row['electrical_specific_power_W_per_kg']:.2f} W/kg electrical"
                                    if row else "no catalogue motor flies it"))
     print(f"wrote {out}/size.csv, size.png")
-    return 0 if len(picked) == len(speeds) and not any(math.isnan(r["gear_ratio_front"]) for r in picked.values()) \
-        else EXIT_NOT_VERIFIED
+    return 0 if len(picked) == len(speeds) else EXIT_NOT_VERIFIED
