@@ -111,10 +111,11 @@ def test_point_assembled_derivatives_equal_the_interval_derivatives(interval_der
         np.testing.assert_allclose(values[name], expected, rtol=1e-10, atol=1e-10 * np.max(np.abs(expected)))
 
 
-def test_one_interval_function_serves_every_seed_and_speed(monkeypatch):
-    """The scales (from the seed's frequency, the speed, the weight) are inputs of the interval functions,
-    not constants: two free-flight problems at other speeds and seeds derive the same Function (so one
-    compiled library serves both), and their blocks carry different scales."""
+@pytest.mark.parametrize("wind_tunnel", [False, True])
+def test_one_interval_function_serves_every_seed_and_speed(monkeypatch, wind_tunnel):
+    """The scales (from the seed's frequency, the speed, the weight) and the wind tunnel's speed are inputs of
+    the interval functions, not constants: two problems at other speeds and seeds derive the same Function
+    (so one compiled library serves both), and their blocks carry different scales."""
     from robur_opt.models.dynamics import default_flight_model
     from robur_opt.ocp import interval_derivatives
     from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
@@ -124,9 +125,11 @@ def test_one_interval_function_serves_every_seed_and_speed(monkeypatch):
     blocks = []
     for speed in (8.0, 14.0):
         monkeypatch.setattr(interval_derivatives, "_DERIVED", type(interval_derivatives._DERIVED)())  # derive anew
-        ocp = PeriodicFlightOCP(model, FlightOCPSettings(speed), Collocation(4, 3, "radau"), default_seed(model, speed))
+        ocp = PeriodicFlightOCP(model, FlightOCPSettings(speed, wind_tunnel=wind_tunnel), Collocation(4, 3, "radau"),
+                                default_seed(model, speed))
         blocks.append(ocp.build()[0].local_blocks[0])
     assert blocks[0].function is not blocks[1].function
     assert blocks[0].function.serialize() == blocks[1].function.serialize()
     assert blocks[0].hessian.serialize() == blocks[1].hessian.serialize()
-    assert not np.allclose(blocks[0].scales, blocks[1].scales)
+    if not wind_tunnel:   # (the wind tunnel's joint scales follow the seed's frequency, equal here)
+        assert not np.allclose(blocks[0].scales, blocks[1].scales)

@@ -97,7 +97,6 @@ class MechanismFlightOCP(PeriodicFlightOCP):
                                     "motor_jacobian", "lever"])
 
     compiles_on_first_use = False   # measured: 7 min 49 s of gcc at 3.7 GB for a 1.9x faster iteration
-    # (a class attribute over the parent's property: the mechanism never compiles under compile="auto")
 
     # -- sizes, bounds, scales -------------------------------------------------------------------
     @property

@@ -240,13 +240,10 @@ class PeriodicFlightOCP:
         return {}
 
     # -- the NLP --------------------------------------------------------------------------------
-    @property
-    def compiles_on_first_use(self) -> bool:
-        """Whether ``compile="auto"`` compiles this problem kind on a cache miss (about a minute with gcc -O1,
-        once: the free-flight library serves every seed, speed and folding setting) rather than running
-        CasADi's virtual machine.  Not the wind tunnel, whose point model holds its speed (a library per
-        speed)."""
-        return self.free_flight
+    compiles_on_first_use = True
+    """Whether ``compile="auto"`` compiles this problem kind on a cache miss (about a minute with gcc -O1,
+    once per mode: a library serves every seed, speed and folding setting) rather than running CasADi's
+    virtual machine."""
 
     def compile_policy(self, requested: str) -> str:
         """The compile policy a solve of this problem uses for ``requested`` (``auto`` resolved)."""
@@ -255,16 +252,22 @@ class PeriodicFlightOCP:
         return "always" if self.compiles_on_first_use else "cached"
 
     def design_parameters(self) -> dict[str, tuple[Any, Any, np.ndarray, Any]]:
-        """Further global design variables of a mode, appended to the parameter vector ``P`` after the
-        period, morphology, pitch (and sinusoid genes): name -> (lower, upper, guess, scale).  None here."""
-        return {}
+        """Further global variables of a mode, appended to the parameter vector ``P`` after the period,
+        morphology, pitch (and sinusoid genes): name -> (lower, upper, guess, scale).  The wind tunnel's
+        speed, fixed by its bounds (a parameter, not a constant of the point model: one compiled library
+        serves every speed; IPOPT removes fixed variables)."""
+        if self.free_flight:
+            return {}
+        v = self.settings.speed_m_s
+        return {"speed": (v, v, np.array([v]), 10.0)}
 
     def _point_model(self, n_params: int) -> PointModel:
         """The SX model of one collocation point: dynamics, path constraints, integrands."""
         nx, nu, _ = self.sizes()
         n_acc = nu - 8
         x, u, t, P = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("t"), ca.SX.sym("P", n_params)
-        morphology, pitch, speed = P[1:3], P[3], self.settings.speed_m_s
+        morphology, pitch = P[1:3], P[3]
+        speed = P[4] if not self.free_flight else None   # the wind tunnel's speed: a (fixed) parameter
         if self.sinusoidal:
             genes = ca.vertcat(morphology, 1.0 / P[0], P[4:13])
             q_j, qd_j, qdd_j = joint_motion(t + P[0] / 4.0, genes)

@@ -37,8 +37,8 @@ LOG = logging.getLogger(__name__)
 class IpoptSettings:
     """IPOPT options exposed to users (``extra`` is passed through as ``ipopt.<key>``), and ``compile``: how
     the interval functions run (:data:`robur_opt.codegen.COMPILE_POLICIES`; ``auto``, the default, compiles
-    a free-flight problem kind (free joints or sinusoids) once on first use and runs the wind tunnel and the
-    mechanism in the loop in CasADi's virtual machine unless their library is cached)."""
+    the free-joint, sinusoid and wind-tunnel problems once each on first use and runs the mechanism in the
+    loop in CasADi's virtual machine unless its library is cached)."""
 
     linear_solver: str = "mumps"
     tol: float = 1e-6
