@@ -77,12 +77,14 @@ def size_drive(speeds: list[float], catalogue: list[CatalogueEntry] | None = Non
     settings = settings or SizingSettings()
     model = model or default_flight_model()
     default = BrushlessMotor.from_config()
+    vehicles: dict[str, FlightModel] = {}   # one flight model per entry, built when first needed
     rows = []
     for speed in speeds:
         for entry in sorted(catalogue, key=lambda e: e.motor.mass_kg):
-            config = vehicle_with_motor(model.config, entry.motor, default)
-            vehicle = FlightModel(config) if config != model.config else model
-            row = _try(vehicle, speed, entry, settings)
+            if entry.name not in vehicles:
+                config = vehicle_with_motor(model.config, entry.motor, default)
+                vehicles[entry.name] = FlightModel(config) if config != model.config else model
+            row = _try(vehicles[entry.name], speed, entry, settings)
             rows.append(row)
             progress(f"{speed:g} m/s, motor {entry.name}: {row['status']}, "
                      f"{row['electrical_specific_power_W_per_kg']:.2f} W/kg electrical, feasible {row['feasible']}")

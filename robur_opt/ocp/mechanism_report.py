@@ -50,8 +50,12 @@ def verification_limits(ocp: Any, solution: Any, s: np.ndarray, Qd: np.ndarray, 
     margins = {key: (max if key.startswith("max_") else min)(resimulated[key], decoded[key])
                for key in resimulated if key.startswith(("max_", "min_"))}
     met = resimulated["feasible"] and decoded["feasible"]
+    over = [f"{key.removeprefix('max_').removesuffix('_to_limit').replace('_', ' ')} {margins[key]:.3f} of its limit"
+            for key in ("max_current_to_limit", "max_speed_to_limit", "max_electrical_power_to_limit")
+            if margins[key] > 1.0]
+    failed = [] if met else (over or ["a linkage configuration margin"])
     return {"motor_limits": margins | {"feasible": met}, "motor_limits_resimulated": resimulated,
-            "motor_limits_met": met, "checks_passed": met,
+            "motor_limits_met": met, "checks_passed": met, "failed_checks": failed,
             "motor_limits_definition": "the export's feasibility check (motor_drive.motor_feasibility: exact "
                                        "motor model, linkage margins) along the re-simulated motion and along "
                                        "the decoded dense series the export samples, against the motors' "

@@ -112,7 +112,7 @@ def solve_mechanism_wingbeat(
         "combinations": [{"front": r["mechanism_in_the_loop"]["crank_modes"]["front"],
                           "rear": r["mechanism_in_the_loop"]["crank_modes"]["rear"], "status": r["status"],
                           "verified": r["verification"]["passed"],
-                          "why_not_verified": _why_not_verified(r) if r["converged"] else None,
+                          "why_not_verified": r["verification"].get("failed_checks") if r["converged"] else None,
                           "gear_ratios": {k: v["gear_ratio"] for k, v in r["drive"].items()},
                           "specific_power_W_per_kg": r["specific_power_W_per_kg"]} for _, r in attempts],
     }
@@ -123,19 +123,3 @@ def solve_mechanism_wingbeat(
         write_solution(Path(out), solution, record, seed_series)
     return solution, record
 
-
-def _why_not_verified(record: dict[str, Any]) -> list[str]:
-    """The verification's failed checks, named (empty when it passed)."""
-    verification = record["verification"]
-    tolerances = verification.get("tolerances", {})
-    reasons = []
-    if verification.get("periodicity_residual", 0.0) >= tolerances.get("periodicity_residual", float("inf")):
-        reasons.append(f"periodicity residual {verification['periodicity_residual']:.3g}")
-    if verification.get("power_relative_error", 0.0) >= tolerances.get("power_relative_error", float("inf")):
-        reasons.append(f"re-simulated power {verification['power_relative_error']:.1%} off")
-    limits = verification.get("motor_limits", {})
-    for key in ("max_current_to_limit", "max_speed_to_limit", "max_electrical_power_to_limit"):
-        if limits.get(key, 0.0) > 1.0:
-            reasons.append(f"{key.removeprefix('max_').removesuffix('_to_limit').replace('_', ' ')} "
-                           f"{limits[key]:.3f} of its limit")
-    return reasons

@@ -101,6 +101,7 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
                    "the mean-speed error (m/s)", residual, power, solution, residual_tolerance, power_tolerance,
                    periods)
     record["passed"] = bool(record["passed"] and extra.get("checks_passed", True))
+    record["failed_checks"] = record["failed_checks"] + list(extra.get("failed_checks", []))
     return record
 
 
@@ -108,8 +109,11 @@ def _record(definition: str, residual: float, power: float, solution: OCPSolutio
             power_tolerance: float, periods: int) -> dict[str, Any]:
     specific = power / solution.total_mass_kg
     power_error = abs(power - solution.mean_power_W) / max(solution.mean_power_W, 1e-9)
+    failed = ([] if residual < residual_tolerance else [f"periodicity residual {residual:.3g}"]) + \
+        ([] if power_error < power_tolerance else [f"re-simulated power {power_error:.1%} off"])
     return {
-        "passed": bool(residual < residual_tolerance and power_error < power_tolerance),
+        "passed": not failed,
+        "failed_checks": failed,   # what made it fail, named (empty when it passed)
         "periodicity_residual": residual,
         "periodicity_residual_definition": definition,
         "resimulated_mean_power_W": power,
