@@ -131,3 +131,27 @@ def test_wind_tunnel_cli(tmp_path):
     assert data["lift_to_weight"] == pytest.approx(data["lift_N"] / data["weight_N"])
     assert data["pitch_rad"] == pytest.approx(math.radians(3))
     assert main(["simulate", "--wind-tunnel", "--pitch", "80", "--out", str(tmp_path)]) == 2
+
+
+def test_energy_corrected_power_of_a_pure_glide_is_weight_times_sink_rate():
+    """No flapping, started on the trimmed glide: the joints do no work, so the corrected power is the
+    energy the vehicle loses per second, its weight times its sink rate (per kg: g times sink rate)."""
+    from robur_opt.simulation.flight import initial_state
+    from robur_opt.simulation.glide import trim_glide
+
+    genes = default_genes(MODEL.config)
+    genes[3:7] = 0.0                                         # every amplitude zero: rigid wings
+    genes[GENE_NAMES.index("shoulder_incidence_offset_rad")] = math.radians(6.0)
+    genes[GENE_NAMES.index("wrist_incidence_offset_rad")] = 0.0
+    trim = trim_glide(MODEL, genes[0], genes[1], math.radians(6.0), 0.0)
+    start = initial_state(MODEL.config, trim.speed_m_s)
+    start[2] = trim.pitch_rad
+    start[3] = trim.speed_m_s * math.cos(trim.flight_path_angle_rad)
+    start[4] = trim.speed_m_s * math.sin(trim.flight_path_angle_rad)
+    result, _ = FlightSimulator(MODEL).run(genes[None, :], trim.speed_m_s, initial=start)
+    sink_rate = -trim.speed_m_s * math.sin(trim.flight_path_angle_rad)
+    assert sink_rate > 0.3 and result.specific_power_W_per_kg[0] == 0.0
+    assert result.energy_corrected_specific_power_W_per_kg[0] == pytest.approx(MODEL.gravity * sink_rate, rel=1e-6)
+    # the correction is the energy's exact change: the height lost times the weight, the speed unchanged
+    height_lost = -result.final_state[1, 0]
+    assert result.energy_change_J[0] == pytest.approx(-MODEL.total_mass(genes[0]) * MODEL.gravity * height_lost, rel=1e-6)

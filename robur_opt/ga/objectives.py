@@ -2,7 +2,13 @@
 mechanism cannot produce the wingbeat.
 
 * objective 1: ``horizontality_m`` (RMS distance from the level path at the target speed);
-* objective 2: ``specific_power_W_per_kg`` (mean of sum |tau qdot| per kg of total mass);
+* objective 2: ``specific_power_W_per_kg``, the energy-corrected mean mechanical power per kg of total mass:
+  ``(integral of sum |tau qdot| - (E_end - E_start)) / duration / mass`` with ``E`` the vehicle's kinetic +
+  potential energy (body, tail, both wings).  A flight that ends lower or slower than it started borrowed
+  that energy from gravity or its own momentum and pays it back here; without the correction a member 1 m
+  off level banks a few W/kg, so it is not comparable with the OCP's strictly periodic level power.  The
+  uncorrected mean power is kept as the extra column ``uncorrected_specific_power_W_per_kg`` and the
+  correction as ``energy_rate_W_per_kg`` (the energy's mean rate of change per kg);
 * violation: ``1 + (duration - t_diverged)/duration`` for a diverged flight (the earlier, the worse);
   with the mechanism check on, plus by how many radians the front (dihedral) or rear (dihedral + shoulder
   incidence / bevel ratio) mechanism's flapping angle exceeds its reach, and 1 if the rear angle does not pass
@@ -63,13 +69,16 @@ class FlightProblem:
         violation = np.where(result.diverged, 1.0 + (duration - np.nan_to_num(result.divergence_time_s)) / duration, 0.0)
         if self.drive is not None:
             violation = violation + mechanism_violation(X, self.drive)
-        F = np.column_stack([result.horizontality_m, result.specific_power_W_per_kg])
+        F = np.column_stack([result.horizontality_m, result.energy_corrected_specific_power_W_per_kg])
         F = np.where(violation[:, None] > 0, np.nan, F)
         extra = {
             "mean_power_W": result.mean_power_W, "aero_power_W": result.aero_power_W,
             "positive_power_W": result.positive_power_W, "total_mass_kg": result.total_mass_kg,
             "diverged": result.diverged.astype(float),
-            "raw_horizontality_m": result.horizontality_m, "raw_specific_power_W_per_kg": result.specific_power_W_per_kg,
+            "uncorrected_specific_power_W_per_kg": result.specific_power_W_per_kg,
+            "energy_rate_W_per_kg": result.energy_change_J / duration / result.total_mass_kg,
+            "raw_horizontality_m": result.horizontality_m,
+            "raw_specific_power_W_per_kg": result.energy_corrected_specific_power_W_per_kg,
         }
         return Evaluation(F=F, violation=violation, extra=extra)
 

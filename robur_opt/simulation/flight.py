@@ -18,7 +18,12 @@ Objectives (documented in the result):
 
 * ``horizontality_m = sqrt(S_err / duration)``: RMS distance, over the flight, from the ideal level path at
   the target speed (altitude drift and speed drift both grow it; zero for perfectly level flight at V);
-* ``specific_power_W_per_kg = E_abs / duration / total_mass``: mean mechanical power per kg.
+* ``specific_power_W_per_kg = E_abs / duration / total_mass``: mean mechanical power per kg;
+* ``energy_corrected_specific_power_W_per_kg = (E_abs - (E_end - E_start)) / duration / total_mass``: the
+  same, less the rate at which the vehicle's mechanical energy grew (kinetic + potential of body, tail and
+  both wings, from the flight model's exact ``energy``), so a flight that descends or slows pays for the
+  energy it borrowed and a glide costs its weight times its sink rate.  It is the GA's power objective:
+  comparable with the periodic OCP's strictly level power, where the energy change over a period is zero.
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ from robur_opt.errors import UserInputError
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.power import power_expressions
 from robur_opt.models.vehicle import total_mass
-from robur_opt.models.wingbeat import N_GENES, check_genes, joint_motion
+from robur_opt.models.wingbeat import N_GENES, check_genes, joint_motion, sample_joint_motion
 from robur_opt.simulation.lanes import UnsupportedOperation
 from robur_opt.simulation.vectorised import VectorisedChunk
 
@@ -81,6 +86,8 @@ class PopulationResult:
     divergence_time_s: np.ndarray
     divergence_reason: list[str]
     final_state: np.ndarray = field(repr=False)
+    energy_change_J: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    energy_corrected_specific_power_W_per_kg: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
 
 
 class FlightSimulator:
@@ -252,10 +259,30 @@ class FlightSimulator:
                     states[:, i] = last[:, k]
             done[active] += 1
         recorded = [np.concatenate(h) for h in history] if record else None
-        return self._summarise(genes, states, diverged, divergence_time, reasons), recorded
+        start_states = np.array(np.broadcast_to(start.reshape(N_STATE, -1), (N_STATE, population)))
+        energy_change = self.mechanical_energy(states, genes) - self.mechanical_energy(start_states, genes)
+        return self._summarise(genes, states, diverged, divergence_time, reasons, energy_change), recorded
+
+    def mechanical_energy(self, states: np.ndarray, genes: np.ndarray) -> np.ndarray:
+        """Kinetic + potential energy [J] of the whole vehicle (body, tail, both wings) in each simulator
+        state (columns of ``states``, N_STATE x P), the joints where the wingbeat ``genes`` (P x 12) puts
+        them at the state's time."""
+        genes = np.atleast_2d(genes)
+        n = genes.shape[0]
+        Q, Qd, Qdd = np.zeros((7, n)), np.zeros((7, n)), np.zeros((4, n))
+        for i, (state, row) in enumerate(zip(states.T, genes)):
+            q_joint, qd_joint, qdd_joint = sample_joint_motion(np.array([state[10]]), row)
+            Q[:, i] = np.concatenate([state[0:3], q_joint[:, 0]])
+            Qd[:, i] = np.concatenate([state[3:6], qd_joint[:, 0]])
+            Qdd[:, i] = qdd_joint[:, 0]
+        return np.asarray(self._energy_map(n)(Q, Qd, Qdd, genes[:, 0:2].T)[4]).ravel()
+
+    @functools.lru_cache(maxsize=8)
+    def _energy_map(self, population: int) -> ca.Function:
+        return self.model.dynamics.map(population)
 
     def _summarise(self, genes: np.ndarray, states: np.ndarray, diverged: np.ndarray, divergence_time: np.ndarray,
-                   reasons: list[str]) -> PopulationResult:
+                   reasons: list[str], energy_change: np.ndarray) -> PopulationResult:
         elapsed = np.where(states[10] > 0, states[10], np.nan)
         masses = np.array([float(total_mass(self.model.config, g[0])) for g in genes])
         mean_power = states[6] / elapsed
@@ -271,4 +298,6 @@ class FlightSimulator:
             divergence_time_s=divergence_time,
             divergence_reason=reasons,
             final_state=states,
+            energy_change_J=nan_if_diverged(energy_change),
+            energy_corrected_specific_power_W_per_kg=nan_if_diverged((states[6] - energy_change) / elapsed / masses),
         )

@@ -46,6 +46,8 @@ class FlightResult:
             "params": genes_as_dict(self.genes),
             "mean_power_W": float(s.mean_power_W[0]),
             "specific_power_W_per_kg": float(s.specific_power_W_per_kg[0]),
+            "energy_corrected_specific_power_W_per_kg": float(s.energy_corrected_specific_power_W_per_kg[0]),
+            "energy_change_J": float(s.energy_change_J[0]),
             "aero_power_W": float(s.aero_power_W[0]),
             "positive_power_W": float(s.positive_power_W[0]),
             "horizontality_m": float(s.horizontality_m[0]),
@@ -61,6 +63,8 @@ class FlightResult:
                 "mean_power_W": "mean over the flight of 2 sum_j |tau_j qdot_j| (both wings)",
                 "aero_power_W": "mean of 2 sum_j |tau_aero_j qdot_j| (aerodynamic part of the torques)",
                 "positive_power_W": "mean of 2 sum_j max(tau_j qdot_j, 0)",
+                "energy_corrected_specific_power_W_per_kg": "(integral of 2 sum_j |tau_j qdot_j| - (E_end - E_start)) "
+                    "/ duration / total mass, E the vehicle's kinetic + potential energy: the GA's power objective",
             },
         }
 
