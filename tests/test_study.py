@@ -10,32 +10,46 @@ import pytest
 
 from robur_opt.cli.main import main
 from robur_opt.ga.objectives import FlightProblemSpec, mechanism_violation
-from robur_opt.ga.study import STUDY_COLUMNS
+from robur_opt.study.table import STUDY_COLUMNS
 from robur_opt.models.vehicle import load_vehicle_config
 from robur_opt.models.wing_drive import WingDrive
 from robur_opt.models.wingbeat import GENE_NAMES, default_genes
 
 
 def test_study_writes_its_table_and_the_folding_savings(tmp_path):
-    status = main(["study", "--speeds", "8", "12", "--runs", "1", "--population", "8", "--generations", "1",
-                   "--both-folding", "--horizontality-tolerance", "1000", "--executor", "inprocess",
-                   "--set", "flight.duration_s=0.5", "--out", str(tmp_path)])
-    assert status == 0
+    arguments = ["study", "--speeds", "8", "12", "--runs", "1", "--population", "8", "--generations", "1",
+                 "--both-folding", "--horizontality-tolerance", "1000", "--executor", "inprocess", "--stages", "ga",
+                 "--set", "flight.duration_s=0.5", "--out", str(tmp_path)]
+    assert main(arguments) == 0
     rows = list(csv.DictReader((tmp_path / "study.csv").open()))
     assert len(rows) == 4
     assert list(rows[0]) == STUDY_COLUMNS
-    for column in ("speed_m_s", "run", "folding", "horizontality_m", "specific_power_W_per_kg", "frequency_Hz", *GENE_NAMES):
+    for column in ("speed_m_s", "run", "folding", "horizontality_m", "specific_power_W_per_kg", "frequency_Hz",
+                   "stage", "verified", "wing_area_m2", "aspect_ratio", "dihedral_amplitude_deg", *GENE_NAMES):
         assert column in rows[0]
-    assert {r["folding"] for r in rows} == {"true", "false"}
+    assert {r["folding"] for r in rows} == {"true", "false"} and {r["stage"] for r in rows} == {"ga"}
     assert all(float(r["wrist_sweep_amplitude_rad"]) == 0.0 for r in rows if r["folding"] == "false" and r["found"] == "true")
+    for r in rows:   # the amplitudes in degrees are the genes'
+        if r["found"] == "true":
+            assert float(r["dihedral_amplitude_deg"]) == pytest.approx(math.degrees(float(r["dihedral_amplitude_rad"])))
     savings = list(csv.DictReader((tmp_path / "folding_savings.csv").open()))
     assert [float(r["speed_m_s"]) for r in savings] == [8.0, 12.0]
     assert (tmp_path / "study_power.png").exists() and (tmp_path / "study_wingbeat.png").exists()
+    assert (tmp_path / "runs" / "v8_run0_folding" / "ga" / "archive.csv").exists()
     # a second call finds every run finished and rebuilds the same table
-    assert main(["study", "--speeds", "8", "12", "--runs", "1", "--population", "8", "--generations", "1",
-                 "--both-folding", "--horizontality-tolerance", "1000", "--executor", "inprocess",
-                 "--set", "flight.duration_s=0.5", "--out", str(tmp_path)]) == 0
+    assert main(arguments) == 0
     assert list(csv.DictReader((tmp_path / "study.csv").open())) == rows
+
+
+def test_study_refuses_a_folder_made_with_other_settings_and_bad_stages(tmp_path, capsys):
+    arguments = ["study", "--speeds", "8", "--runs", "1", "--population", "8", "--generations", "1",
+                 "--executor", "inprocess", "--stages", "ga", "--set", "flight.duration_s=0.5", "--out", str(tmp_path)]
+    assert main(arguments) == 0
+    assert main([*arguments[:-2], "--population", "10", "--out", str(tmp_path)]) == 2
+    message = capsys.readouterr().err
+    assert "ga.json" in message and "other settings" in message and "Traceback" not in message
+    assert main([*arguments[:-4], "--stages", "ga,ocp", "--out", str(tmp_path / "b")]) == 2
+    assert "prefix" in capsys.readouterr().err
 
 
 def test_mechanism_violation_of_the_wingbeat():
@@ -69,3 +83,55 @@ def test_flight_problem_marks_divergence_infeasible():
     result = problem.evaluate(np.stack([genes, gliding]))
     assert result.violation[1] > 1.0 and np.all(np.isnan(result.F[1]))
     assert result.extra["diverged"][1] == 1.0
+
+
+TINY = ["--runs", "1", "--population", "8", "--generations", "2", "--polish-members", "1", "--ocp-starts", "1",
+        "--intervals", "8", "--executor", "inprocess"]
+
+
+def test_tiny_study_equals_separate_solves_and_resumes_after_kill_9(tmp_path):
+    """The sinusoid row is ``solve --sinusoidal`` from the GA run's archive, the OCP row ``robur_opt.solve`` from
+    the polished sinusoid; a study killed (SIGKILL) between stages and run again writes the same study.csv."""
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import robur_opt as ro
+    from robur_opt.ocp.periodic_flight import Seed
+
+    reference = tmp_path / "reference"
+    assert main(["study", "--speeds", "10", "12", *TINY, "--out", str(reference)]) == 0
+    rows = list(csv.DictReader((reference / "study.csv").open()))
+    assert [r["stage"] for r in rows] == ["ga", "sinusoid", "ocp"] * 2
+    for speed in (10, 12):
+        stage = {r["stage"]: r for r in rows if float(r["speed_m_s"]) == speed}
+        assert stage["sinusoid"]["verified"] == "true" and stage["ocp"]["verified"] == "true"
+        alone = tmp_path / f"solve{speed}"
+        assert main(["solve", "--speed", str(speed), "--seed-from", str(reference / "runs" / f"v{speed}_run0_folding" / "ga"),
+                     "--sinusoidal", "--N", "8", "--out", str(alone)]) == 0
+        record = json.loads((alone / "solution.json").read_text())
+        assert record["specific_power_W_per_kg"] == pytest.approx(float(stage["sinusoid"]["specific_power_W_per_kg"]), rel=1e-9)
+        polished = json.loads((reference / "runs" / f"v{speed}_run0_folding" / "sinusoid.json").read_text())["answer"]
+        genes = np.array([float(stage["sinusoid"][name]) for name in GENE_NAMES])
+        solution = ro.solve(Seed(genes, polished["pitch_rad"], speed_m_s=float(speed), folding=True), intervals=8)
+        assert solution.specific_power_W_per_kg == pytest.approx(float(stage["ocp"]["specific_power_W_per_kg"]), rel=1e-9)
+        # the OCP, free to leave the sinusoid family, is no worse than the best sinusoid
+        assert float(stage["ocp"]["specific_power_W_per_kg"]) <= float(stage["sinusoid"]["specific_power_W_per_kg"]) * (1 + 1e-6)
+
+    killed = tmp_path / "killed"
+    command = [sys.executable, "-c", "import sys; from robur_opt.cli.main import main; sys.exit(main(sys.argv[1:]))",
+               "study", "--speeds", "10", "12", *TINY, "--out", str(killed)]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    between = killed / "runs" / "v10_run0_folding" / "sinusoid.json"
+    deadline = time.monotonic() + 300
+    while not between.exists() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    assert between.exists() and not (killed / "runs" / "v10_run0_folding" / "ocp.json").exists()
+    assert not (killed / "study.csv").exists()
+    assert main(["study", "--speeds", "10", "12", *TINY, "--out", str(killed)]) == 0
+    assert (killed / "study.csv").read_text() == (reference / "study.csv").read_text()

@@ -1,0 +1,116 @@
+"""What a study runs: its speeds, runs and folding settings, the stages, and each stage's budget.
+
+Stages, in order (each starts from the one before):
+
+* ``ga``: the epsilon-MOGA over the sinusoidal wingbeat (energy-corrected power, see
+  :mod:`robur_opt.ga.objectives`); its answer is the lowest-power archive member within
+  ``horizontality_tolerance_m`` of level flight.  It hands on up to ``polish_members`` candidates: the
+  lowest-power members within the tolerance or, when none is within it, the most level members.
+* ``sinusoid`` (``--stages ... polish``): every candidate polished by the best-sinusoid NLP (the periodic OCP's
+  sinusoidal-joints mode: periodic, level, exact, same constraints), the best verified kept.
+* ``ocp``: the free-joint periodic OCP from each of the ``ocp_starts`` best distinct verified polished
+  sinusoids, the best verified kept.
+* ``mechanism``: the mechanism and motors in the loop (every crank-mode combination) from the OCP answer,
+  at ``mechanism_intervals``; its power is electrical.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from robur_opt.errors import UserInputError
+
+STAGES = ("ga", "sinusoid", "ocp", "mechanism")
+STAGE_ALIASES = {"ga": "ga", "polish": "sinusoid", "sinusoid": "sinusoid", "ocp": "ocp", "mechanism": "mechanism"}
+
+
+def parse_stages(text: str) -> tuple[str, ...]:
+    """``"ga,polish,ocp"`` -> ``("ga", "sinusoid", "ocp")``: a prefix of the stage order, named one by one."""
+    names = [part.strip() for part in text.split(",") if part.strip()]
+    unknown = [name for name in names if name not in STAGE_ALIASES]
+    if unknown or not names:
+        raise UserInputError(f"--stages {text!r}: each stage must be one of ga, polish, ocp, mechanism")
+    stages = tuple(STAGE_ALIASES[name] for name in names)
+    if stages != STAGES[:len(stages)]:
+        raise UserInputError(f"--stages {text!r}: stages build on each other; give a prefix of ga,polish,ocp,mechanism")
+    return stages
+
+
+@dataclass(frozen=True)
+class StudyTask:
+    """One run of the study: a speed, a run index (the GA's random seed) and a folding setting."""
+
+    speed_m_s: float
+    run: int
+    folding: bool
+
+    @property
+    def name(self) -> str:
+        return f"v{self.speed_m_s:g}_run{self.run}_{'folding' if self.folding else 'nofolding'}"
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """A study's grid, stages and budgets (SI units).
+
+    Attributes
+    ----------
+    speeds_m_s, runs, folding_settings: the grid (runs use the GA seeds 0 .. runs - 1).
+    stages: a prefix of :data:`STAGES`.
+    population, generations, epsilon: the GA's budget and archive boxes (horizontality m, power W/kg).
+    horizontality_tolerance_m: how far from level a GA member may be to count as the GA's answer.
+    polish_members: GA members polished per run (K).  ocp_starts: polished sinusoids the OCP starts from.
+    intervals: collocation intervals of the sinusoid and OCP stages; mechanism_intervals: of the mechanism.
+    config_path, overrides: the vehicle config and its ``section.key`` overrides.
+    mechanism_check: the GA's linkage-reach constraint.  compile: the OCP's compile policy.
+    """
+
+    speeds_m_s: tuple[float, ...]
+    runs: int = 4
+    folding_settings: tuple[bool, ...] = (True,)
+    stages: tuple[str, ...] = ("ga", "sinusoid", "ocp")
+    population: int = 40
+    generations: int = 25
+    epsilon: tuple[float, float] = (0.05, 0.5)
+    horizontality_tolerance_m: float = 1.0
+    polish_members: int = 3
+    ocp_starts: int = 2
+    intervals: int = 25
+    mechanism_intervals: int = 12
+    config_path: str | None = None
+    overrides: tuple[tuple[str, Any], ...] = field(default=())
+    mechanism_check: bool = False
+    compile: str = "auto"
+
+    def tasks(self) -> list[StudyTask]:
+        return [StudyTask(float(speed), run, folding) for folding in self.folding_settings
+                for speed in self.speeds_m_s for run in range(self.runs)]
+
+    def identity(self, stage: str) -> dict[str, Any]:
+        """What a finished stage's file must share with this study to be reused on resume: the settings
+        of that stage and of every stage before it."""
+        config = "embedded" if self.config_path is None else _sha256(self.config_path)
+        ident: dict[str, Any] = {"config_sha256": config, "overrides": [list(o) for o in self.overrides],
+                                 "ga": {"population": self.population, "generations": self.generations,
+                                        "epsilon": list(self.epsilon), "mechanism_check": self.mechanism_check}}
+        if stage in ("sinusoid", "ocp", "mechanism"):
+            ident["sinusoid"] = {"tolerance_m": self.horizontality_tolerance_m, "members": self.polish_members,
+                                 "intervals": self.intervals}
+        if stage in ("ocp", "mechanism"):
+            ident["ocp"] = {"starts": self.ocp_starts}
+        if stage == "mechanism":
+            ident["mechanism"] = {"intervals": self.mechanism_intervals}
+        return ident
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _sha256(path: str) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as error:
+        raise UserInputError(f"--config {path}: cannot be read ({error.strerror})") from None
