@@ -111,14 +111,18 @@ def test_tiny_study_equals_separate_solves_and_resumes_after_kill_9(tmp_path):
         assert stage["sinusoid"]["verified"] == "true" and stage["ocp"]["verified"] == "true"
         alone = tmp_path / f"solve{speed}"
         assert main(["solve", "--speed", str(speed), "--seed-from", str(reference / "runs" / f"v{speed}_run0_folding" / "ga"),
-                     "--sinusoidal", "--N", "8", "--out", str(alone)]) == 0
+                     "--sinusoidal", "--free-morphology", "--N", "8", "--out", str(alone)]) == 0
         record = json.loads((alone / "solution.json").read_text())
         assert record["specific_power_W_per_kg"] == pytest.approx(float(stage["sinusoid"]["specific_power_W_per_kg"]), rel=1e-9)
         polished = json.loads((reference / "runs" / f"v{speed}_run0_folding" / "sinusoid.json").read_text())["answer"]
         genes = np.array([float(stage["sinusoid"][name]) for name in GENE_NAMES])
-        solution = ro.solve(Seed(genes, polished["pitch_rad"], speed_m_s=float(speed), folding=True), intervals=8)
+        solution = ro.solve(Seed(genes, polished["pitch_rad"], speed_m_s=float(speed), folding=True), intervals=8,
+                            free_morphology=True)
         assert solution.specific_power_W_per_kg == pytest.approx(float(stage["ocp"]["specific_power_W_per_kg"]), rel=1e-9)
-        # the OCP, free to leave the sinusoid family, is no worse than the best sinusoid
+        # each polished member no worse than its GA member; the OCP, free to leave the sinusoid family, no
+        # worse than the best sinusoid
+        for attempt in polished["attempts"]:
+            assert attempt["verified"] and attempt["specific_power_W_per_kg"] <= attempt["ga_specific_power_W_per_kg"]
         assert float(stage["ocp"]["specific_power_W_per_kg"]) <= float(stage["sinusoid"]["specific_power_W_per_kg"]) * (1 + 1e-6)
 
     killed = tmp_path / "killed"

@@ -56,7 +56,8 @@ def run_study(settings: StudySettings, out: str | Path, executor: str = "process
     Returns
     -------
     dict: ``rows`` (the study.csv rows as dicts), ``spread``, ``folding_savings``, ``errors`` (task name ->
-    message of runs that raised), ``paths`` (the files written) and ``wall_time_s``.
+    message of runs that raised), ``paths`` (the files written), ``wall_time_s`` and ``stage_wall_time_s``
+    (compute time per stage summed over the runs, as recorded when each stage was computed).
     """
     if executor not in EXECUTORS:
         raise UserInputError(f"executor={executor!r} must be one of {', '.join(EXECUTORS)}")
@@ -102,12 +103,12 @@ def run_study(settings: StudySettings, out: str | Path, executor: str = "process
                       for answer in answers])
     errors = {task.name: message for task, (kind, message) in results.items() if kind == "error"}
     spread, savings = spread_table(rows), folding_savings(rows) if len(settings.folding_settings) == 2 else None
-    wall = time.perf_counter() - started
+    wall, stage_times = time.perf_counter() - started, _stage_times(results)
     paths = write_study(out, rows, spread, savings, {"settings": settings.as_dict(), "errors": errors,
                                                      "wall_time_s": wall, "executor": executor,
-                                                     "stage_wall_time_s": _stage_times(results)})
+                                                     "stage_wall_time_s": stage_times})
     return {"rows": rows, "spread": spread, "folding_savings": savings, "errors": errors, "paths": paths,
-            "wall_time_s": wall}
+            "wall_time_s": wall, "stage_wall_time_s": stage_times}
 
 
 def _stage_times(results: dict[StudyTask, tuple[str, Any]]) -> dict[str, float]:

@@ -64,6 +64,8 @@ class StudySettings:
     horizontality_tolerance_m: how far from level a GA member may be to count as the GA's answer.
     polish_members: GA members polished per run (K).  ocp_starts: polished sinusoids the OCP starts from.
     intervals: collocation intervals of the sinusoid and OCP stages; mechanism_intervals: of the mechanism.
+    free_morphology: the sinusoid and OCP stages optimise the wing area and aspect ratio too (within the
+        genome's bounds); False keeps the GA member's.
     config_path, overrides: the vehicle config and its ``section.key`` overrides.
     mechanism_check: the GA's linkage-reach constraint.  compile: the OCP's compile policy.
     """
@@ -80,6 +82,7 @@ class StudySettings:
     ocp_starts: int = 2
     intervals: int = 25
     mechanism_intervals: int = 12
+    free_morphology: bool = True
     config_path: str | None = None
     overrides: tuple[tuple[str, Any], ...] = field(default=())
     mechanism_check: bool = False
@@ -98,7 +101,7 @@ class StudySettings:
                                         "epsilon": list(self.epsilon), "mechanism_check": self.mechanism_check}}
         if stage in ("sinusoid", "ocp", "mechanism"):
             ident["sinusoid"] = {"tolerance_m": self.horizontality_tolerance_m, "members": self.polish_members,
-                                 "intervals": self.intervals}
+                                 "intervals": self.intervals, "free_morphology": self.free_morphology}
         if stage in ("ocp", "mechanism"):
             ident["ocp"] = {"starts": self.ocp_starts}
         if stage == "mechanism":

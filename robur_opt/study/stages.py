@@ -106,7 +106,8 @@ def _attempt(solution: OCPSolution, record: dict[str, Any], start: str) -> dict[
 def polish_stage(task: StudyTask, settings: StudySettings, model: FlightModel, ga: dict[str, Any],
                  ipopt: IpoptSettings) -> dict[str, Any]:
     """Each GA candidate polished by the best-sinusoid NLP; the best verified kept."""
-    problem = FlightOCPSettings(task.speed_m_s, folding=task.folding, sinusoidal_joints=True)
+    problem = FlightOCPSettings(task.speed_m_s, folding=task.folding, sinusoidal_joints=True,
+                                free_morphology=settings.free_morphology)
     transcription = Collocation(settings.intervals, 3, "radau")
     attempts, best = [], None
     lower, upper = gene_bounds(model.config)
@@ -150,7 +151,7 @@ def ocp_stage(task: StudyTask, settings: StudySettings, model: FlightModel, poli
               ipopt: IpoptSettings) -> tuple[dict[str, Any], tuple[OCPSolution, dict[str, Any]] | None]:
     """The free-joint OCP from the best distinct polished sinusoids; the best verified kept (with the
     solution, for the mechanism stage)."""
-    problem = FlightOCPSettings(task.speed_m_s, folding=task.folding)
+    problem = FlightOCPSettings(task.speed_m_s, folding=task.folding, free_morphology=settings.free_morphology)
     transcription = Collocation(settings.intervals, 3, "radau")
     attempts, best, kept = [], None, None
     for start in ocp_starts(polished, settings.ocp_starts):

@@ -85,6 +85,7 @@ def _resolve_ocp(task: StudyTask, settings: StudySettings, model: FlightModel, o
     mechanism stage's reference, identical to the one a run without interruption hands on."""
     seed = Seed(np.array(ocp["seed_genes"]), ocp["seed_pitch_rad"], ocp["source"], float("nan"),
                 task.speed_m_s, task.folding)
-    solution, record = solve_wingbeat(model, FlightOCPSettings(task.speed_m_s, folding=task.folding),
+    problem = FlightOCPSettings(task.speed_m_s, folding=task.folding, free_morphology=settings.free_morphology)
+    solution, record = solve_wingbeat(model, problem,
                                       Collocation(settings.intervals, 3, "radau"), seed, ipopt)
     return (solution, record) if solution.verified else None
