@@ -7,6 +7,7 @@ The chain as library calls (:mod:`robur_opt.pipeline`)::
     seed = run.seed("min-power")
     solution = ro.solve(seed, intervals=25)
     solution.sample(200)
+    study = ro.run_study(ro.StudySettings(speeds_m_s=(8, 12), runs=2), "out/study")   # GA -> sinusoid -> OCP
 
 The names are loaded on first use, so importing one submodule (a pool worker does) does not import them all.
 """
@@ -16,7 +17,8 @@ from __future__ import annotations
 from typing import Any
 
 _PUBLIC = {"evolve": "robur_opt.pipeline", "solve": "robur_opt.pipeline", "GARun": "robur_opt.pipeline",
-           "SolveFailed": "robur_opt.pipeline", "SetpointsRefused": "robur_opt.setpoints"}
+           "SolveFailed": "robur_opt.pipeline", "SetpointsRefused": "robur_opt.setpoints",
+           "run_study": "robur_opt.study.runner", "StudySettings": "robur_opt.study.settings"}
 __all__ = sorted(_PUBLIC)
 
 

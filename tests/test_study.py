@@ -10,10 +10,10 @@ import pytest
 
 from robur_opt.cli.main import main
 from robur_opt.ga.objectives import FlightProblemSpec, mechanism_violation
-from robur_opt.study.table import STUDY_COLUMNS
 from robur_opt.models.vehicle import load_vehicle_config
 from robur_opt.models.wing_drive import WingDrive
 from robur_opt.models.wingbeat import GENE_NAMES, default_genes
+from robur_opt.study.table import STUDY_COLUMNS
 
 
 def test_study_writes_its_table_and_the_folding_savings(tmp_path):

@@ -23,8 +23,15 @@ from robur_opt.ga.executor import _exit_with_parent
 from robur_opt.io import FileSet
 from robur_opt.study.figures import power_figure, wingbeat_figure
 from robur_opt.study.settings import StudySettings, StudyTask
-from robur_opt.study.table import (SAVINGS_COLUMNS, SPREAD_COLUMNS, STUDY_COLUMNS, folding_savings, sort_rows,
-                                   spread_table, study_row)
+from robur_opt.study.table import (
+    SAVINGS_COLUMNS,
+    SPREAD_COLUMNS,
+    STUDY_COLUMNS,
+    folding_savings,
+    sort_rows,
+    spread_table,
+    study_row,
+)
 from robur_opt.study.task import run_task
 
 EXECUTORS = ("process", "inprocess", "dask")

@@ -90,7 +90,8 @@ def spread_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def folding_savings(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per speed and stage: the best power over runs with and without folding, what folding saves, and the
-    run-to-run spread (max - min) of each setting; the saving is significant when it exceeds both spreads."""
+    run-to-run spread (max - min) of each setting; the saving is significant when it exceeds both spreads,
+    each over at least two answers (one answer has no spread to compare with)."""
     out = []
     for speed in sorted({r["speed_m_s"] for r in rows}):
         for stage in [s for s in STAGES if any(r["stage"] == s for r in rows)]:
@@ -105,5 +106,6 @@ def folding_savings(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                         "saved_fraction": saved / best_without if best_without and math.isfinite(best_without) else NAN,
                         "stage": stage, "spread_folding_W_per_kg": spread_with,
                         "spread_no_folding_W_per_kg": spread_without,
-                        "saving_exceeds_spread": bool(np.isfinite(saved) and abs(saved) > max(spread_with, spread_without))})
+                        "saving_exceeds_spread": bool(len(with_folding) >= 2 and len(without) >= 2 and np.isfinite(saved)
+                                                      and abs(saved) > max(spread_with, spread_without))})
     return out
