@@ -20,6 +20,7 @@ import numpy as np
 from robur_opt.errors import UserInputError
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.motor_drive import drive_wingbeat
+from robur_opt.models.wingbeat import gene_bounds
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.mechanism_flight import MechanismFlightOCP
 from robur_opt.ocp.mechanism_settings import CRANK_MODES, MechanismSettings
@@ -37,6 +38,8 @@ def seed_from_solution(solution: OCPSolution) -> Seed:
     genes = solution.ocp.seed.genes.copy()
     genes[:2] = solution.morphology
     genes[2] = solution.frequency_hz
+    # a free wing may end a hair outside the genome's bounds (IPOPT's bound relaxation)
+    genes = np.clip(genes, *gene_bounds(solution.ocp.config))
     return Seed(genes, float(np.mean(solution.dense["pitch"])), "free-joint optimum",
                 solution.specific_power_W_per_kg)
 
