@@ -87,11 +87,14 @@ def run_study(settings: StudySettings, out: str | Path, executor: str = "process
             finished(task, _guarded_task(task, settings, folder(task), cores))
     elif executor == "process":
         context = multiprocessing.get_context("spawn")   # CasADi and threads: never fork a live process
-        with concurrent.futures.ProcessPoolExecutor(workers or cores, mp_context=context, initializer=_exit_with_parent,
-                                                    initargs=(os.getpid(),)) as pool:
+        pool = concurrent.futures.ProcessPoolExecutor(workers or cores, mp_context=context, initializer=_exit_with_parent,
+                                                      initargs=(os.getpid(),))
+        try:
             futures = {pool.submit(_guarded_task, task, settings, folder(task), 1): task for task in tasks}
             for future in concurrent.futures.as_completed(futures):
                 finished(futures[future], future.result())
+        finally:   # on Ctrl-C no new run starts; the workers end with this process (their finished stages stay)
+            pool.shutdown(wait=False, cancel_futures=True)
     else:
         from dask.distributed import Client, LocalCluster, as_completed
 

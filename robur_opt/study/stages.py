@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from robur_opt.ga.checkpoint import load_checkpoint_meta
 from robur_opt.ga.executor import make_executor
 from robur_opt.ga.genome import flight_genome_bounds
 from robur_opt.ga.objectives import OBJECTIVE_NAMES, FlightProblemSpec
@@ -59,8 +60,6 @@ def ga_stage(task: StudyTask, settings: StudySettings, folder: Path, threads: in
     lower, upper = flight_genome_bounds(problem.config, task.folding)
     run_settings = RunSettings(settings.population, settings.generations, task.run, tuple(settings.epsilon))
     identity = {"speed_m_s": task.speed_m_s, "folding": task.folding, **settings.identity("ga")}
-    from robur_opt.ga.checkpoint import load_checkpoint_meta
-
     executor = make_executor("inprocess", spec)
     try:
         result = evolve(executor, lower, upper, run_settings, checkpoint_folder=folder,
