@@ -126,3 +126,37 @@ def test_aerodynamic_forces_never_do_positive_work():
         rates = np.concatenate([rng.uniform(-5, 15, 3), 30 * rng.normal(size=4)])
         worst = max(worst, float(power(state, rates, [rng.uniform(0.1, 0.4), rng.uniform(4.5, 10)])))
     assert worst <= 1e-9
+
+
+def test_harmonic_form_of_the_wingbeat_is_the_gene_form():
+    """The best-sinusoid NLP's coordinates (incidences as c sin + s cos) give the module docstring's motion,
+    its rates and accelerations are the time derivatives (CasADi's and a finite difference), and the genes
+    come back from them (amplitude = hypot, phase = atan2)."""
+    from robur_opt.models.wingbeat import genes_from_harmonic, harmonic_from_genes, harmonic_motion
+
+    rng = np.random.default_rng(3)
+    genes = default_genes(default_flight_model().config)
+    t = np.linspace(0.0, 0.7, 11)
+    for _ in range(5):
+        genes[3:7] = rng.uniform(0.05, 0.7, 4)
+        genes[7:9] = rng.uniform(-0.3, 0.3, 2)
+        genes[9:12] = rng.uniform(-3.1, 3.1, 3)
+        w = 2 * math.pi * genes[2]
+        expected = np.vstack([genes[3] * np.sin(w * t), genes[7] + genes[4] * np.sin(w * t + genes[9]),
+                              genes[5] * (1 - np.cos(w * t + genes[10])) / 2, genes[8] + genes[6] * np.sin(w * t + genes[11])])
+        q, qd, qdd = sample_joint_motion(t, genes)
+        assert np.max(np.abs(q - expected)) < 1e-14
+        harmonic = harmonic_from_genes(genes)
+        assert np.max(np.abs(genes_from_harmonic(genes[:2], genes[2], harmonic) - genes)) < 1e-14
+        time = ca.SX.sym("t")
+        angles, rates, accelerations = harmonic_motion(time, genes[2], harmonic)
+        derivative = ca.Function("d", [time], [angles, rates, accelerations, ca.jacobian(angles, time),
+                                               ca.jacobian(rates, time)])
+        for k, instant in enumerate(t):
+            a, r, acc, da, dr = (np.asarray(v).ravel() for v in derivative(instant))
+            assert np.allclose(a, expected[:, k], atol=1e-14)
+            assert np.allclose(r, da, atol=1e-12) and np.allclose(acc, dr, atol=1e-10)
+            h = 1e-6
+            finite = (np.asarray(derivative(instant + h)[0]).ravel() - np.asarray(derivative(instant - h)[0]).ravel()) / (2 * h)
+            assert np.allclose(r, finite, atol=1e-6)
+            assert np.allclose(qd[:, k], r, atol=1e-12) and np.allclose(qdd[:, k], acc, atol=1e-9)

@@ -104,20 +104,67 @@ def default_genes(config: Mapping[str, Any]) -> np.ndarray:
     return genes_from_mapping(values, config, check_bounds=False)
 
 
+HARMONIC_NAMES = ("dihedral_amplitude_rad", "shoulder_incidence_sin_rad", "shoulder_incidence_cos_rad",
+                  "wrist_sweep_amplitude_rad", "wrist_sweep_phase_rad", "wrist_incidence_sin_rad",
+                  "wrist_incidence_cos_rad", "shoulder_incidence_offset_rad", "wrist_incidence_offset_rad")
+"""The nine motion genes in harmonic form (what the best-sinusoid NLP varies): each incidence's
+``A sin(w t + P)`` as ``c sin(w t) + s cos(w t)`` with ``c = A cos P`` (``*_sin_rad``, the sine's coefficient)
+and ``s = A sin P`` (``*_cos_rad``).  Zero amplitude is then an ordinary point, not a corner where the phase
+has no gradient and an optimiser stays trapped."""
+SHOULDER_INCIDENCE_HARMONIC = slice(1, 3)   # (c, s) of the shoulder incidence in HARMONIC_NAMES
+WRIST_INCIDENCE_HARMONIC = slice(5, 7)      # (c, s) of the wrist incidence
+
+
+def harmonic_motion(t: Any, frequency_Hz: Any, harmonic: Any) -> tuple[Any, Any, Any]:
+    """Joint angles, rates and accelerations (each 4x1, CasADi) at time ``t`` [s] of the wingbeat given by its
+    frequency and its :data:`HARMONIC_NAMES` values."""
+    w = 2.0 * math.pi * frequency_Hz
+    a_d, c_s, s_s, a_w, p_w, c_i, s_i, o_s, o_i = (harmonic[k] for k in range(9))
+    sin_t, cos_t, phase_w = ca.sin(w * t), ca.cos(w * t), w * t + p_w
+    angles = ca.vertcat(a_d * sin_t, o_s + c_s * sin_t + s_s * cos_t, a_w * (1 - ca.cos(phase_w)) / 2,
+                        o_i + c_i * sin_t + s_i * cos_t)
+    rates = w * ca.vertcat(a_d * cos_t, c_s * cos_t - s_s * sin_t, a_w * ca.sin(phase_w) / 2, c_i * cos_t - s_i * sin_t)
+    accelerations = w**2 * ca.vertcat(-a_d * sin_t, -(c_s * sin_t + s_s * cos_t), a_w * ca.cos(phase_w) / 2,
+                                      -(c_i * sin_t + s_i * cos_t))
+    return angles, rates, accelerations
+
+
+def harmonic_from_genes(genes: Any) -> Any:
+    """The :data:`HARMONIC_NAMES` values of a gene vector (numpy or CasADi)."""
+    a_s, a_i, p_s, p_i = genes[4], genes[6], genes[9], genes[11]
+    symbolic = isinstance(genes, (ca.SX, ca.MX, ca.DM))
+    cos, sin = (ca.cos, ca.sin) if symbolic else (np.cos, np.sin)
+    values = [genes[3], a_s * cos(p_s), a_s * sin(p_s), genes[5], genes[10], a_i * cos(p_i), a_i * sin(p_i),
+              genes[7], genes[8]]
+    return ca.vertcat(*values) if symbolic else np.array(values, float)
+
+
+def genes_from_harmonic(morphology: np.ndarray, frequency_Hz: float, harmonic: np.ndarray) -> np.ndarray:
+    """The 12 genes of a wingbeat given in harmonic form (amplitude = hypot, phase = atan2 in [-pi, pi])."""
+    a_d, c_s, s_s, a_w, p_w, c_i, s_i, o_s, o_i = (float(v) for v in harmonic)
+    return np.array([*morphology, frequency_Hz, a_d, math.hypot(c_s, s_s), a_w, math.hypot(c_i, s_i), o_s, o_i,
+                     math.atan2(s_s, c_s), p_w, math.atan2(s_i, c_i)], float)
+
+
+def harmonic_bounds(gene_lower: np.ndarray, gene_upper: np.ndarray, folding: bool = True
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Box bounds of the :data:`HARMONIC_NAMES` values from the genes' bounds, and the largest amplitude of
+    each incidence (shoulder, wrist): ``hypot(c, s)`` must stay within it (a constraint beside the box, which
+    alone would allow sqrt(2) times the amplitude).  ``folding=False`` pins the wrist sweep at zero.  The
+    phase genes must span the whole circle (they do: [-pi, pi])."""
+    radius = np.array([gene_upper[4], gene_upper[6]], float)
+    lower = np.array([gene_lower[3], -radius[0], -radius[0], gene_lower[5], gene_lower[10], -radius[1], -radius[1],
+                      gene_lower[7], gene_lower[8]], float)
+    upper = np.array([gene_upper[3], radius[0], radius[0], gene_upper[5], gene_upper[10], radius[1], radius[1],
+                      gene_upper[7], gene_upper[8]], float)
+    if not folding:
+        lower[[3, 4]] = upper[[3, 4]] = 0.0
+    return lower, upper, radius
+
+
 def joint_motion(t: Any, genes: Any) -> tuple[Any, Any, Any]:
     """Joint angles, rates and accelerations (each 4x1, CasADi) at time ``t`` [s] for a gene vector."""
-    w = 2.0 * math.pi * genes[2]
-    a_d, a_s, a_w, a_i = genes[3], genes[4], genes[5], genes[6]
-    o_s, o_i = genes[7], genes[8]
-    p_s, p_w, p_i = genes[9], genes[10], genes[11]
-    phase_d, phase_s, phase_w, phase_i = w * t, w * t + p_s, w * t + p_w, w * t + p_i
-    angles = ca.vertcat(a_d * ca.sin(phase_d), o_s + a_s * ca.sin(phase_s),
-                        a_w * (1 - ca.cos(phase_w)) / 2, o_i + a_i * ca.sin(phase_i))
-    rates = w * ca.vertcat(a_d * ca.cos(phase_d), a_s * ca.cos(phase_s), a_w * ca.sin(phase_w) / 2,
-                           a_i * ca.cos(phase_i))
-    accelerations = w**2 * ca.vertcat(-a_d * ca.sin(phase_d), -a_s * ca.sin(phase_s), a_w * ca.cos(phase_w) / 2,
-                                      -a_i * ca.sin(phase_i))
-    return angles, rates, accelerations
+    return harmonic_motion(t, genes[2], harmonic_from_genes(genes))
 
 
 @functools.lru_cache(maxsize=1)

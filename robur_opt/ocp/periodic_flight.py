@@ -38,7 +38,15 @@ from robur_opt.errors import UserInputError
 from robur_opt.models.dynamics import N_BODY, N_COORDINATES, N_JOINTS, FlightModel
 from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
-from robur_opt.models.wingbeat import gene_bounds, joint_motion, sample_joint_motion
+from robur_opt.models.wingbeat import (
+    SHOULDER_INCIDENCE_HARMONIC,
+    WRIST_INCIDENCE_HARMONIC,
+    gene_bounds,
+    harmonic_bounds,
+    harmonic_from_genes,
+    harmonic_motion,
+    sample_joint_motion,
+)
 from robur_opt.ocp.collocation import Collocation, PointModel, transcribe
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
@@ -269,8 +277,8 @@ class PeriodicFlightOCP:
         morphology, pitch = P[1:3], P[3]
         speed = P[4] if not self.free_flight else None   # the wind tunnel's speed: a (fixed) parameter
         if self.sinusoidal:
-            genes = ca.vertcat(morphology, 1.0 / P[0], P[4:13])
-            q_j, qd_j, qdd_j = joint_motion(t + P[0] / 4.0, genes)
+            harmonic = P[4:13]
+            q_j, qd_j, qdd_j = harmonic_motion(t + P[0] / 4.0, 1.0 / P[0], harmonic)
             Q, Qd, Qdd = ca.vertcat(x[:N_BODY], q_j), ca.vertcat(x[N_BODY:], qd_j), ca.vertcat(u[:N_BODY], qdd_j)
         elif self.free_flight:
             Q, Qd, Qdd = x[:N_COORDINATES], x[N_COORDINATES:], u[:N_COORDINATES]
@@ -291,11 +299,21 @@ class PeriodicFlightOCP:
         integrands = [2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(Qdd[N_BODY:])]
         if not self.free_flight:
             integrands.append(reaction)
+        upper_bounds = [np.zeros(len(s)) for s in scale]
+        if self.sinusoidal:
+            # each incidence's amplitude hypot(c, s) within its gene bound (global constraints must be linear,
+            # so it is a path constraint: the same at every point); the box alone would allow sqrt(2) times it
+            radius = harmonic_bounds(self.gene_lower, self.gene_upper)[2]
+            path.append(ca.vertcat(ca.sumsqr(harmonic[SHOULDER_INCIDENCE_HARMONIC]),
+                                   ca.sumsqr(harmonic[WRIST_INCIDENCE_HARMONIC])) - radius**2)
+            scale.append(radius**2)
+            upper_bounds.append(np.zeros(2))
         path_expr = ca.vertcat(*path)
         function = ca.Function("flight_point", [x, u, t, P], [ca.vertcat(x[nx // 2:], u[:n_acc]), path_expr,
                                                               ca.vertcat(*integrands)])
-        zeros = np.zeros(path_expr.shape[0])
-        return PointModel(function, zeros, zeros, np.concatenate(scale))
+        lower_bounds = [np.full(2, -np.inf) if k == len(path) - 1 and self.sinusoidal else np.zeros(len(s))
+                        for k, s in enumerate(scale)]
+        return PointModel(function, np.concatenate(lower_bounds), np.concatenate(upper_bounds), np.concatenate(scale))
 
     def _held_controls(self) -> np.ndarray | None:
         """Point variables held constant over each interval: the joint accelerations (none for sinusoids)."""
@@ -334,11 +352,12 @@ class PeriodicFlightOCP:
                                  float(np.clip(seed.pitch_rad, pitch_lower, pitch_upper)), 0.1)
         params = ["T", "morphology", "pitch"]
         if self.sinusoidal:
-            lower, upper = self.gene_lower.copy(), self.gene_upper.copy()
+            genes = np.clip(seed.genes, self.gene_lower, self.gene_upper)
             if not settings.folding:
-                lower[[5, 10]] = upper[[5, 10]] = 0.0
-            problem.variable("sinusoid_genes", 9, lower[3:], upper[3:], np.clip(seed.genes[3:], lower[3:], upper[3:]),
-                             np.maximum(np.abs(seed.genes[3:]), 0.1))
+                genes[[5, 10]] = 0.0
+            lower, upper, _ = harmonic_bounds(self.gene_lower, self.gene_upper, settings.folding)
+            guess = harmonic_from_genes(genes)
+            problem.variable("sinusoid_genes", 9, lower, upper, guess, np.maximum(np.abs(guess), 0.1))
             params.append("sinusoid_genes")
         for name, (lower, upper, guess, scale) in self.design_parameters().items():
             problem.variable(name, len(guess), lower, upper, guess, scale)

@@ -24,6 +24,7 @@ import numpy as np
 from robur_opt.models.dynamics import N_BODY
 from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
+from robur_opt.models.wingbeat import genes_from_harmonic
 from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
 from robur_opt.ocp.solver import NlpResult
 
@@ -117,8 +118,8 @@ def decode(ocp: PeriodicFlightOCP, problem: Any, result: NlpResult, dense_per_in
     )
     solution.design = {name: problem.block_values(w, name) for name in ocp.design_parameters()}
     if ocp.sinusoidal:
-        solution.sinusoid_genes = np.concatenate([solution.morphology, [1.0 / solution.period_s],
-                                                  problem.block_values(w, "sinusoid_genes")])
+        solution.sinusoid_genes = genes_from_harmonic(solution.morphology, 1.0 / solution.period_s,
+                                                      problem.block_values(w, "sinusoid_genes"))
     s = np.linspace(0.0, 1.0, N * dense_per_interval + 1)
     Q, Qd, Qdd = solution.coordinates(s)
     reaction, tau, tau_aero, _ = (np.asarray(v) for v in ocp.model.inverse_dynamics.map(len(s))(

@@ -146,7 +146,7 @@ def write_study(folder: Path, rows: list[dict[str, Any]], spread: list[dict[str,
             paths.append(files.write_csv(folder / "folding_savings.csv", SAVINGS_COLUMNS, table(SAVINGS_COLUMNS, savings)))
         paths.append(files.write_json(folder / "study.json", {**metadata, "rows": rows, "spread": spread,
                                                               "folding_savings": savings}))
-        for name, make in (("study_power.png", power_figure), ("study_wingbeat.png", wingbeat_figure)):
+        for name, make in (("study_power.png", power_figure), ("study_wingbeat.png", wingbeat_figure)) if rows else ():
             figure = make(rows)
             try:
                 paths.append(files.save_figure(folder / name, figure, dpi=100, bbox_inches="tight"))
