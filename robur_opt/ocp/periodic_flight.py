@@ -22,7 +22,10 @@ must vanish: mean lift = weight, mean thrust = drag, mean pitching moment = 0.
 Options: morphology (S, AR) fixed from the seed or free within the genome bounds; folding off pins the
 sweep to zero; ``sinusoidal_joints`` (free flight) makes the joints the analytic sinusoids of
 :mod:`robur_opt.models.wingbeat` with free genes (frequency = 1/T), the states being the body's only: the
-best sinusoid under exactly the same constraints, against which the general optimum is compared.
+best sinusoid under exactly the same constraints, against which the general optimum is compared.  Its
+variables are the genes in harmonic form (:data:`robur_opt.models.wingbeat.HARMONIC_NAMES`: each incidence
+``c sin + s cos``, its amplitude bound ``hypot(c, s) <= A_max`` a path constraint), because at zero amplitude
+the phase of the amplitude-and-phase form has no gradient and IPOPT stays on that corner.
 """
 
 from __future__ import annotations
