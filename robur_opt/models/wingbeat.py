@@ -129,14 +129,11 @@ def harmonic_motion(t: Any, frequency_Hz: Any, harmonic: Any) -> tuple[Any, Any,
     return angles, rates, accelerations
 
 
-def harmonic_from_genes(genes: Any) -> Any:
-    """The :data:`HARMONIC_NAMES` values of a gene vector (numpy or CasADi)."""
+def harmonic_from_genes(genes: np.ndarray) -> np.ndarray:
+    """The :data:`HARMONIC_NAMES` values of a gene vector."""
     a_s, a_i, p_s, p_i = genes[4], genes[6], genes[9], genes[11]
-    symbolic = isinstance(genes, (ca.SX, ca.MX, ca.DM))
-    cos, sin = (ca.cos, ca.sin) if symbolic else (np.cos, np.sin)
-    values = [genes[3], a_s * cos(p_s), a_s * sin(p_s), genes[5], genes[10], a_i * cos(p_i), a_i * sin(p_i),
-              genes[7], genes[8]]
-    return ca.vertcat(*values) if symbolic else np.array(values, float)
+    return np.array([genes[3], a_s * np.cos(p_s), a_s * np.sin(p_s), genes[5], genes[10], a_i * np.cos(p_i),
+                     a_i * np.sin(p_i), genes[7], genes[8]], float)
 
 
 def genes_from_harmonic(morphology: np.ndarray, frequency_Hz: float, harmonic: np.ndarray) -> np.ndarray:
@@ -163,8 +160,22 @@ def harmonic_bounds(gene_lower: np.ndarray, gene_upper: np.ndarray, folding: boo
 
 
 def joint_motion(t: Any, genes: Any) -> tuple[Any, Any, Any]:
-    """Joint angles, rates and accelerations (each 4x1, CasADi) at time ``t`` [s] for a gene vector."""
-    return harmonic_motion(t, genes[2], harmonic_from_genes(genes))
+    """Joint angles, rates and accelerations (each 4x1, CasADi) at time ``t`` [s] for a gene vector: the
+    motion of the module docstring in amplitude-and-phase form, as the simulator and the GA have always
+    evaluated it (the harmonic form gives the same motion to rounding, tested, but a GA run is chaotic in
+    its rounding: this form keeps the GA's and the demo's answers as they were)."""
+    w = 2.0 * math.pi * genes[2]
+    a_d, a_s, a_w, a_i = genes[3], genes[4], genes[5], genes[6]
+    o_s, o_i = genes[7], genes[8]
+    p_s, p_w, p_i = genes[9], genes[10], genes[11]
+    phase_d, phase_s, phase_w, phase_i = w * t, w * t + p_s, w * t + p_w, w * t + p_i
+    angles = ca.vertcat(a_d * ca.sin(phase_d), o_s + a_s * ca.sin(phase_s),
+                        a_w * (1 - ca.cos(phase_w)) / 2, o_i + a_i * ca.sin(phase_i))
+    rates = w * ca.vertcat(a_d * ca.cos(phase_d), a_s * ca.cos(phase_s), a_w * ca.sin(phase_w) / 2,
+                           a_i * ca.cos(phase_i))
+    accelerations = w**2 * ca.vertcat(-a_d * ca.sin(phase_d), -a_s * ca.sin(phase_s), a_w * ca.cos(phase_w) / 2,
+                                      -a_i * ca.sin(phase_i))
+    return angles, rates, accelerations
 
 
 @functools.lru_cache(maxsize=1)

@@ -72,6 +72,7 @@ def wingbeat_figure(rows: list[dict[str, Any]]) -> Any:
             _draw(axis, _answered(rows, stage, folding), column, "folding" if folding else "no folding", colour, marker)
         axis.set_ylabel(label)
         axis.grid(True, alpha=0.3)
+        axis.ticklabel_format(axis="y", useOffset=False)   # a value pinned at its bound reads as itself
     for axis in axes[-1]:
         axis.set_xlabel("speed [m/s]")
     axes[0, 0].legend(fontsize=8)
