@@ -125,10 +125,16 @@ def test_tiny_study_equals_separate_solves_and_resumes_after_kill_9(tmp_path):
             assert attempt["verified"] and attempt["specific_power_W_per_kg"] <= attempt["ga_specific_power_W_per_kg"]
         assert float(stage["ocp"]["specific_power_W_per_kg"]) <= float(stage["sinusoid"]["specific_power_W_per_kg"]) * (1 + 1e-6)
 
+    # the kill and the resume, like a user's, are separate processes; so is their reference (this process's
+    # earlier tests leave state that can move a sinusoid solve into another local optimum at N = 8)
+    def command(folder):
+        return [sys.executable, "-c", "import sys; from robur_opt.cli.main import main; sys.exit(main(sys.argv[1:]))",
+                "study", "--speeds", "10", "12", *TINY, "--out", str(folder)]
+
+    fresh = tmp_path / "fresh"
+    assert subprocess.run(command(fresh), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode == 0
     killed = tmp_path / "killed"
-    command = [sys.executable, "-c", "import sys; from robur_opt.cli.main import main; sys.exit(main(sys.argv[1:]))",
-               "study", "--speeds", "10", "12", *TINY, "--out", str(killed)]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(command(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     between = killed / "runs" / "v10_run0_folding" / "sinusoid.json"
     deadline = time.monotonic() + 300
     while not between.exists() and process.poll() is None and time.monotonic() < deadline:
@@ -137,5 +143,5 @@ def test_tiny_study_equals_separate_solves_and_resumes_after_kill_9(tmp_path):
     process.wait()
     assert between.exists() and not (killed / "runs" / "v10_run0_folding" / "ocp.json").exists()
     assert not (killed / "study.csv").exists()
-    assert main(["study", "--speeds", "10", "12", *TINY, "--out", str(killed)]) == 0
-    assert (killed / "study.csv").read_text() == (reference / "study.csv").read_text()
+    assert subprocess.run(command(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode == 0
+    assert (killed / "study.csv").read_text() == (fresh / "study.csv").read_text()
