@@ -302,6 +302,7 @@ class PeriodicFlightOCP:
         integrands = [2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(Qdd[N_BODY:])]
         if not self.free_flight:
             integrands.append(reaction)
+        lower_bounds = [np.zeros(len(s)) for s in scale]
         upper_bounds = [np.zeros(len(s)) for s in scale]
         if self.sinusoidal:
             # each incidence's amplitude hypot(c, s) within its gene bound (global constraints must be linear,
@@ -310,12 +311,11 @@ class PeriodicFlightOCP:
             path.append(ca.vertcat(ca.sumsqr(harmonic[SHOULDER_INCIDENCE_HARMONIC]),
                                    ca.sumsqr(harmonic[WRIST_INCIDENCE_HARMONIC])) - radius**2)
             scale.append(radius**2)
+            lower_bounds.append(np.full(2, -np.inf))
             upper_bounds.append(np.zeros(2))
         path_expr = ca.vertcat(*path)
         function = ca.Function("flight_point", [x, u, t, P], [ca.vertcat(x[nx // 2:], u[:n_acc]), path_expr,
                                                               ca.vertcat(*integrands)])
-        lower_bounds = [np.full(2, -np.inf) if k == len(path) - 1 and self.sinusoidal else np.zeros(len(s))
-                        for k, s in enumerate(scale)]
         return PointModel(function, np.concatenate(lower_bounds), np.concatenate(upper_bounds), np.concatenate(scale))
 
     def _held_controls(self) -> np.ndarray | None:

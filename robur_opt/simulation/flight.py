@@ -86,8 +86,8 @@ class PopulationResult:
     divergence_time_s: np.ndarray
     divergence_reason: list[str]
     final_state: np.ndarray = field(repr=False)
-    energy_change_J: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
-    energy_corrected_specific_power_W_per_kg: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    energy_change_J: np.ndarray = field(repr=False)
+    energy_corrected_specific_power_W_per_kg: np.ndarray = field(repr=False)
 
 
 class FlightSimulator:
