@@ -41,6 +41,16 @@ def test_study_writes_its_table_and_the_folding_savings(tmp_path):
     assert list(csv.DictReader((tmp_path / "study.csv").open())) == rows
 
 
+def test_study_on_a_process_pool_and_on_dask_writes_the_in_process_table(tmp_path):
+    common = ["study", "--speeds", "8", "12", "--runs", "2", "--population", "8", "--generations", "1", "--stages", "ga",
+              "--set", "flight.duration_s=0.5", "--workers", "2"]
+    tables = {}
+    for executor in ("inprocess", "process", "dask"):
+        assert main([*common, "--executor", executor, "--out", str(tmp_path / executor)]) == 0
+        tables[executor] = (tmp_path / executor / "study.csv").read_text()
+    assert tables["process"] == tables["inprocess"] and tables["dask"] == tables["inprocess"]
+
+
 def test_study_refuses_a_folder_made_with_other_settings_and_bad_stages(tmp_path, capsys):
     arguments = ["study", "--speeds", "8", "--runs", "1", "--population", "8", "--generations", "1",
                  "--executor", "inprocess", "--stages", "ga", "--set", "flight.duration_s=0.5", "--out", str(tmp_path)]

@@ -70,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
     settings = settings_from(args)
     output_folder(args.out)
     with RunFolderLock(args.out):
-        study = run_study(settings, args.out, args.executor, args.workers, args.dask_address)
+        executor = "dask" if args.dask_address else args.executor   # a cluster's address means: run there
+        study = run_study(settings, args.out, executor, args.workers, args.dask_address)
     rows = study["rows"]
     final = settings.stages[-1]
     answered = sum(1 for r in rows if r["stage"] == final and r["found"] and (r["verified"] or final == "ga"))
