@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import hashlib
 import platform
 from pathlib import Path
 from typing import Any
@@ -17,7 +16,7 @@ from robur_opt.ga.objectives import OBJECTIVE_NAMES, FlightProblemSpec
 from robur_opt.ga.outputs import run_files, write_run_outputs
 from robur_opt.ga.run import RunResult, RunSettings, evolve
 from robur_opt.io import RunFolderLock, output_folder
-from robur_opt.models.vehicle import load_vehicle_config
+from robur_opt.models.vehicle import config_fingerprint, load_vehicle_config
 from robur_opt.models.wingbeat import GENE_NAMES
 
 
@@ -42,17 +41,6 @@ def problem_spec(args: argparse.Namespace, speed: float, folding: bool) -> Fligh
     overrides = tuple(sorted(parse_assignments(args.overrides, "--set").items()))
     return FlightProblemSpec(speed_m_s=float(speed), folding=folding, mechanism_check=args.mechanism_check,
                              config_path=str(args.config) if args.config else None, overrides=overrides)
-
-
-def config_fingerprint(path: str | None) -> str:
-    """SHA-256 of the vehicle config's contents ("embedded" for the default): a resumed run must use the
-    same contents, wherever the file lies; an edited file is a different run."""
-    if path is None:
-        return "embedded"
-    try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except OSError as error:
-        raise UserInputError(f"--config {path}: cannot be read ({error.strerror})") from None
 
 
 def check_budget(args: argparse.Namespace) -> None:

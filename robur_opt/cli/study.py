@@ -14,6 +14,7 @@ from robur_opt.errors import UserInputError
 from robur_opt.io import RunFolderLock, output_folder
 from robur_opt.study.runner import run_study
 from robur_opt.study.settings import StudySettings, parse_stages
+from robur_opt.study.table import is_answer
 
 
 def register(subcommands: argparse._SubParsersAction) -> None:
@@ -74,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
         study = run_study(settings, args.out, executor, args.workers, args.dask_address)
     rows = study["rows"]
     final = settings.stages[-1]
-    answered = sum(1 for r in rows if r["stage"] == final and r["found"] and (r["verified"] or final == "ga"))
+    answered = sum(1 for r in rows if r["stage"] == final and is_answer(r))
     print(f"study: {answered} of {len(settings.tasks())} runs have a {final} answer; "
           f"{study['wall_time_s'] / 60:.1f} min; wrote " + ", ".join(p.name for p in study["paths"]))
     for item in study["spread"]:

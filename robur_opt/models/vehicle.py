@@ -8,6 +8,7 @@ naming the file and the key on failure.
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
 from dataclasses import dataclass
 from importlib import resources
@@ -15,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from robur_opt.config_schema import VEHICLE_SCHEMA, check, parse_toml, read_text
-from robur_opt.errors import ConfigError
+from robur_opt.errors import ConfigError, UserInputError
 
 DEFAULT_VEHICLE_CONFIG = "vehicle.toml"
 
@@ -102,3 +103,14 @@ def tail_mass(config: dict[str, Any], wing_area: Any) -> Any:
 def total_mass(config: dict[str, Any], wing_area: Any) -> Any:
     """Body + tail + both wings [kg]."""
     return config["body"]["mass_kg"] + tail_mass(config, wing_area) + 2.0 * wing_mass(config, wing_area)
+
+
+def config_fingerprint(path: str | None) -> str:
+    """SHA-256 of the vehicle config's contents ("embedded" for the default): a resumed run must use the
+    same contents, wherever the file lies; an edited file is a different run."""
+    if path is None:
+        return "embedded"
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as error:
+        raise UserInputError(f"--config {path}: cannot be read ({error.strerror})") from None

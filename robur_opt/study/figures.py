@@ -10,6 +10,7 @@ import numpy as np
 
 from robur_opt.study.settings import STAGES
 from robur_opt.study.stages import AMPLITUDE_COLUMNS
+from robur_opt.study.table import is_answer
 
 STAGE_LABELS = {"ga": "GA (ten-second flight, energy-corrected)", "sinusoid": "polished sinusoid (periodic)",
                 "ocp": "free-joint OCP", "mechanism": "mechanism in the loop (electrical)"}
@@ -20,8 +21,7 @@ WINGBEAT_PANELS = [("frequency_Hz", "frequency [Hz]"), ("wing_area_m2", "wing ar
 
 
 def _answered(rows: list[dict[str, Any]], stage: str, folding: bool) -> list[dict[str, Any]]:
-    return [r for r in rows if r["stage"] == stage and r["folding"] is folding and r["found"]
-            and (r["verified"] or stage == "ga")]
+    return [r for r in rows if r["stage"] == stage and r["folding"] is folding and is_answer(r)]
 
 
 def _draw(axis: Any, rows: list[dict[str, Any]], column: str, label: str, colour: str, marker: str) -> None:

@@ -16,12 +16,11 @@ Stages, in order (each starts from the one before):
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
 from robur_opt.errors import UserInputError
+from robur_opt.models.vehicle import config_fingerprint
 
 STAGES = ("ga", "sinusoid", "ocp", "mechanism")
 STAGE_ALIASES = {"ga": "ga", "polish": "sinusoid", "sinusoid": "sinusoid", "ocp": "ocp", "mechanism": "mechanism"}
@@ -95,8 +94,7 @@ class StudySettings:
     def identity(self, stage: str) -> dict[str, Any]:
         """What a finished stage's file must share with this study to be reused on resume: the settings
         of that stage and of every stage before it."""
-        config = "embedded" if self.config_path is None else _sha256(self.config_path)
-        ident: dict[str, Any] = {"config_sha256": config, "overrides": [list(o) for o in self.overrides],
+        ident: dict[str, Any] = {"config_sha256": config_fingerprint(self.config_path), "overrides": [list(o) for o in self.overrides],
                                  "ga": {"population": self.population, "generations": self.generations,
                                         "epsilon": list(self.epsilon), "mechanism_check": self.mechanism_check}}
         if stage in ("sinusoid", "ocp", "mechanism"):
@@ -111,9 +109,3 @@ class StudySettings:
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
 
-
-def _sha256(path: str) -> str:
-    try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except OSError as error:
-        raise UserInputError(f"--config {path}: cannot be read ({error.strerror})") from None

@@ -6,7 +6,6 @@ attempt.  A failed attempt is recorded as failed and never becomes the answer.""
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 from typing import Any
 
@@ -150,13 +149,11 @@ def ocp_stage(task: StudyTask, settings: StudySettings, model: FlightModel, poli
               ipopt: IpoptSettings) -> tuple[dict[str, Any], tuple[OCPSolution, dict[str, Any]] | None]:
     """The free-joint OCP from the best distinct polished sinusoids; the best verified kept (with the
     solution, for the mechanism stage)."""
-    problem = FlightOCPSettings(task.speed_m_s, folding=task.folding, free_morphology=settings.free_morphology)
-    transcription = Collocation(settings.intervals, 3, "radau")
     attempts, best, kept = [], None, None
     for start in ocp_starts(polished, settings.ocp_starts):
         seed = Seed(np.array(start["genes"]), start["pitch_rad"], f"polished sinusoid from {start['start']}",
                     start["specific_power_W_per_kg"], task.speed_m_s, task.folding)
-        solution, record = solve_wingbeat(model, problem, transcription, seed, ipopt)
+        solution, record = _free_joints(task, settings, model, seed, ipopt)
         attempt = {**_attempt(solution, record, seed.source), "seed_genes": start["genes"],
                    "seed_pitch_rad": start["pitch_rad"]}
         attempts.append(attempt)
@@ -171,15 +168,28 @@ def ocp_stage(task: StudyTask, settings: StudySettings, model: FlightModel, poli
                    attempts=attempts, seed_genes=best["seed_genes"], seed_pitch_rad=best["seed_pitch_rad"]), kept
 
 
+def _free_joints(task: StudyTask, settings: StudySettings, model: FlightModel, seed: Seed,
+                 ipopt: IpoptSettings) -> tuple[OCPSolution, dict[str, Any]]:
+    """The OCP stage's solve: the free-joint periodic OCP from ``seed``."""
+    problem = FlightOCPSettings(task.speed_m_s, folding=task.folding, free_morphology=settings.free_morphology)
+    return solve_wingbeat(model, problem, Collocation(settings.intervals, 3, "radau"), seed, ipopt)
+
+
 def mechanism_stage(task: StudyTask, settings: StudySettings, model: FlightModel, ocp: dict[str, Any],
                     free_joint: tuple[OCPSolution, dict[str, Any]] | None, ipopt: IpoptSettings) -> dict[str, Any]:
-    """The mechanism in the loop (every crank-mode combination) from the OCP answer's start; power electrical."""
+    """The mechanism in the loop (every crank-mode combination) from the OCP answer's start; power electrical.
+
+    ``free_joint``: the OCP stage's answer when this process solved it; a resumed run has only its record, so
+    it is solved again from the recorded start, the same solve, so the same reference either way."""
     if not ocp["verified"]:
         return _failed("mechanism", "the OCP stage found no verified answer to start from")
-    seed = Seed(np.array(ocp["seed_genes"]), ocp["seed_pitch_rad"], "the OCP stage's start", float("nan"),
+    seed = Seed(np.array(ocp["seed_genes"]), ocp["seed_pitch_rad"], ocp["source"], float("nan"),
                 task.speed_m_s, task.folding)
+    if free_joint is None:
+        free_joint = _free_joints(task, settings, model, seed, ipopt)
+        if not free_joint[0].verified:
+            return _failed("mechanism", "the OCP stage's answer, solved again, did not verify")
     problem = FlightOCPSettings(task.speed_m_s, folding=task.folding)
-    started = time.perf_counter()
     solution, record = solve_mechanism_wingbeat(model, problem, Collocation(settings.mechanism_intervals, 3, "radau"),
                                                 seed, MechanismSettings(), ipopt, None, CRANK_MODES, CRANK_MODES,
                                                 free_joint)
@@ -190,4 +200,4 @@ def mechanism_stage(task: StudyTask, settings: StudySettings, model: FlightModel
     return _answer("mechanism", True, True, float(record["specific_power_W_per_kg"]), None, solution.morphology,
                    solution.frequency_hz, _trajectory_amplitudes(solution),
                    f"crank modes front {modes['front']}, rear {modes['rear']} (electrical power)",
-                   combinations=combinations, drive=record["drive"], wall_time_s=time.perf_counter() - started)
+                   combinations=combinations, drive=record["drive"])

@@ -68,9 +68,15 @@ def sort_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return sorted(rows, key=lambda r: (not r["folding"], r["speed_m_s"], r["run"], STAGES.index(r["stage"])))
 
 
+def is_answer(row: dict[str, Any]) -> bool:
+    """The row holds its stage's answer: found and, past the GA (whose flights are not periodic answers),
+    verified."""
+    return bool(row["found"] and (row["verified"] or row["stage"] == "ga"))
+
+
 def _answers(rows: list[dict[str, Any]], speed: float, folding: bool, stage: str) -> list[float]:
     return [r["specific_power_W_per_kg"] for r in rows if r["speed_m_s"] == speed and r["folding"] is folding
-            and r["stage"] == stage and r["found"] and (r["verified"] or stage == "ga")]
+            and r["stage"] == stage and is_answer(r)]
 
 
 def spread_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -9,15 +9,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from robur_opt.errors import UserInputError
 from robur_opt.io import first_difference, read_json, to_jsonable, write_json
 from robur_opt.models.dynamics import FlightModel, default_flight_model
 from robur_opt.models.vehicle import load_vehicle_config
-from robur_opt.ocp.collocation import Collocation
-from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
-from robur_opt.ocp.run import solve_wingbeat
 from robur_opt.ocp.solver import IpoptSettings
 from robur_opt.study.settings import StudySettings, StudyTask
 from robur_opt.study.stages import ga_stage, mechanism_stage, ocp_stage, polish_stage
@@ -69,8 +64,6 @@ def run_task(task: StudyTask, settings: StudySettings, folder: str | Path, threa
             elif stage == "ocp":
                 answer, free_joint = ocp_stage(task, settings, model, answers[-1], ipopt)
             else:
-                if free_joint is None and answers[-1]["verified"]:
-                    free_joint = _resolve_ocp(task, settings, model, answers[-1], ipopt)
                 answer = mechanism_stage(task, settings, model, answers[-1], free_joint, ipopt)
             answer["wall_time_s"] = time.perf_counter() - started
             write_json(path, {"identity": identity, "answer": to_jsonable(answer)})
@@ -78,14 +71,3 @@ def run_task(task: StudyTask, settings: StudySettings, folder: str | Path, threa
         answers.append(answer)
     return answers
 
-
-def _resolve_ocp(task: StudyTask, settings: StudySettings, model: FlightModel, ocp: dict[str, Any],
-                 ipopt: IpoptSettings) -> Any:
-    """The OCP stage's answer solved again from its recorded start (a resumed run has only its record): the
-    mechanism stage's reference, identical to the one a run without interruption hands on."""
-    seed = Seed(np.array(ocp["seed_genes"]), ocp["seed_pitch_rad"], ocp["source"], float("nan"),
-                task.speed_m_s, task.folding)
-    problem = FlightOCPSettings(task.speed_m_s, folding=task.folding, free_morphology=settings.free_morphology)
-    solution, record = solve_wingbeat(model, problem,
-                                      Collocation(settings.intervals, 3, "radau"), seed, ipopt)
-    return (solution, record) if solution.verified else None
