@@ -227,28 +227,43 @@ def group_library(name: str, key: str, flags: Sequence[str]) -> Path:
     return cache_folder() / f"{name}_{digest}.so"
 
 
-def compiled_group(name: str, functions: Sequence[ca.Function], key: str, policy: str,
-                   flags: Sequence[str] = COMPILE_FLAGS) -> list[ca.Function]:
+def compiled_group(name: str, functions: Sequence[ca.Function] | Callable[[], Sequence[ca.Function]], key: str,
+                   policy: str, flags: Sequence[str] = COMPILE_FLAGS,
+                   names: Sequence[str] | None = None) -> list[ca.Function]:
     """``functions`` compiled into one library named ``name`` (cached under the hash of ``key``, which must
     determine the functions, e.g. the serialisation of the Function they derive from), by ``policy`` (see
     :data:`COMPILE_POLICIES`).  Returns the compiled Functions, or the inputs themselves when the policy,
-    the environment or the compiler says no."""
+    the environment or the compiler says no.
+
+    ``functions`` may be a callable that derives them, with their ``names``: it is called only when they are
+    needed (to generate the library, or to run in the virtual machine), so a cached library costs no
+    derivation."""
     if policy not in COMPILE_POLICIES:
         raise UserInputError(f"compile={policy!r} must be one of {', '.join(COMPILE_POLICIES)}")
+    if callable(functions):
+        if names is None:
+            raise ValueError("compiled_group: derived functions need their names")
+        derive = functions
+    else:
+        names = names or [function.name() for function in functions]
+        derive = lambda: list(functions)  # noqa: E731
     if policy == "never" or not compilation_enabled():
-        return list(functions)
+        return list(derive())
     library = group_library(name, key, flags)
     if not _usable(library):
         if policy == "cached":
             LOG.info("no compiled %s in the cache: running CasADi's virtual machine (compile='always' builds it)",
                      name)
-            return list(functions)
+            return list(derive())
+        derived = list(derive())
+        if [function.name() for function in derived] != list(names):
+            raise ValueError(f"compiled_group: derived {[f.name() for f in derived]}, named {list(names)}")
         library.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory() as scratch:
             generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-            for function in functions:
+            for function in derived:
                 generator.add(function)
             if not _build(Path(generator.generate(scratch + os.sep)), library, flags, name):
-                return list(functions)
-    loaded = _load([function.name() for function in functions], library)
-    return list(functions) if loaded is None else loaded
+                return derived
+    loaded = _load(list(names), library)
+    return list(derive()) if loaded is None else loaded

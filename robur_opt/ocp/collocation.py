@@ -25,6 +25,7 @@ import numpy as np
 
 from robur_opt.errors import UserInputError
 from robur_opt.ocp.interval_derivatives import (
+    IntervalFunctions,
     ScaleLayout,
     interval_constraint_jacobian,
     interval_functions,
@@ -260,17 +261,21 @@ def transcribe(
                               if with_model else ca.SX.zeros(model.n_check))
         return ca.vertcat(*residuals, *paths, (sI * S["integrals"] - integral) / S["integrals"], *holds, *checks)
 
-    def derive() -> tuple[ca.Function, ca.Function, ca.Function]:
-        local = equations(with_model=True)
-        z = ca.vertcat(sx0, ca.vec(sxc), ca.vec(suc), sI)
-        function = ca.Function("collocation_interval", [z, timing, sp, sc], [ca.cse(local)])
-        linear_jacobian = ca.Function("collocation_linear_jac", [timing, sc],
-                                      [ca.jacobian(equations(False), ca.vertcat(z, sp))])
-        jacobian = interval_constraint_jacobian(model, collocation, layout, z.shape[0], linear_jacobian)
-        hessian = interval_lagrangian_hessian(model, collocation, layout, z.shape[0], local.shape[0])
-        return function, jacobian, hessian
+    z = ca.vertcat(sx0, ca.vec(sxc), ca.vec(suc), sI)
 
-    function, jacobian, hessian = interval_functions(derive, model, collocation, (held,))
+    def derive() -> IntervalFunctions:
+        local = equations(with_model=True)
+        function = ca.Function("collocation_interval", [z, timing, sp, sc], [ca.cse(local)])
+
+        def derivatives() -> tuple[ca.Function, ca.Function]:
+            linear_jacobian = ca.Function("collocation_linear_jac", [timing, sc],
+                                          [ca.jacobian(equations(False), ca.vertcat(z, sp))])
+            return (interval_constraint_jacobian(model, collocation, layout, z.shape[0], linear_jacobian),
+                    interval_lagrangian_hessian(model, collocation, layout, z.shape[0], local.shape[0]))
+        return IntervalFunctions(function, derivatives)
+
+    functions = interval_functions(derive, model, collocation, (held,))
+    function = functions.function
     p_indices = np.concatenate([problem.indices(name) for name in params])
     x0_idx, xc_idx, uc_idx, i_idx = (problem.indices(n) for n in ("X0", "Xc", "Uc", "I"))
     n_res, n_path = d * nx, d * model.n_path
@@ -289,8 +294,8 @@ def transcribe(
                                 np.ones(n_hold), check_bounds[2]])
         groups = [("collocation", n_res), ("path", n_path), ("interval integrals", n_int),
                   ("piecewise-constant controls", n_hold), ("path between collocation points", n_check)]
-        problem.add_local(LocalBlock(function, z_indices, p_indices, (float(starts[k]), 1.0 / N), scales, hessian,
-                                     jacobian),
+        problem.add_local(LocalBlock(function, z_indices, p_indices, (float(starts[k]), 1.0 / N), scales,
+                                     functions),
                           lower, upper, scale,
                           [g for g in groups if g[1]])
     x_end = []

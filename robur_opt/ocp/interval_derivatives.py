@@ -36,9 +36,9 @@ built from the interval Function changes."""
 
 
 
-_DERIVED: OrderedDict[str, tuple[ca.Function, ca.Function, ca.Function]] = OrderedDict()
+_DERIVED: OrderedDict[str, "IntervalFunctions"] = OrderedDict()
 DERIVED_KEPT = 4
-"""How many derived interval-function triples stay in memory (least recently used dropped)."""
+"""How many derived interval functions stay in memory (least recently used dropped)."""
 
 
 @dataclass(frozen=True)
@@ -76,9 +76,43 @@ class ScaleLayout:
         return np.concatenate([np.broadcast_to(np.asarray(groups[name], float), (n,)) for name, n in self.sizes])
 
 
-def interval_functions(derive: Callable[[], tuple[ca.Function, ca.Function, ca.Function]], model: "PointModel",
-                       collocation: "Collocation", arrays: tuple[np.ndarray, ...]) -> tuple[ca.Function, ...]:
-    """``derive()`` (the interval Function, its Jacobian and its Lagrangian Hessian), or what it gave before
+class IntervalFunctions:
+    """An interval Function with its Jacobian and Lagrangian Hessian, derived on first use.
+
+    Their derivation (mostly the point Hessians' ``ca.cse``) takes about 2 s for free flight and 10-15 s
+    for the mechanism in the loop; a compiled library in the cache is keyed by the interval Function alone
+    and needs neither, so a solve with the library cached does not derive them."""
+
+    def __init__(self, function: ca.Function,
+                 derive_derivatives: Callable[[], tuple[ca.Function, ca.Function]]) -> None:
+        self.function = function
+        self._derive = derive_derivatives
+        self._derivatives: tuple[ca.Function, ca.Function] | None = None
+
+    @property
+    def derived(self) -> bool:
+        """Whether the Jacobian and Hessian have been derived."""
+        return self._derivatives is not None
+
+    def _pair(self) -> tuple[ca.Function, ca.Function]:
+        if self._derivatives is None:
+            self._derivatives = self._derive()
+        return self._derivatives
+
+    @property
+    def jacobian(self) -> ca.Function:
+        """``(z, timing, p, scales) -> `` the interval's constraint Jacobian in ``(z, p)``."""
+        return self._pair()[0]
+
+    @property
+    def hessian(self) -> ca.Function:
+        """``(z, timing, p, lam, scales) ->`` the upper triangle of the interval Lagrangian's Hessian."""
+        return self._pair()[1]
+
+
+def interval_functions(derive: Callable[[], IntervalFunctions], model: "PointModel", collocation: "Collocation",
+                       arrays: tuple[np.ndarray, ...]) -> IntervalFunctions:
+    """``derive()`` (the interval Function, its derivatives derived on first use), or what it gave before
     for the same point model (its serialised functions), the same held controls (``arrays``) and the same
     scheme and degree.  The functions take the interval's timing and the scales as inputs, so neither N nor
     the scales are part of the key."""
@@ -97,13 +131,16 @@ def interval_functions(derive: Callable[[], tuple[ca.Function, ca.Function, ca.F
     return derived
 
 
-def compiled_interval_functions(interval: ca.Function, jacobian: ca.Function, hessian: ca.Function,
+def compiled_interval_functions(interval: ca.Function, derive: Callable[[], list[ca.Function]],
                                 policy: str) -> list[ca.Function]:
-    """The interval Function, its Jacobian and its Lagrangian Hessian as one compiled library, cached under
-    the interval Function's serialisation (which determines the other two), by ``policy`` (``never`` |
-    ``cached`` | ``always``, see :data:`robur_opt.codegen.COMPILE_POLICIES`)."""
+    """The interval Function, its Jacobian and its Lagrangian Hessian (``derive()``, named
+    ``<interval>_jac`` and ``<interval>_hess``, called only when the library must be generated or the
+    policy runs the virtual machine) as one compiled library, cached under the interval Function's
+    serialisation (which determines the other two), by ``policy`` (``never`` | ``cached`` | ``always``, see
+    :data:`robur_opt.codegen.COMPILE_POLICIES`)."""
     key = f"{INTERVAL_DERIVATIVES_VERSION}:{interval.serialize()}"
-    return compiled_group(interval.name(), [interval, jacobian, hessian], key, policy, INTERVAL_COMPILE_FLAGS)
+    names = [interval.name(), f"{interval.name()}_jac", f"{interval.name()}_hess"]
+    return compiled_group(interval.name(), derive, key, policy, INTERVAL_COMPILE_FLAGS, names)
 
 
 def _point_terms(model: PointModel, layout: ScaleLayout) -> tuple[tuple[ca.SX, ...], ca.SX]:

@@ -14,7 +14,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from robur_opt.ocp.interval_derivatives import compiled_interval_functions
+from robur_opt.ocp.interval_derivatives import IntervalFunctions, compiled_interval_functions
 
 
 @dataclass
@@ -27,9 +27,28 @@ class LocalBlock:
     timing: tuple[float, float]  # (start, width) of the interval in normalised time: inputs, so that one
                                  # Function (and its compiled library) serves every N
     scales: np.ndarray           # the variables' and constraints' scales, an input for the same reason
-    hessian: ca.Function | None = None  # (z, timing, p, lam, scales) -> upper triangle of the Lagrangian's
-                                        # Hessian in (z, p); derived from ``function`` when None
-    jacobian: ca.Function | None = None  # (z, timing, p, scales) -> Jacobian in (z, p); derived when None
+    derivatives: IntervalFunctions | None = None  # its Jacobian and Lagrangian Hessian, assembled from the
+                                                  # points; CasADi's of ``function`` when None
+
+    @property
+    def jacobian(self) -> ca.Function:
+        """``(z, timing, p, scales) ->`` the constraint Jacobian in ``(z, p)``."""
+        return self.derivatives.jacobian if self.derivatives is not None else _direct_derivatives(self.function)[0]
+
+    @property
+    def hessian(self) -> ca.Function:
+        """``(z, timing, p, lam, scales) ->`` the upper triangle of the Lagrangian's Hessian in ``(z, p)``."""
+        return self.derivatives.hessian if self.derivatives is not None else _direct_derivatives(self.function)[1]
+
+
+def _direct_derivatives(f: ca.Function) -> tuple[ca.Function, ca.Function]:
+    """CasADi's Jacobian and Lagrangian Hessian of a whole interval Function ``f``."""
+    z, timing, p, sc = f.sx_in(0), f.sx_in(1), f.sx_in(2), f.sx_in(3)
+    c = f(z, timing, p, sc)
+    zp = ca.vertcat(z, p)
+    lam = ca.SX.sym("lam", c.shape[0])
+    return (ca.Function(f"{f.name()}_jac", [z, timing, p, sc], [ca.jacobian(c, zp)]),
+            ca.Function(f"{f.name()}_hess", [z, timing, p, lam, sc], [ca.triu(ca.hessian(ca.dot(lam, c), zp)[0])]))
 
 
 @dataclass
@@ -135,16 +154,10 @@ class TranscribedProblem:
         n_blocks = len(blocks)
         w_sx = ca.vertcat(*self.symbols)
         n = w_sx.shape[0]
-        z, timing, p, sc = f.sx_in(0), f.sx_in(1), f.sx_in(2), f.sx_in(3)
-        c = f(z, timing, p, sc)
-        zp = ca.vertcat(z, p)
-        lam = ca.SX.sym("lam", c.shape[0])
-        interval_jac = blocks[0].jacobian or ca.Function(f"{f.name()}_jac", [z, timing, p, sc], [ca.jacobian(c, zp)])
-        interval_hess = blocks[0].hessian or ca.Function(f"{f.name()}_hess", [z, timing, p, lam, sc],
-                                                         [ca.triu(ca.hessian(ca.dot(lam, c), zp)[0])])
-        interval, interval_jac, interval_hess = compiled_interval_functions(f, interval_jac, interval_hess, compile)
+        interval, interval_jac, interval_hess = compiled_interval_functions(
+            f, lambda: [f, blocks[0].jacobian, blocks[0].hessian], compile)
         self.compiled = interval is not f   # what ran: compiled C, or CasADi's virtual machine
-        m, n_z = c.shape[0], z.shape[0]
+        m, n_z = f.size1_out(0), f.size1_in(0)
         w = ca.MX.sym("w", n)
         z_index = np.column_stack([b.z_indices for b in blocks])
         local_index = np.vstack([z_index, np.tile(blocks[0].p_indices[:, None], (1, n_blocks))])
