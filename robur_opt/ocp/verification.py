@@ -1,8 +1,8 @@
 """Trust in an OCP answer: re-simulate its controls with an independent adaptive integrator.
 
 Free flight: the joints follow the collocation polynomials of the solution (angles, rates and accelerations);
-the body starts from the OCP's initial state and is integrated by scipy's DOP853 (rtol 1e-9, at most one step per collocation interval) through the
-forward dynamics of the flight model for ``periods`` periods.  Reported: the periodicity residual (the
+the body starts from the OCP's initial state and is integrated by scipy's DOP853 (rtol 1e-9), one collocation
+interval at a time (the held accelerations jump between intervals), through the forward dynamics of the flight model for ``periods`` periods.  Reported: the periodicity residual (the
 largest deviation, after each period, of pitch [rad], height [m] and body velocities [m/s, rad/s] from the
 start, and of the mean forward speed from the target), and the mean power re-computed along the
 re-simulated motion.  Wind tunnel: the cycle-mean body reaction and the power re-evaluated by a fine
@@ -21,6 +21,12 @@ from scipy.integrate import solve_ivp
 from robur_opt.models.dynamics import N_BODY
 from robur_opt.models.power import power_series
 from robur_opt.ocp.solution import OCPSolution
+
+
+RESIMULATION_TOLERANCE = 1e-9
+"""DOP853's relative and absolute tolerance.  Integrated piece by piece (one collocation interval each), the
+default free-flight answer at 10 m/s re-simulates to 3e-12 of the power and 1e-6 of the residual found at
+1e-12; one integration across the intervals' jumps took 10x the right-hand sides and came to 5e-10 and 5e-4."""
 
 
 def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 2e-2,
@@ -55,32 +61,51 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         stacked = np.concatenate([values[:, :, joint], values[:, :, rate], slope], axis=2)
         exponents = np.arange(stacked.shape[1] - 1, -1, -1)
 
-    def joints(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def joints(t: float, piece: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The joints at time ``t``; inside integration piece ``piece`` (interval ``piece % N`` of period
+        ``piece // N``) from that interval's polynomial, also at its ends (the accelerations jump there)."""
+        if piece is None:
+            s = min(max((t / period) % 1.0, 0.0), 1.0)
+            k = min(max(math.ceil(s * intervals) - 1, 0), intervals - 1)
+        else:
+            k = piece % intervals
+            s = min(max(t / period - piece // intervals, k / intervals), (k + 1) / intervals)
         if not solution.ocp.joints_are_states:   # analytic sinusoids, or joints made by the mechanism
-            Q, Qd, Qdd = solution.coordinates(np.array([(t / period) % 1.0]))
+            if piece is not None:   # a boundary belongs to the interval ending there: start just inside
+                s = max(s, (k + 1e-9) / intervals)
+            Q, Qd, Qdd = solution.coordinates(np.array([s % 1.0 if piece is None else s]))
             return Q[0, N_BODY:], Qd[0, N_BODY:], Qdd[0, N_BODY:]
         # the interval and local time of col.interval_of, for one scalar time without numpy's overhead
-        s = min(max((t / period) % 1.0, 0.0), 1.0)
-        k = min(max(math.ceil(s * intervals) - 1, 0), intervals - 1)
         row = ((s * intervals - k) ** exponents) @ stacked[k]
         return row[:n_joints], row[n_joints:2 * n_joints], row[2 * n_joints:]
 
     body_acceleration = model.body_acceleration
 
-    def rhs(t: float, y: np.ndarray) -> np.ndarray:
-        q, qd, qdd = joints(t)
+    def rhs(t: float, y: np.ndarray, piece: int) -> np.ndarray:
+        q, qd, qdd = joints(t, piece)
         body_acc = body_acceleration(np.concatenate([y[:3], q]), np.concatenate([y[3:6], qd]), qdd, morphology)[0]
         return np.concatenate([y[3:6], body_acc])
 
     Q0, Qd0, _ = solution.coordinates(np.array([0.0]))
     y0 = np.concatenate([Q0[0, :N_BODY], Qd0[0, :N_BODY]])
     t_eval = np.linspace(0.0, periods * period, periods * samples_per_period + 1)
-    simulation = solve_ivp(rhs, (0.0, periods * period), y0, method="DOP853", rtol=1e-9, atol=1e-9,
-                           t_eval=t_eval, max_step=period / solution.ocp.transcription.intervals)
-    if not simulation.success:
-        return {"passed": False, "periodicity_residual": float("inf"),
-                "resimulated_specific_power_W_per_kg": float("nan"), "message": simulation.message}
-    y = simulation.y.T
+    # one integration per interval: the held joint accelerations jump at its ends, and a step across a jump
+    # is rejected and retried smaller (twice the right-hand sides of a single integration over the periods)
+    breaks = np.linspace(0.0, periods * period, periods * intervals + 1)
+    owner = np.minimum(np.searchsorted(breaks, t_eval, side="right") - 1, len(breaks) - 2)
+    state, samples = y0, []
+    for piece in range(len(breaks) - 1):
+        owned = t_eval[owner == piece]
+        end = breaks[piece + 1]
+        times = owned if owned.size and owned[-1] == end else np.append(owned, end)   # the piece's end state too
+        simulation = solve_ivp(rhs, (breaks[piece], end), state, method="DOP853", t_eval=times, args=(piece,),
+                               rtol=RESIMULATION_TOLERANCE, atol=RESIMULATION_TOLERANCE)
+        if not simulation.success:
+            return {"passed": False, "periodicity_residual": float("inf"),
+                    "resimulated_specific_power_W_per_kg": float("nan"), "message": simulation.message}
+        state = simulation.y[:, -1]
+        samples.append(simulation.y[:, :owned.size])
+    y = np.concatenate(samples, axis=1).T
     residual = 0.0
     for k in range(1, periods + 1):
         i = k * samples_per_period
