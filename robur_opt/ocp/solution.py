@@ -244,7 +244,8 @@ def write_solution(folder: Path, solution: OCPSolution, record: dict[str, Any], 
     figure.suptitle(f"{'CONVERGED' if r.converged else 'NOT CONVERGED (' + r.status + ')'}: "
                     f"V = {solution.ocp.settings.speed_m_s:g} m/s, f = {solution.frequency_hz:.2f} Hz, "
                     f"{solution.specific_power_W_per_kg:.2f} W/kg")
-    figure.tight_layout()
+    # fixed margins: tight_layout measured every label and took a quarter of the figure's time
+    figure.subplots_adjust(left=0.05, right=0.99, bottom=0.06, top=0.92, wspace=0.25, hspace=0.12)
     try:
         with FileSet() as files:
             files.write_json(folder / "solution.json", record)
