@@ -26,7 +26,7 @@ from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
 from robur_opt.models.wingbeat import genes_from_harmonic
 from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
-from robur_opt.ocp.solver import NlpResult
+from robur_opt.ocp.solver import NlpResult, blas_threads
 
 LOG = logging.getLogger(__name__)
 
@@ -158,7 +158,8 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
         "transcription": {"scheme": ocp.transcription.scheme, "degree": ocp.transcription.degree,
                           "intervals": ocp.transcription.intervals},
         "solver": {**solver_settings, "linear_solver_used": r.linear_solver,
-                   "interval_functions": "compiled" if r.compiled else "virtual machine"},
+                   "interval_functions": "compiled" if r.compiled else "virtual machine",
+                   "blas_threads": blas_threads()},
         "constraint_violations": r.violations,
         "violated_groups": [g for g, v in r.violations.items() if v > 1e-4],
         "seed": seed_info,

@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import logging
+import os
 import signal
 import threading
 import time
@@ -31,6 +32,20 @@ from robur_opt.errors import UserInputError
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 LOG = logging.getLogger(__name__)
+
+BLAS_THREADS_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
+if not any(name in os.environ for name in BLAS_THREADS_VARIABLES):
+    # MUMPS's BLAS (the casadi wheel's own OpenBLAS, loaded with the IPOPT plugin at the first solve, so this
+    # takes effect) on one thread.  Measured at N = 25 against both cores: 10 m/s in the same time (47
+    # against 48 iterations), 16 m/s in 2.3 s (64) against 3.3 s (94), each at half the CPU, which a process
+    # pool gives to another solve; and the answer no longer depends on how many cores the machine has (the
+    # BLAS's rounding, hence IPOPT's path, changes with its thread count).  A user's setting is kept.
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
+def blas_threads() -> str:
+    """The BLAS thread setting IPOPT's MUMPS runs with (recorded beside each solve)."""
+    return next((f"{name}={os.environ[name]}" for name in BLAS_THREADS_VARIABLES if name in os.environ), "default")
 
 
 @dataclass(frozen=True)
@@ -145,13 +160,26 @@ class NlpResult:
     linear_solver: str
     violations: dict[str, float]
     compiled: bool = False   # the interval functions ran as compiled C (else CasADi's virtual machine)
+    ipopt_timings_s: dict[str, float] = field(default_factory=dict)   # IPOPT's t_wall_* statistics: total and
+                                                                       # each callback's (nlp_f, nlp_jac_g, ...)
+
+
+WARM_START_SAME = (1e-5, 1e-8)
+"""IPOPT's ``mu_init`` and warm-start bound pushes for a start from the same problem's solution (a re-solve,
+a resume): it stays where it is, 0-1 iterations."""
+WARM_START_NEIGHBOUR = (1e-1, 1e-2)
+"""The same for a start from a neighbouring problem's solution (``warm_start["neighbour"]``: continuation
+over speed).  Measured from 8 to 10, 10 to 12, 12 to 16 and 16 to 20 m/s at N = 25: 42-63 iterations against
+139-372 with :data:`WARM_START_SAME` (whose tiny pushes pin the multipliers of the other problem), and
+optima within 0.3 % of each other."""
 
 
 def solve_transcribed(
     problem: TranscribedProblem, objective: Any, settings: IpoptSettings | None = None,
     warm_start: dict[str, np.ndarray] | None = None,
 ) -> NlpResult:
-    """Solve; ``warm_start`` may hold ``w``, ``lam_g``, ``lam_x`` of a previous solution (physical units)."""
+    """Solve; ``warm_start`` may hold ``w``, ``lam_g``, ``lam_x`` of a previous solution (physical units), and
+    ``neighbour`` (true when that solution is of another problem: see :data:`WARM_START_NEIGHBOUR`)."""
     settings = settings or IpoptSettings()
     build_start = time.perf_counter()
     w_scale = np.concatenate(problem.w_scale)
@@ -165,7 +193,7 @@ def solve_transcribed(
     options = {
         "ipopt.linear_solver": linear_solver, "ipopt.tol": settings.tol, "ipopt.max_iter": settings.max_iter,
         "ipopt.mu_strategy": settings.mu_strategy, "ipopt.print_level": settings.print_level,
-        "ipopt.max_cpu_time": settings.max_cpu_time, "ipopt.sb": "yes", "print_time": False, **derivatives,
+        "ipopt.max_cpu_time": settings.max_cpu_time, "ipopt.sb": "yes", "print_time": False, "record_time": True, **derivatives,
     }
     options.update({f"ipopt.{k}": v for k, v in settings.extra.items()})
     arguments = {"x0": np.concatenate(problem.w_guess) / w_scale, "lbx": np.concatenate(problem.w_lower) / w_scale,
@@ -174,9 +202,10 @@ def solve_transcribed(
         arguments["x0"] = np.asarray(warm_start["w"]) / w_scale
         arguments["lam_g0"] = np.asarray(warm_start["lam_g"]) * g_scale
         arguments["lam_x0"] = np.asarray(warm_start["lam_x"]) * w_scale
-        options.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
-                        "ipopt.warm_start_bound_push": 1e-8, "ipopt.warm_start_mult_bound_push": 1e-8,
-                        "ipopt.warm_start_slack_bound_push": 1e-8})
+        mu, push = WARM_START_NEIGHBOUR if warm_start.get("neighbour") else WARM_START_SAME
+        options.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": mu,
+                        "ipopt.warm_start_bound_push": push, "ipopt.warm_start_mult_bound_push": push,
+                        "ipopt.warm_start_slack_bound_push": push})
     watch = _InterruptWatch({"x": len(w_scale), "f": 1, "g": len(lbg), "lam_x": len(w_scale), "lam_g": len(lbg)})
     options["iteration_callback"] = watch
     solver = ca.nlpsol("periodic_ocp", "ipopt", nlp, options)
@@ -194,6 +223,7 @@ def solve_transcribed(
         iterations=int(stats.get("iter_count", -1)), build_time_s=build_time, solve_time_s=solve_time,
         linear_solver=linear_solver, violations=constraint_violations(problem, g_scaled, lbg, ubg),
         compiled=problem.compiled,
+        ipopt_timings_s={k[len('t_wall_'):]: float(v) for k, v in stats.items() if k.startswith('t_wall_')},
     )
 
 

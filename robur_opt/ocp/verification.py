@@ -22,7 +22,6 @@ from robur_opt.models.dynamics import N_BODY
 from robur_opt.models.power import power_series
 from robur_opt.ocp.solution import OCPSolution
 
-
 RESIMULATION_TOLERANCE = 1e-9
 """DOP853's relative and absolute tolerance.  Integrated piece by piece (one collocation interval each), the
 default free-flight answer at 10 m/s re-simulates to 3e-12 of the power and 1e-6 of the residual found at
