@@ -99,3 +99,26 @@ def test_sweep_continuation_writes_its_table(tmp_path):
     assert float(rows[3]["specific_power_W_per_kg"]) <= cold * (1 + 1e-6)
     swept = json.loads((tmp_path / "v11_folding" / "solution.json").read_text())
     assert swept["start"] == rows[3]["start"]
+
+
+def test_speed_sweep_keeps_the_better_start_and_verifies_only_it(monkeypatch):
+    """Both starts are solved at the second speed; the kept answer is the lower-power converged one, and
+    only it is re-simulated (one verification per speed when it holds)."""
+    from robur_opt.ocp import run
+    from robur_opt.ocp.sweep import SWEEP_STARTS, SweepProblem, speed_sweep
+
+    calls = []
+    real_verify = run.verify
+    monkeypatch.setattr(run, "verify", lambda solution: calls.append(solution) or real_verify(solution))
+    model = default_flight_model()
+    points = speed_sweep(model, [11.0, 9.0], lambda v: SweepProblem(FlightOCPSettings(v, wind_tunnel=True),
+                                                                   Collocation(8, 3, "radau"), default_seed(model, v)))
+    assert [p.speed_m_s for p in points] == [9.0, 11.0]
+    assert len(calls) == 2 and [c.record for c in calls] == [p.record for p in points]
+    first, second = (p.record["sweep_candidates"] for p in points)
+    assert [c["start"] for c in first] == ["seed"] and sorted(c["start"] for c in second) == sorted(SWEEP_STARTS)
+    assert all(c["converged"] for c in second)
+    kept = points[1].record
+    assert kept["verification"]["passed"]
+    assert kept["specific_power_W_per_kg"] == min(c["specific_power_W_per_kg"] for c in second)
+    assert kept["start"] == min(second, key=lambda c: c["specific_power_W_per_kg"])["start"]

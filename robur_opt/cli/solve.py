@@ -25,6 +25,7 @@ from robur_opt.ocp.run import seed_record, solve_wingbeat, warm_start_from
 from robur_opt.ocp.seed import default_seed, seed_from_archive
 from robur_opt.ocp.solution import FAILED_ATTEMPT_FOLDER, holds_verified_solution, is_verified, write_solution
 from robur_opt.ocp.solver import IpoptSettings
+from robur_opt.ocp.sweep import SweepPoint, SweepProblem, speed_sweep
 
 
 def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
@@ -153,9 +154,9 @@ SWEEP_COLUMNS = ["speed_m_s", "folding", "source", "specific_power_W_per_kg", "f
 
 
 def run_sweep(args: argparse.Namespace) -> int:
-    """Continuation over increasing speed: each solve warm-starts from the previous one's primal and dual
-    values (the seed is re-picked at each speed when a GA folder is given for it: a folder per speed
-    named ``v<speed>`` inside --seed-from, or the one folder for all)."""
+    """Each speed from its seed and by continuation from the previous speed (:func:`speed_sweep`); the seed
+    is re-picked at each speed when a GA folder is given for it: a folder per speed named ``v<speed>``
+    inside --seed-from, or the one folder for all."""
     speed_list(args.speeds, 1, 40)
     for speed in args.speeds:
         make_settings(args, speed, True)   # every setting checked before the first solve
@@ -165,47 +166,34 @@ def run_sweep(args: argparse.Namespace) -> int:
     foldings = {"both": [True, False], "on": [True], "off": [False]}[args.folding]
     rows = []
     for folding in foldings:
-        warm = None
-        for speed in sorted(args.speeds):
+        def problem_at(speed: float, folding: bool = folding) -> SweepProblem:
             settings, transcription, ipopt = make_settings(args, speed, folding)
             seed_args = argparse.Namespace(**vars(args))
             if args.seed_from and (args.seed_from / f"v{speed:g}").exists():
                 seed_args.seed_from = args.seed_from / f"v{speed:g}"
-            seed = make_seed(seed_args, model, speed, folding)
+            return SweepProblem(settings, transcription, make_seed(seed_args, model, speed, folding), ipopt)
+
+        def write_point(point: SweepPoint, folding: bool = folding) -> None:
+            speed, seed, record = point.speed_m_s, point.problem.seed, point.record
             out = args.out / f"v{speed:g}_{'folding' if folding else 'nofolding'}"
-            solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, warm)
-            start = "continuation" if warm is not None else "seed"
-            if warm is not None:
-                # continuation can settle in a far worse local optimum than the seed leads to (measured:
-                # 65.9 against 11.8 W/kg at 10 m/s): solve from the seed too and keep the better answer
-                cold, cold_record = solve_wingbeat(model, settings, transcription, seed, ipopt, None)
-                if _better(cold_record, record):
-                    solution, record, start = cold, cold_record, "seed"
-            record["start"] = start
-            write_solution(out, solution, record, seed_record(model, seed, speed)[1])
-            warm = {"w": solution.result.w, "lam_g": solution.result.lam_g, "lam_x": solution.result.lam_x} \
-                if record["converged"] else None
+            write_solution(out, point.solution, record, seed_record(model, seed, speed)[1])
             rows.append([speed, folding, "ga", seed.specific_power_W_per_kg, float(seed.genes[2]),
                          float(seed.genes[0]), float(seed.genes[1]), True, False, "seed"])
             rows.append([speed, folding, "ocp", record["specific_power_W_per_kg"], record["frequency_Hz"],
                          record["morphology"]["wing_area_m2"], record["morphology"]["aspect_ratio"],
-                         record["converged"], record["verification"]["passed"], start])
+                         record["converged"], record["verification"]["passed"], point.start])
             print(f"v = {speed:g} m/s, folding {folding}: GA {seed.specific_power_W_per_kg:.2f} W/kg, "
-                  f"OCP {record['specific_power_W_per_kg']:.2f} W/kg ({record['status']}, "
-                  f"{record['iterations']} iterations, {record['solve_time_s']:.1f} s)")
+                  f"OCP {record['specific_power_W_per_kg']:.2f} W/kg ({record['status']}, from the "
+                  f"{point.start}, {record['iterations']} iterations, {record['solve_time_s']:.1f} s, "
+                  f"verification {'passed' if record['verification']['passed'] else 'FAILED'})")
+
+        speed_sweep(model, args.speeds, problem_at, write_point)
     with FileSet() as files:   # table, JSON and figure together
         files.write_csv(args.out / "sweep.csv", SWEEP_COLUMNS, rows)
         files.write_json(args.out / "sweep.json",
                          {"columns": SWEEP_COLUMNS, "rows": [dict(zip(SWEEP_COLUMNS, r)) for r in rows]})
         _plot_sweep(files, args.out, rows)
     return 0 if all(r[7] for r in rows) else 5
-
-
-def _better(candidate: dict, incumbent: dict) -> bool:
-    """Converged (and verified) beats not; then the lower power wins."""
-    def rank(r: dict) -> tuple:
-        return (not r["converged"], not r["verification"]["passed"], r["specific_power_W_per_kg"])
-    return rank(candidate) < rank(incumbent)
 
 
 def _plot_sweep(files: FileSet, folder: Path, rows: list[list]) -> None:

@@ -74,7 +74,8 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     else:
         verification = {"passed": False, "periodicity_residual": float("nan"),
                         "resimulated_specific_power_W_per_kg": float("nan"),
-                        "message": "not verified: the solve did not converge" if not result.converged else "skipped"}
+                        "message": "not verified: the solve did not converge" if not result.converged else
+                        NOT_YET_VERIFIED}
     seed_info, seed_series = seed_record(model, seed, settings.speed_m_s)
     solver_settings = {**ipopt.as_dict(), "settings": asdict(settings)}
     record = solution_record(solution, seed_info, verification, solver_settings)
@@ -89,6 +90,19 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     if out is not None:
         write_solution(Path(out), solution, record, seed_series)
     return solution, record
+
+
+NOT_YET_VERIFIED = "skipped"
+"""The verification message of a converged solve made with ``verify_solution=False``."""
+
+
+def verify_record(solution: OCPSolution) -> dict[str, Any]:
+    """Verify a converged solve made with ``verify_solution=False`` (see :func:`solve_ocp`) into its record:
+    for a caller that solves several candidates and verifies only the one it keeps.  Returns the record."""
+    record = solution.record
+    if record["converged"] and record["verification"].get("message") == NOT_YET_VERIFIED:
+        record["verification"] = verify(solution)
+    return record
 
 
 def warm_start_identity(ocp: PeriodicFlightOCP) -> dict[str, Any]:
