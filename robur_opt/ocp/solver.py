@@ -164,6 +164,11 @@ class NlpResult:
                                                                        # each callback's (nlp_f, nlp_jac_g, ...)
 
 
+MUMPS_PIVOT_ORDER = 5
+"""MUMPS's fill-reducing ordering: METIS (IPOPT's default, 7, lets MUMPS choose).  Measured on the free-flight
+problem at 10 m/s from the default seed: IPOPT's own time per iteration (its wall time less the callbacks)
+45 ms instead of 76 ms at N = 50, 13.7 instead of 19.5 ms at N = 25; AMD (0) 121 ms, QAMD (6) 102, SCOTCH (3)
+and PORD (4) 61 ms at N = 50.  ``IpoptSettings(extra={"mumps_pivot_order": ...})`` overrides it."""
 WARM_START_SAME = (1e-5, 1e-8)
 """IPOPT's ``mu_init`` and warm-start bound pushes for a start from the same problem's solution (a re-solve,
 a resume): it stays where it is, 0-1 iterations."""
@@ -193,8 +198,11 @@ def solve_transcribed(
     options = {
         "ipopt.linear_solver": linear_solver, "ipopt.tol": settings.tol, "ipopt.max_iter": settings.max_iter,
         "ipopt.mu_strategy": settings.mu_strategy, "ipopt.print_level": settings.print_level,
-        "ipopt.max_cpu_time": settings.max_cpu_time, "ipopt.sb": "yes", "print_time": False, "record_time": True, **derivatives,
+        "ipopt.max_cpu_time": settings.max_cpu_time, "ipopt.sb": "yes", "print_time": False, "record_time": True,
+        **derivatives,
     }
+    if linear_solver == "mumps":
+        options["ipopt.mumps_pivot_order"] = MUMPS_PIVOT_ORDER
     options.update({f"ipopt.{k}": v for k, v in settings.extra.items()})
     arguments = {"x0": np.concatenate(problem.w_guess) / w_scale, "lbx": np.concatenate(problem.w_lower) / w_scale,
                  "ubx": np.concatenate(problem.w_upper) / w_scale, "lbg": lbg, "ubg": ubg}
