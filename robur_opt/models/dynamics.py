@@ -285,6 +285,17 @@ class FlightModel:
         """Body + tail + both wings [kg]."""
         return float(total_mass(self.config, wing_area))
 
+    def weight_N(self, wing_area: float) -> float:
+        """The vehicle's weight [N] with wings of ``wing_area`` [m^2]."""
+        return self.total_mass(wing_area) * self.gravity
+
+
+def body_reaction_scale(weight_N: float) -> np.ndarray:
+    """Nominal magnitudes of a body reaction ``(X force, Z force, pitching moment)`` [N, N, N m]: the weight
+    for the forces, the weight times 0.2 m (about the half-span) for the moment.  The scale of the OCP's body
+    equations and cycle means, and of the verification's cycle-mean residual."""
+    return np.array([weight_N, weight_N, 0.2 * weight_N])
+
 
 @functools.lru_cache(maxsize=4)
 def default_flight_model() -> FlightModel:

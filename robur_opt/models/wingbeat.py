@@ -115,6 +115,13 @@ SHOULDER_INCIDENCE_HARMONIC = slice(1, 3)   # (c, s) of the shoulder incidence i
 WRIST_INCIDENCE_HARMONIC = slice(5, 7)      # (c, s) of the wrist incidence
 
 
+def stroke_top_time(period_s: Any) -> Any:
+    """Where the OCP's time origin lies on a gene sinusoid [s]: a quarter period in, at the top of the stroke
+    (the dihedral ``A sin(w t)`` peaks there, its rate vanishes: the OCP's phase condition).  ``t_OCP + this``
+    is the sinusoid's time; numpy or CasADi."""
+    return period_s / 4.0
+
+
 def harmonic_motion(t: Any, frequency_Hz: Any, harmonic: Any) -> tuple[Any, Any, Any]:
     """Joint angles, rates and accelerations (each 4x1, CasADi) at time ``t`` [s] of the wingbeat given by its
     frequency and its :data:`HARMONIC_NAMES` values."""

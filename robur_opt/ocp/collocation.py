@@ -197,8 +197,8 @@ def transcribe(
     C, D, W = collocation.coefficients
     N, d = collocation.intervals, collocation.degree
     nx, nu, n_int = model.nx, model.nu, model.n_integrands
-    h = 1.0 / N
-    starts = np.arange(N) * h
+    width = 1.0 / N   # of an interval, in normalised time (the SX ``h`` below is the same as an input)
+    starts = np.arange(N) * width
     s_points = collocation.times()
     X0 = ca.reshape(problem.variable("X0", nx * N, np.tile(state_info["lower"], N), np.tile(state_info["upper"], N),
                                      state_guess(starts).T, np.tile(state_info["scale"], N)), nx, N)
@@ -211,11 +211,11 @@ def transcribe(
     integral_guess = np.zeros((n_int, N))
     for k in range(N):
         for r in range(d):
-            s = (k + collocation.tau[r]) * h
+            s = (k + collocation.tau[r]) * width
             x, u = state_guess(np.array([s]))[0], point_guess(np.array([s]))[0]
             value = model.function(x, u, 0.0, np.concatenate([problem.w_guess[problem_index(problem, name)]
                                                                for name in params]))[2]
-            integral_guess[:, k] += W[r] * h * np.asarray(value).ravel()
+            integral_guess[:, k] += W[r] * width * np.asarray(value).ravel()
     Ik = ca.reshape(problem.variable("I", n_int * N, -np.inf, np.inf, integral_guess, np.tile(integral_scale, N)),
                     n_int, N)
     # the local function of one interval, in scaled variables
@@ -294,7 +294,7 @@ def transcribe(
                                 np.ones(n_hold), check_bounds[2]])
         groups = [("collocation", n_res), ("path", n_path), ("interval integrals", n_int),
                   ("piecewise-constant controls", n_hold), ("path between collocation points", n_check)]
-        problem.add_local(LocalBlock(function, z_indices, p_indices, (float(starts[k]), 1.0 / N), scales,
+        problem.add_local(LocalBlock(function, z_indices, p_indices, (float(starts[k]), width), scales,
                                      functions),
                           lower, upper, scale,
                           [g for g in groups if g[1]])

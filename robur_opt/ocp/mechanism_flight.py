@@ -41,12 +41,11 @@ import numpy as np
 
 from robur_opt.errors import UserInputError
 from robur_opt.models.drive_model import drive_kinematics, motor_loads
-from robur_opt.models.dynamics import N_BODY, FlightModel
+from robur_opt.models.dynamics import N_BODY, FlightModel, body_reaction_scale
 from robur_opt.models.linkage import LinkageConfigurationError
 from robur_opt.models.linkage_trajectory import crank_trajectory
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.motor_drive import MotorTrajectory, crank_motion_feasibility, mechanism_motors, turns_per_period
-from robur_opt.models.vehicle import total_mass
 from robur_opt.ocp.collocation import Collocation, PointModel
 from robur_opt.ocp.mechanism_report import mechanism_record, verification_limits
 from robur_opt.ocp.mechanism_settings import MechanismSettings
@@ -218,10 +217,9 @@ class MechanismFlightOCP(PeriodicFlightOCP):
         loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], u[O_PLUS], u[O_MINUS], gear)
         mech = self.mechanism
         current, rotor_speed, _ = mech.limits()
-        weight = float(total_mass(self.config, self.seed.genes[0])) * self.model.gravity
         ranges = self.joint_ranges[:2]
         pieces = [  # (expression, lower, upper, scale)
-            (reaction, 0.0, 0.0, np.array([weight, weight, 0.2 * weight])),
+            (reaction, 0.0, 0.0, body_reaction_scale(self.model.weight_N(self.seed.genes[0]))),
             (u[WRIST_PLUS] - u[WRIST_MINUS] - tau[2:] * Qd[N_BODY + 2:], 0.0, 0.0, 5.0),
             (u[O_PLUS] - u[O_MINUS] - loads["output_power"], 0.0, 0.0, 5.0),
             (u[E_PLUS] - u[E_MINUS] - loads["electrical_power"], 0.0, 0.0, 5.0),

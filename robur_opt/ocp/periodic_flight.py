@@ -38,9 +38,8 @@ import casadi as ca
 import numpy as np
 
 from robur_opt.errors import UserInputError
-from robur_opt.models.dynamics import N_BODY, N_COORDINATES, N_JOINTS, FlightModel
+from robur_opt.models.dynamics import N_BODY, N_COORDINATES, N_JOINTS, FlightModel, body_reaction_scale
 from robur_opt.models.power import power_series
-from robur_opt.models.vehicle import total_mass
 from robur_opt.models.wingbeat import (
     SHOULDER_INCIDENCE_HARMONIC,
     WRIST_INCIDENCE_HARMONIC,
@@ -49,6 +48,7 @@ from robur_opt.models.wingbeat import (
     harmonic_from_genes,
     harmonic_motion,
     sample_joint_motion,
+    stroke_top_time,
 )
 from robur_opt.ocp.collocation import Collocation, PointModel, transcribe
 from robur_opt.ocp.structured_nlp import TranscribedProblem
@@ -175,7 +175,7 @@ class PeriodicFlightOCP:
         """Seed joint motion at normalised times, shifted so that s = 0 is the top of the stroke."""
         genes = self.seed.genes
         period = 1.0 / genes[2]
-        q, qd, qdd = sample_joint_motion(np.asarray(s) * period + period / 4.0, genes)
+        q, qd, qdd = sample_joint_motion(np.asarray(s) * period + stroke_top_time(period), genes)
         if not self.settings.folding:
             q[2], qd[2], qdd[2] = 0.0, 0.0, 0.0
         q = np.clip(q.T, self.joint_ranges[:, 0], self.joint_ranges[:, 1])
@@ -218,7 +218,8 @@ class PeriodicFlightOCP:
         x = col.interpolate(solution.start, solution.points, s)
         xdot = col.interpolate(solution.start, solution.points, s, derivative=1) / solution.period_s
         if solution.sinusoid_genes is not None:
-            q, qd, qdd = sample_joint_motion(s * solution.period_s + solution.period_s / 4.0, solution.sinusoid_genes)
+            q, qd, qdd = sample_joint_motion(s * solution.period_s + stroke_top_time(solution.period_s),
+                                               solution.sinusoid_genes)
             return (np.hstack([x[:, :N_BODY], q.T]), np.hstack([x[:, N_BODY:], qd.T]),
                     np.hstack([xdot[:, N_BODY:], qdd.T]))
         if self.free_flight:
@@ -281,7 +282,7 @@ class PeriodicFlightOCP:
         speed = P[4] if not self.free_flight else None   # the wind tunnel's speed: a (fixed) parameter
         if self.sinusoidal:
             harmonic = P[4:13]
-            q_j, qd_j, qdd_j = harmonic_motion(t + P[0] / 4.0, 1.0 / P[0], harmonic)
+            q_j, qd_j, qdd_j = harmonic_motion(t + stroke_top_time(P[0]), 1.0 / P[0], harmonic)
             Q, Qd, Qdd = ca.vertcat(x[:N_BODY], q_j), ca.vertcat(x[N_BODY:], qd_j), ca.vertcat(u[:N_BODY], qdd_j)
         elif self.free_flight:
             Q, Qd, Qdd = x[:N_COORDINATES], x[N_COORDINATES:], u[:N_COORDINATES]
@@ -293,12 +294,12 @@ class PeriodicFlightOCP:
         qd = Qd[N_BODY:]
         p_plus, p_minus = u[n_acc:n_acc + 4], u[n_acc + 4:n_acc + 8]
         split = p_plus - p_minus - tau * qd
-        weight = float(total_mass(self.config, self.seed.genes[0])) * self.model.gravity
+        weight = self.model.weight_N(self.seed.genes[0])
         path = [split]
         scale = [5.0 * np.ones(4)]
         if self.free_flight:
             path.insert(0, reaction)
-            scale.insert(0, np.array([weight, weight, 0.2 * weight]))
+            scale.insert(0, body_reaction_scale(weight))
         integrands = [2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(Qdd[N_BODY:])]
         if not self.free_flight:
             integrands.append(reaction)
@@ -367,8 +368,8 @@ class PeriodicFlightOCP:
             params.append(name)
         model = self._point_model(sum(problem.blocks[name][1] for name in params))
         info = self._state_info()
-        weight = float(total_mass(self.config, seed.genes[0])) * self.model.gravity
-        integral_scale = np.array([5.0, 0.1] + ([] if self.free_flight else [weight, weight, 0.2 * weight]))
+        weight = self.model.weight_N(seed.genes[0])
+        integral_scale = np.concatenate([[5.0, 0.1], [] if self.free_flight else body_reaction_scale(weight)])
         symbols = transcribe(problem, self.transcription, model, tuple(params), info, self._point_info(),
                              self._state_guess, self._point_guess, integral_scale,
                              constant_per_interval=self._held_controls())
@@ -381,6 +382,6 @@ class PeriodicFlightOCP:
             problem.constrain("start position", X0[0:2], 0.0, 0.0, 1.0)
         else:
             problem.constrain("cycle-mean balance (lift = weight, thrust = drag, moment = 0)", means[2:5], 0.0, 0.0,
-                              np.array([weight, weight, 0.2 * weight]))
+                              body_reaction_scale(weight))
         symbols.update({"T": period, "morphology": morphology, "pitch": pitch, "point_model": model})
         return problem, means[0] + means[1], symbols

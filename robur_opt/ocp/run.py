@@ -14,7 +14,7 @@ import numpy as np
 from robur_opt.errors import UserInputError
 from robur_opt.io import first_difference, read_json, read_npz
 from robur_opt.models.dynamics import FlightModel
-from robur_opt.models.wingbeat import genes_as_dict
+from robur_opt.models.wingbeat import genes_as_dict, stroke_top_time
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
 from robur_opt.ocp.solution import OCPSolution, decode, solution_record, write_solution
@@ -35,7 +35,7 @@ def seed_record(model: FlightModel, seed: Seed, speed: float) -> tuple[dict[str,
             "wind_tunnel_specific_power_W_per_kg": tunnel.mean_power_W / mass,
             "wind_tunnel_lift_to_weight": tunnel.lift_N / tunnel.weight_N}
     series = dict(tunnel.series)
-    shift = int(round(len(series["t"]) / 4))  # the OCP puts t = 0 at the top of the stroke (a quarter period in)
+    shift = int(round(stroke_top_time(len(series["t"]))))  # in samples: the OCP's t = 0 is the top of the stroke
     for key in ("q", "qdot", "tau"):
         series[key] = np.roll(series[key], -shift, axis=0)
     return info, series

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from robur_opt.models.dynamics import N_BODY
+from robur_opt.models.dynamics import N_BODY, body_reaction_scale
 from robur_opt.models.power import power_series
 from robur_opt.ocp.solution import OCPSolution
 
@@ -41,9 +41,8 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         reaction, tau, tau_aero, _ = (np.asarray(v) for v in model.inverse_dynamics.map(len(s))(Q.T, Qd.T, Qdd.T,
                                                                                                    morphology))
         mean_reaction = np.trapezoid(reaction, s, axis=1)
-        weight = solution.total_mass_kg * model.gravity
         power = np.trapezoid(power_series(tau.T, tau_aero.T, Qd[:, N_BODY:])["abs"], s)
-        residual = float(np.max(np.abs(mean_reaction) / np.array([weight, weight, 0.2 * weight])))
+        residual = float(np.max(np.abs(mean_reaction) / body_reaction_scale(solution.total_mass_kg * model.gravity)))
         return _record("cycle-mean body reaction by a 4000-interval trapezoidal rule (scaled by the weight)",
                        residual, power, solution, residual_tolerance, power_tolerance, 1)
 
