@@ -8,6 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from robur_opt.errors import UserInputError
 from robur_opt.ocp.collocation import Collocation, PointModel, transcribe
 from robur_opt.ocp.solver import IpoptSettings, solve_transcribed
 from robur_opt.ocp.structured_nlp import TranscribedProblem
@@ -133,3 +134,29 @@ def test_one_interval_function_serves_every_seed_and_speed(monkeypatch, wind_tun
     assert blocks[0].hessian.serialize() == blocks[1].hessian.serialize()
     if not wind_tunnel:   # (the wind tunnel's joint scales follow the seed's frequency, equal here)
         assert not np.allclose(blocks[0].scales, blocks[1].scales)
+
+
+def test_interval_functions_on_two_threads_give_the_same_iterates(monkeypatch):
+    """Mapped on two threads the interval functions give the one-thread solve bit for bit (each interval's
+    values are the same; only who computes them changes), and the record says how many threads ran."""
+    from robur_opt.models.dynamics import default_flight_model
+    from robur_opt.ocp.periodic_flight import FlightOCPSettings
+    from robur_opt.ocp.run import solve_wingbeat
+    from robur_opt.ocp.seed import default_seed
+    from robur_opt.ocp.solver import IpoptSettings
+
+    model = default_flight_model()
+    answers = {}
+    for threads in ("1", "2"):
+        monkeypatch.setenv("ROBUR_OPT_THREADS", threads)
+        solution, record = solve_wingbeat(model, FlightOCPSettings(10.0, wind_tunnel=True), Collocation(6, 3, "radau"),
+                                          default_seed(model, 10.0), IpoptSettings(compile="never"),
+                                          verify_solution=False)
+        assert record["converged"] and record["solver"]["interval_threads"] == int(threads)
+        answers[threads] = (solution.result.w, record["iterations"])
+    np.testing.assert_array_equal(answers["1"][0], answers["2"][0])
+    assert answers["1"][1] == answers["2"][1]
+    monkeypatch.setenv("ROBUR_OPT_THREADS", "two")
+    with pytest.raises(UserInputError, match="ROBUR_OPT_THREADS='two'"):
+        solve_wingbeat(model, FlightOCPSettings(10.0, wind_tunnel=True), Collocation(6, 3, "radau"),
+                       default_seed(model, 10.0), IpoptSettings(compile="never"), verify_solution=False)

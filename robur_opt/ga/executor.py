@@ -28,8 +28,12 @@ PARENT_CHECK_INTERVAL_S = 1.0
 def _exit_with_parent(parent_pid: int) -> None:
     """Pool-worker initializer: a daemon thread ends the worker once its parent has died (a ``kill -9`` of
     the parent leaves no orphaned workers behind; they notice within ``PARENT_CHECK_INTERVAL_S``).  Ctrl-C
-    reaches the whole process group: workers ignore it and the parent alone decides (it exits 130)."""
+    reaches the whole process group: workers ignore it and the parent alone decides (it exits 130).  A
+    worker's OCP solves run their interval functions on one thread unless ``$ROBUR_OPT_THREADS`` says."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # the pool already spreads the work over the cores: an OCP in a worker maps its intervals on one thread
+    os.environ.setdefault("ROBUR_OPT_THREADS", "1")
+
     def watch() -> None:
         while os.getppid() == parent_pid:
             time.sleep(PARENT_CHECK_INTERVAL_S)

@@ -159,7 +159,7 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
                           "intervals": ocp.transcription.intervals},
         "solver": {**solver_settings, "linear_solver_used": r.linear_solver,
                    "interval_functions": "compiled" if r.compiled else "virtual machine",
-                   "blas_threads": blas_threads()},
+                   "blas_threads": blas_threads(), "interval_threads": r.interval_threads},
         "constraint_violations": r.violations,
         "violated_groups": [g for g, v in r.violations.items() if v > 1e-4],
         "seed": seed_info,

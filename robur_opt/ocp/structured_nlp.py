@@ -8,12 +8,14 @@ the scale it is divided by.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from robur_opt.errors import UserInputError
 from robur_opt.ocp.interval_derivatives import IntervalFunctions, compiled_interval_functions
 
 
@@ -39,6 +41,29 @@ class LocalBlock:
     def hessian(self) -> ca.Function:
         """``(z, timing, p, lam, scales) ->`` the upper triangle of the Lagrangian's Hessian in ``(z, p)``."""
         return self.derivatives.hessian if self.derivatives is not None else _direct_derivatives(self.function)[1]
+
+
+INTERVAL_THREADS_VARIABLE = "ROBUR_OPT_THREADS"
+
+
+def interval_threads(compiled: bool) -> int:
+    """Threads the interval functions are mapped on: ``$ROBUR_OPT_THREADS`` when set, else two (at most the
+    machine's cores) in CasADi's virtual machine and one when compiled.  Measured at N = 25 (free flight,
+    virtual machine): Hessian 4.5 -> 2.4 s, Jacobian 1.7 -> 0.9 s, the whole solve 7.2 -> 4.2 s on two
+    threads, the same iterates; the mechanism at N = 12, four crank-mode combinations: 160 -> 115 s.
+    Compiled (N = 50) the callbacks took 1.9 s of 5.3 s and two threads gained nothing."""
+    if INTERVAL_THREADS_VARIABLE in os.environ:
+        try:
+            return max(1, int(os.environ[INTERVAL_THREADS_VARIABLE]))
+        except ValueError:
+            raise UserInputError(f"${INTERVAL_THREADS_VARIABLE}={os.environ[INTERVAL_THREADS_VARIABLE]!r} must be "
+                                 "a whole number of threads") from None
+    return 1 if compiled else min(2, os.cpu_count() or 1)
+
+
+def _mapped(function: ca.Function, n: int, threads: int) -> ca.Function:
+    """``function`` mapped over ``n`` intervals on ``threads`` threads (the same values on any number)."""
+    return function.map(n, "thread", threads) if threads > 1 else function.map(n)
 
 
 def _direct_derivatives(f: ca.Function) -> tuple[ca.Function, ca.Function]:
@@ -165,7 +190,8 @@ class TranscribedProblem:
         P = w[list(blocks[0].p_indices)]
         S0 = ca.DM([list(b.timing) for b in blocks]).T
         SC = ca.DM(blocks[0].scales)   # one column: broadcast to every interval by map
-        g_local = ca.vec(interval.map(n_blocks)(Z, S0, P, SC))
+        self.threads = threads = interval_threads(self.compiled)
+        g_local = ca.vec(_mapped(interval, n_blocks, threads)(Z, S0, P, SC))
         g_local_exact = ca.vec(f.map(n_blocks)(Z, S0, P, SC))   # differentiable, for CasADi's own use
         g_scale = np.concatenate(self.g_scale) if self.g else np.zeros(0)
         global_g = ca.vertcat(*self.g) / ca.DM(g_scale) if self.g else ca.SX(0, 1)
@@ -195,11 +221,11 @@ class TranscribedProblem:
             result.nz[:] = ca.mtimes(summation, values)   # sums the entries intervals share (parameters)
             return result
 
-        J_local = scatter(interval_jac.sparsity_out(0), interval_jac.map(n_blocks)(Z, S0, P, SC).nz[:],
+        J_local = scatter(interval_jac.sparsity_out(0), _mapped(interval_jac, n_blocks, threads)(Z, S0, P, SC).nz[:],
                           (m * n_blocks, n), False)
         lam_g, lam_f = ca.MX.sym("lam_g", g.shape[0]), ca.MX.sym("lam_f")
         LAM = ca.reshape(lam_g[: m * n_blocks], m, n_blocks)
-        H = scatter(interval_hess.sparsity_out(0), interval_hess.map(n_blocks)(Z, S0, P, LAM, SC).nz[:], (n, n),
+        H = scatter(interval_hess.sparsity_out(0), _mapped(interval_hess, n_blocks, threads)(Z, S0, P, LAM, SC).nz[:], (n, n),
                     True)
         f_value, f_gradient = ca.Function("objective", [w_sx], [objective, ca.gradient(objective, w_sx)])(w)
         p_empty = ca.MX.sym("p", 0)
