@@ -160,3 +160,35 @@ def test_interval_functions_on_two_threads_give_the_same_iterates(monkeypatch):
     with pytest.raises(UserInputError, match="ROBUR_OPT_THREADS='two'"):
         solve_wingbeat(model, FlightOCPSettings(10.0, wind_tunnel=True), Collocation(6, 3, "radau"),
                        default_seed(model, 10.0), IpoptSettings(compile="never"), verify_solution=False)
+
+
+def test_derived_interval_functions_are_cached_on_disk(tmp_path, monkeypatch, caplog):
+    """A second process (here: an emptied in-memory cache) loads the Jacobian and Hessian the first derived,
+    the same Functions; a damaged cache file is ignored, derived again and replaced."""
+    from robur_opt.models.dynamics import default_flight_model
+    from robur_opt.ocp import interval_derivatives
+    from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
+    from robur_opt.ocp.seed import default_seed
+
+    monkeypatch.setenv("ROBUR_OPT_CACHE", str(tmp_path))
+    model = default_flight_model()
+
+    def block():
+        monkeypatch.setattr(interval_derivatives, "_DERIVED", type(interval_derivatives._DERIVED)())
+        ocp = PeriodicFlightOCP(model, FlightOCPSettings(10.0, wind_tunnel=True), Collocation(4, 3, "radau"),
+                                default_seed(model, 10.0))
+        return ocp.build()[0].local_blocks[0]
+
+    derived = block()
+    assert not derived.derivatives.derived and not list(tmp_path.glob("derivatives_*.casadi"))
+    expected = (derived.jacobian.serialize(), derived.hessian.serialize())
+    [path] = tmp_path.glob("derivatives_*.casadi")
+    calls = []
+    loaded = block()
+    monkeypatch.setattr(loaded.derivatives, "_derive", lambda: calls.append(1) or derived.derivatives._pair())
+    assert (loaded.jacobian.serialize(), loaded.hessian.serialize()) == expected and not calls
+    path.write_bytes(path.read_bytes()[:1000])
+    again = block()
+    assert (again.jacobian.serialize(), again.hessian.serialize()) == expected
+    assert "ignoring the cached interval derivatives" in caplog.text
+    assert path.stat().st_size > 1000

@@ -263,7 +263,7 @@ def transcribe(
 
     z = ca.vertcat(sx0, ca.vec(sxc), ca.vec(suc), sI)
 
-    def derive() -> IntervalFunctions:
+    def derive(key: str) -> IntervalFunctions:
         local = equations(with_model=True)
         function = ca.Function("collocation_interval", [z, timing, sp, sc], [ca.cse(local)])
 
@@ -272,7 +272,7 @@ def transcribe(
                                           [ca.jacobian(equations(False), ca.vertcat(z, sp))])
             return (interval_constraint_jacobian(model, collocation, layout, z.shape[0], linear_jacobian),
                     interval_lagrangian_hessian(model, collocation, layout, z.shape[0], local.shape[0]))
-        return IntervalFunctions(function, derivatives)
+        return IntervalFunctions(function, derivatives, key)
 
     functions = interval_functions(derive, model, collocation, (held,))
     function = functions.function

@@ -11,19 +11,27 @@ seed, or repeated solves derive them once (the derivation of the mechanism's poi
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import inspect
+import logging
 import os
+import sys
+import tempfile
 from collections import OrderedDict
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 import casadi as ca
 import numpy as np
 
-from robur_opt.codegen import compiled_group
+from robur_opt.codegen import cache_folder, compiled_group
 
 if TYPE_CHECKING:
     from robur_opt.ocp.collocation import Collocation, PointModel
+
+LOG = logging.getLogger(__name__)
 
 INTERVAL_COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_OCP_CFLAGS", "-O1").split()) + ("-fPIC", "-shared")
 """gcc flags for the interval functions.  Measured here on the free-flight interval (degree 3): at -O1 the
@@ -76,28 +84,80 @@ class ScaleLayout:
         return np.concatenate([np.broadcast_to(np.asarray(groups[name], float), (n,)) for name, n in self.sizes])
 
 
+@functools.lru_cache(maxsize=1)
+def _derivation_source() -> str:
+    """The source of the code that derives the interval functions (this module and the transcription): part
+    of the disk cache's key, so that a change of the derivation never loads what the old code derived."""
+    from robur_opt.ocp import collocation
+
+    return hashlib.sha256((inspect.getsource(collocation) + inspect.getsource(sys.modules[__name__])).encode()
+                          ).hexdigest()
+
+
 class IntervalFunctions:
     """An interval Function with its Jacobian and Lagrangian Hessian, derived on first use.
 
-    Their derivation (mostly the point Hessians' ``ca.cse``) takes about 2 s for free flight and 10-15 s
-    for the mechanism in the loop; a compiled library in the cache is keyed by the interval Function alone
-    and needs neither, so a solve with the library cached does not derive them."""
+    Their derivation (mostly the point Hessians' ``ca.cse``) takes about 2 s for free flight and 13 s for
+    the mechanism in the loop; a compiled library in the cache is keyed by the interval Function alone and
+    needs neither, so a solve with the library cached does not derive them.  When they are needed (the
+    virtual machine runs them, or a library is generated) they come from the disk cache when a process
+    derived them before (``derivatives_<key>.casadi`` beside the compiled libraries, CasADi's own
+    serialisation: the mechanism's 87 MB load in 1.2 s), else they are derived and stored there."""
 
     def __init__(self, function: ca.Function,
-                 derive_derivatives: Callable[[], tuple[ca.Function, ca.Function]]) -> None:
+                 derive_derivatives: Callable[[], tuple[ca.Function, ca.Function]], key: str | None = None) -> None:
         self.function = function
         self._derive = derive_derivatives
+        self._key = key
         self._derivatives: tuple[ca.Function, ca.Function] | None = None
 
-    @property
-    def derived(self) -> bool:
-        """Whether the Jacobian and Hessian have been derived."""
-        return self._derivatives is not None
+    def _cache_path(self) -> Path | None:
+        if self._key is None:
+            return None
+        digest = hashlib.sha256(f"{self._key}:{ca.__version__}:{_derivation_source()}".encode()).hexdigest()[:20]
+        return cache_folder() / f"derivatives_{digest}.casadi"
 
     def _pair(self) -> tuple[ca.Function, ca.Function]:
         if self._derivatives is None:
-            self._derivatives = self._derive()
+            self._derivatives = self._load() or self._derive_and_store()
         return self._derivatives
+
+    def _load(self) -> tuple[ca.Function, ca.Function] | None:
+        path = self._cache_path()
+        if path is None or not path.exists():
+            return None
+        try:
+            jacobian, hessian = ca.FileDeserializer(str(path)).unpack()
+        except Exception as error:   # a damaged or foreign file: derive again (and replace it)
+            LOG.warning("ignoring the cached interval derivatives %s (%s): deriving them again", path, error)
+            return None
+        names = (f"{self.function.name()}_jac", f"{self.function.name()}_hess")
+        if (jacobian.name(), hessian.name()) != names or jacobian.n_in() != 4 or hessian.n_in() != 5:
+            LOG.warning("ignoring the cached interval derivatives %s: not this interval's", path)
+            return None
+        return jacobian, hessian
+
+    def _derive_and_store(self) -> tuple[ca.Function, ca.Function]:
+        pair = self._derive()
+        path = self._cache_path()
+        if path is not None:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                with tempfile.NamedTemporaryFile(dir=path.parent, prefix=path.stem, suffix=".part",
+                                                 delete=False) as handle:
+                    scratch = Path(handle.name)
+                serializer = ca.FileSerializer(str(scratch))
+                serializer.pack(list(pair))
+                del serializer   # flushes and closes the file
+                os.replace(scratch, path)
+            except OSError as error:
+                LOG.warning("could not cache the interval derivatives in %s: %s", path, error)
+        return pair
+
+    @property
+    def derived(self) -> bool:
+        """Whether the Jacobian and Hessian are in memory (derived or loaded)."""
+        return self._derivatives is not None
 
     @property
     def jacobian(self) -> ca.Function:
@@ -110,9 +170,10 @@ class IntervalFunctions:
         return self._pair()[1]
 
 
-def interval_functions(derive: Callable[[], IntervalFunctions], model: "PointModel", collocation: "Collocation",
+def interval_functions(derive: Callable[[str], IntervalFunctions], model: "PointModel", collocation: "Collocation",
                        arrays: tuple[np.ndarray, ...]) -> IntervalFunctions:
-    """``derive()`` (the interval Function, its derivatives derived on first use), or what it gave before
+    """``derive(key)`` (the interval Function, its derivatives derived on first use and cached on disk under
+    ``key``), or what it gave before
     for the same point model (its serialised functions), the same held controls (``arrays``) and the same
     scheme and degree.  The functions take the interval's timing and the scales as inputs, so neither N nor
     the scales are part of the key."""
@@ -125,7 +186,7 @@ def interval_functions(derive: Callable[[], IntervalFunctions], model: "PointMod
     if key in _DERIVED:
         _DERIVED.move_to_end(key)
         return _DERIVED[key]
-    _DERIVED[key] = derived = derive()
+    _DERIVED[key] = derived = derive(key)
     while len(_DERIVED) > DERIVED_KEPT:
         _DERIVED.popitem(last=False)
     return derived
