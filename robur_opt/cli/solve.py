@@ -182,7 +182,9 @@ def run_sweep(args: argparse.Namespace) -> int:
             rows.append([speed, folding, "ocp", record["specific_power_W_per_kg"], record["frequency_Hz"],
                          record["morphology"]["wing_area_m2"], record["morphology"]["aspect_ratio"],
                          record["converged"], record["verification"]["passed"], point.start])
-            print(f"v = {speed:g} m/s, folding {folding}: GA {seed.specific_power_W_per_kg:.2f} W/kg, "
+            seed_power = (f"{seed.specific_power_W_per_kg:.2f} W/kg" if math.isfinite(seed.specific_power_W_per_kg)
+                          else "its ten-second flight diverged")
+            print(f"v = {speed:g} m/s, folding {folding}: seed ({seed.source}) {seed_power}, "
                   f"OCP {record['specific_power_W_per_kg']:.2f} W/kg ({record['status']}, from the "
                   f"{point.start}, {record['iterations']} iterations, {record['solve_time_s']:.1f} s, "
                   f"verification {'passed' if record['verification']['passed'] else 'FAILED'})")
