@@ -1,6 +1,8 @@
 """robur-opt's periodic free-flight OCP against the same problem written in rockit from robur-opt's own
-CasADi model, both solved in one run: build time, IPOPT iterations, solve time, IPOPT's own time per
-iteration (its wall time less the time in the NLP callbacks), objective, and the ratios.
+CasADi model, both solved in one run: build time (up to IPOPT's start; rockit's SX expansion happens inside
+its solve call and counts in neither), IPOPT iterations, solve time (IPOPT's wall time), IPOPT's own time
+per iteration (its wall time less the time in the NLP callbacks), objective, the whole wall time, and the
+ratios.
 
     pip install -e ".[benchmark]"      # rockit-meco, pymoo
     python benchmarks/rockit_peer.py [--N 25 50] [--speed 10] [--rockit-mx]
@@ -120,7 +122,8 @@ def solve_rockit(ocp_ours: PeriodicFlightOCP, expand: bool, ipopt: IpoptSettings
     n_g = int(ocp._method.opti.ng)
     return {"build_s": build, "iterations": int(stats["iter_count"]),
             "solve_s": timings["total"], "own_s": ipopt_own_time(timings), "objective": objective,
-            "status": str(stats["return_status"]), "variables": n_x, "constraints": n_g}
+            "status": str(stats["return_status"]), "variables": n_x, "constraints": n_g,
+            "wall_s": time.perf_counter() - start}
 
 
 def solve_ours(ocp_ours: PeriodicFlightOCP, ipopt: IpoptSettings) -> dict[str, float]:
@@ -147,7 +150,7 @@ def main() -> None:
     seed = default_seed(model, args.speed)
     ipopt = IpoptSettings(compile="always")
     print(f"{'N':>4s} {'solver':>14s} {'status':>18s} {'vars':>6s} {'cons':>6s} {'build [s]':>9s} {'iter':>5s} "
-          f"{'solve [s]':>9s} {'ms/iter':>8s} {'IPOPT own ms/iter':>17s} {'objective [W]':>14s}")
+          f"{'solve [s]':>9s} {'ms/iter':>8s} {'IPOPT own ms/iter':>17s} {'objective [W]':>14s} {'wall [s]':>9s}")
     for n in args.N:
         ours_ocp = PeriodicFlightOCP(model, FlightOCPSettings(args.speed), Collocation(n, 3, "radau"), seed)
         rows = {"robur-opt": solve_ours(ours_ocp, ipopt), "rockit-expand": solve_rockit(ours_ocp, True, ipopt)}
@@ -157,7 +160,7 @@ def main() -> None:
             iterations = max(r["iterations"], 1)
             print(f"{n:4d} {name:>14s} {r['status']:>18s} {r['variables']:6d} {r['constraints']:6d} "
                   f"{r['build_s']:9.2f} {r['iterations']:5d} {r['solve_s']:9.2f} {1000 * r['solve_s'] / iterations:8.1f} "
-                  f"{1000 * r['own_s'] / iterations:17.1f} {r['objective']:14.5f}", flush=True)
+                  f"{1000 * r['own_s'] / iterations:17.1f} {r['objective']:14.5f} {r['wall_s']:9.2f}", flush=True)
         ours = rows["robur-opt"]
         for name, r in rows.items():
             if name != "robur-opt":
