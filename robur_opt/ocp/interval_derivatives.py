@@ -140,18 +140,21 @@ class IntervalFunctions:
     def _derive_and_store(self) -> tuple[ca.Function, ca.Function]:
         pair = self._derive()
         path = self._cache_path()
-        if path is not None:
-            try:
-                path.parent.mkdir(parents=True, exist_ok=True)
-                with tempfile.NamedTemporaryFile(dir=path.parent, prefix=path.stem, suffix=".part",
-                                                 delete=False) as handle:
-                    scratch = Path(handle.name)
-                serializer = ca.FileSerializer(str(scratch))
-                serializer.pack(list(pair))
-                del serializer   # flushes and closes the file
-                os.replace(scratch, path)
-            except OSError as error:
-                LOG.warning("could not cache the interval derivatives in %s: %s", path, error)
+        if path is None:
+            return pair
+        scratch: Path | None = None
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with tempfile.NamedTemporaryFile(dir=path.parent, prefix=path.stem, suffix=".part", delete=False) as handle:
+                scratch = Path(handle.name)
+            serializer = ca.FileSerializer(str(scratch))
+            serializer.pack(list(pair))
+            del serializer   # flushes and closes the file
+            os.replace(scratch, path)
+        except (OSError, RuntimeError) as error:   # a full disk or a read-only cache: the solve goes on
+            LOG.warning("could not cache the interval derivatives in %s: %s", path, error)
+            if scratch is not None:
+                scratch.unlink(missing_ok=True)
         return pair
 
     @property

@@ -29,18 +29,17 @@ class LocalBlock:
     timing: tuple[float, float]  # (start, width) of the interval in normalised time: inputs, so that one
                                  # Function (and its compiled library) serves every N
     scales: np.ndarray           # the variables' and constraints' scales, an input for the same reason
-    derivatives: IntervalFunctions | None = None  # its Jacobian and Lagrangian Hessian, assembled from the
-                                                  # points; CasADi's of ``function`` when None
+    derivatives: IntervalFunctions   # its Jacobian and Lagrangian Hessian (assembled from the points)
 
     @property
     def jacobian(self) -> ca.Function:
         """``(z, timing, p, scales) ->`` the constraint Jacobian in ``(z, p)``."""
-        return self.derivatives.jacobian if self.derivatives is not None else _direct_derivatives(self.function)[0]
+        return self.derivatives.jacobian
 
     @property
     def hessian(self) -> ca.Function:
         """``(z, timing, p, lam, scales) ->`` the upper triangle of the Lagrangian's Hessian in ``(z, p)``."""
-        return self.derivatives.hessian if self.derivatives is not None else _direct_derivatives(self.function)[1]
+        return self.derivatives.hessian
 
 
 INTERVAL_THREADS_VARIABLE = "ROBUR_OPT_THREADS"
