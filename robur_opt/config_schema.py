@@ -21,6 +21,13 @@ from typing import Any
 
 from robur_opt.errors import ConfigError
 
+SIMULATION_SPEED_RANGE_M_S = (0.5, 40.0)
+"""Flight speeds the simulator, the GA and the config accept [m/s]: from a slow glide to well past a bird's
+top speed (the quasi-steady strip model is not trusted beyond)."""
+OCP_SPEED_RANGE_M_S = (1.0, 40.0)
+"""Flight speeds the periodic OCP (solve, sweep, study) accepts [m/s]: its scales are built on the speed
+(forward position ``V T``, forward-speed bound ``4 V``), so it stops short of the simulator's slowest glide."""
+
 PI = math.pi
 
 
@@ -90,7 +97,7 @@ VEHICLE_SCHEMA: dict[str, dict[str, Key]] = {
         "angle_regularisation_m_s": _f("m/s", 1e-15, 1e-3),
     },
     "flight": {
-        "speed_m_s": _f("m/s", 0.5, 40.0),
+        "speed_m_s": _f("m/s", *SIMULATION_SPEED_RANGE_M_S),
         "duration_s": _f("s", 0.01, 600.0),
         "max_time_step_s": _f("s", 1e-5, 0.01),
         "steps_per_wingbeat": Key("int", "", 10, 10000),

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from robur_opt.config_schema import SIMULATION_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
 from robur_opt.ga.executor import make_executor
 from robur_opt.ga.genome import flight_genome_bounds
@@ -102,8 +103,9 @@ def evolve(speed_m_s: float, population: int = 40, generations: int = 25, seed: 
     -------
     GARun: the archive and every evaluation, with :meth:`GARun.seed` to start the OCP from.
     """
-    if not 0.5 <= speed_m_s <= 40:
-        raise UserInputError(f"speed_m_s={speed_m_s} must lie in [0.5, 40] m/s")
+    low, high = SIMULATION_SPEED_RANGE_M_S
+    if not low <= speed_m_s <= high:
+        raise UserInputError(f"speed_m_s={speed_m_s} must lie in [{low:g}, {high:g}] m/s")
     config = load_vehicle_config(config_path)
     spec = FlightProblemSpec(speed_m_s=float(speed_m_s), folding=folding, config_path=config_path,
                              threads=(os.cpu_count() or 1) if executor == "inprocess" else 1)

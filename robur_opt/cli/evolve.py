@@ -7,8 +7,9 @@ import platform
 from pathlib import Path
 from typing import Any
 
-from robur_opt.cli.checks import finite_number
+from robur_opt.cli.checks import finite_number, in_range
 from robur_opt.cli.simulate import add_config_arguments, parse_assignments
+from robur_opt.config_schema import SIMULATION_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
 from robur_opt.ga.executor import make_executor
 from robur_opt.ga.genome import flight_genome_bounds
@@ -103,8 +104,7 @@ def register(subcommands: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run and report; exit status 4 when the archive is empty (no feasible wingbeat found)."""
     check_budget(args)
-    if not 0.5 <= args.speed <= 40:
-        raise UserInputError(f"--speed={args.speed} m/s must lie in [0.5, 40]")
+    in_range(args.speed, *SIMULATION_SPEED_RANGE_M_S, "--speed", "m/s")
     if args.resume and args.overwrite:
         raise UserInputError("--resume and --overwrite exclude each other")
     spec = problem_spec(args, args.speed, not args.no_folding)

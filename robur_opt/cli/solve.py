@@ -9,9 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from robur_opt.cli.checks import finite_number, speed_list
+from robur_opt.cli.checks import finite_number, in_range, speed_list
 from robur_opt.cli.simulate import add_config_arguments, load_config_from_args
 from robur_opt.codegen import COMPILE_POLICIES
+from robur_opt.config_schema import OCP_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
 from robur_opt.io import FileSet, output_folder
 from robur_opt.models.dynamics import FlightModel
@@ -103,8 +104,7 @@ def register(subcommands: argparse._SubParsersAction) -> None:
 
 def run_solve(args: argparse.Namespace) -> int:
     """Solve and write; exit 5 when IPOPT did not converge, 6 when the solution failed verification."""
-    if not 1 <= args.speed <= 40:
-        raise UserInputError(f"--speed={args.speed} m/s must lie in [1, 40]")
+    in_range(args.speed, *OCP_SPEED_RANGE_M_S, "--speed", "m/s")
     folding = not args.no_folding
     settings, transcription, ipopt = make_settings(args, args.speed, folding)
     if args.mechanism and (args.wind_tunnel or args.sinusoidal or args.warm_start is not None):
@@ -157,7 +157,7 @@ def run_sweep(args: argparse.Namespace) -> int:
     """Each speed from its seed and by continuation from the previous speed (:func:`speed_sweep`); the seed
     is re-picked at each speed when a GA folder is given for it: a folder per speed named ``v<speed>``
     inside --seed-from, or the one folder for all."""
-    speed_list(args.speeds, 1, 40)
+    speed_list(args.speeds, *OCP_SPEED_RANGE_M_S)
     for speed in args.speeds:
         make_settings(args, speed, True)   # every setting checked before the first solve
     config = load_config_from_args(args)

@@ -10,6 +10,7 @@ from robur_opt.cli.checks import finite_number, in_range, speed_list
 from robur_opt.cli.evolve import add_ga_arguments, check_budget
 from robur_opt.cli.simulate import parse_assignments
 from robur_opt.codegen import COMPILE_POLICIES
+from robur_opt.config_schema import OCP_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
 from robur_opt.io import RunFolderLock, output_folder
 from robur_opt.study.runner import run_study
@@ -48,7 +49,7 @@ def settings_from(args: argparse.Namespace) -> StudySettings:
     check_budget(args)
     if not 1 <= args.runs <= 1000:
         raise UserInputError(f"--runs={args.runs} must lie in [1, 1000]")
-    speed_list(args.speeds, 1.0, 40)
+    speed_list(args.speeds, *OCP_SPEED_RANGE_M_S)
     in_range(args.horizontality_tolerance, 1e-6, 1e3, "--horizontality-tolerance", "m")
     for name, value, low, high in (("--polish-members", args.polish_members, 1, 50),
                                    ("--ocp-starts", args.ocp_starts, 1, 20), ("--intervals", args.intervals, 4, 400),

@@ -37,6 +37,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from robur_opt.config_schema import OCP_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
 from robur_opt.models.dynamics import N_BODY, N_COORDINATES, N_JOINTS, FlightModel, body_reaction_scale
 from robur_opt.models.power import power_series
@@ -81,8 +82,9 @@ class FlightOCPSettings:
     sinusoidal_joints: bool = False
 
     def __post_init__(self) -> None:
-        if not 1.0 <= self.speed_m_s <= 40.0:
-            raise UserInputError(f"speed_m_s={self.speed_m_s} must lie in [1, 40] m/s")
+        low, high = OCP_SPEED_RANGE_M_S
+        if not low <= self.speed_m_s <= high:
+            raise UserInputError(f"speed_m_s={self.speed_m_s} must lie in [{low:g}, {high:g}] m/s")
         if self.sinusoidal_joints and self.wind_tunnel:
             raise UserInputError("sinusoidal_joints is a free-flight option (the wind tunnel has no body states)")
 

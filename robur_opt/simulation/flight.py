@@ -39,6 +39,7 @@ import casadi as ca
 import numpy as np
 
 from robur_opt.codegen import compilation_enabled, compiled
+from robur_opt.config_schema import SIMULATION_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.power import power_expressions
@@ -230,8 +231,9 @@ class FlightSimulator:
         genes = np.atleast_2d(np.asarray(genes, dtype=float))
         if genes.shape[1] != N_GENES:
             raise UserInputError(f"genes must have {N_GENES} columns, got shape {genes.shape}")
-        if not (0.5 <= speed <= 40.0):
-            raise UserInputError(f"speed={speed!r} m/s must lie in [0.5, 40]")
+        low, high = SIMULATION_SPEED_RANGE_M_S
+        if not (low <= speed <= high):
+            raise UserInputError(f"speed={speed!r} m/s must lie in [{low:g}, {high:g}]")
         for row in genes:
             check_genes(row, self.model.config)
         population = genes.shape[0]
