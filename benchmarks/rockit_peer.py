@@ -96,7 +96,8 @@ def rockit_problem(ocp_ours: PeriodicFlightOCP, expand: bool, ipopt: IpoptSettin
                                            morphology)
     power0 = tau0 * qd
     ocp.set_initial(Z, ca.vertcat(0.0, 0.0, 0.0, ca.fmax(power0, 0.0), ca.fmax(-power0, 0.0)) / z_scale)
-    ocp.solver("ipopt", {"expand": expand, "print_time": False, "record_time": True, "ipopt.print_level": 0, "ipopt.sb": "yes",
+    ocp.solver("ipopt", {"expand": expand, "print_time": False, "record_time": True, "ipopt.print_level": 0,
+                         "ipopt.sb": "yes",
                          "ipopt.tol": ipopt.tol, "ipopt.max_iter": ipopt.max_iter,
                          "ipopt.mu_strategy": ipopt.mu_strategy, "ipopt.linear_solver": "mumps",
                          "ipopt.mumps_pivot_order": MUMPS_PIVOT_ORDER})
@@ -140,6 +141,11 @@ def solve_ours(ocp_ours: PeriodicFlightOCP, ipopt: IpoptSettings) -> dict[str, f
             "wall_s": time.perf_counter() - start}
 
 
+def per_iteration(row: dict[str, float], key: str) -> float:
+    """``row[key]`` [s] per IPOPT iteration."""
+    return row[key] / max(row["iterations"], 1)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--N", type=int, nargs="+", default=[25, 50])
@@ -157,19 +163,18 @@ def main() -> None:
         if args.rockit_mx:
             rows["rockit-mx"] = solve_rockit(ours_ocp, False, ipopt)
         for name, r in rows.items():
-            iterations = max(r["iterations"], 1)
             print(f"{n:4d} {name:>14s} {r['status']:>18s} {r['variables']:6d} {r['constraints']:6d} "
-                  f"{r['build_s']:9.2f} {r['iterations']:5d} {r['solve_s']:9.2f} {1000 * r['solve_s'] / iterations:8.1f} "
-                  f"{1000 * r['own_s'] / iterations:17.1f} {r['objective']:14.5f} {r['wall_s']:9.2f}", flush=True)
+                  f"{r['build_s']:9.2f} {r['iterations']:5d} {r['solve_s']:9.2f} "
+                  f"{1000 * per_iteration(r, 'solve_s'):8.1f} "
+                  f"{1000 * per_iteration(r, 'own_s'):17.1f} {r['objective']:14.5f} {r['wall_s']:9.2f}", flush=True)
         ours = rows["robur-opt"]
         for name, r in rows.items():
             if name != "robur-opt":
                 print(f"{n:4d} {name} / robur-opt: build x{r['build_s'] / ours['build_s']:.2f}, solve "
                       f"x{r['solve_s'] / ours['solve_s']:.2f}, per iteration "
-                      f"x{(r['solve_s'] / max(r['iterations'], 1)) / (ours['solve_s'] / max(ours['iterations'], 1)):.2f} "
-                      f"(IPOPT's own x{(r['own_s'] / max(r['iterations'], 1)) / (ours['own_s'] / max(ours['iterations'], 1)):.2f}), "
+                      f"x{per_iteration(r, 'solve_s') / per_iteration(ours, 'solve_s'):.2f} (IPOPT's own "
+                      f"x{per_iteration(r, 'own_s') / per_iteration(ours, 'own_s'):.2f}), "
                       f"objective {100 * (r['objective'] / ours['objective'] - 1):+.3f} %")
-
 
 if __name__ == "__main__":
     main()

@@ -59,7 +59,8 @@ def register(subcommands: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Simulate and write the output files; exit status 3 when the flight diverged."""
     config = load_config_from_args(args)
-    speed = config["flight"]["speed_m_s"] if args.speed is None else in_range(args.speed, *SIMULATION_SPEED_RANGE_M_S, "--speed", "m/s")
+    speed = (config["flight"]["speed_m_s"] if args.speed is None
+             else in_range(args.speed, *SIMULATION_SPEED_RANGE_M_S, "--speed", "m/s"))
     if args.wind_tunnel:
         in_range(args.pitch, -45.0, 45.0, "--pitch", "deg")
     output_folder(args.out)

@@ -65,16 +65,6 @@ def _mapped(function: ca.Function, n: int, threads: int) -> ca.Function:
     return function.map(n, "thread", threads) if threads > 1 else function.map(n)
 
 
-def _direct_derivatives(f: ca.Function) -> tuple[ca.Function, ca.Function]:
-    """CasADi's Jacobian and Lagrangian Hessian of a whole interval Function ``f``."""
-    z, timing, p, sc = f.sx_in(0), f.sx_in(1), f.sx_in(2), f.sx_in(3)
-    c = f(z, timing, p, sc)
-    zp = ca.vertcat(z, p)
-    lam = ca.SX.sym("lam", c.shape[0])
-    return (ca.Function(f"{f.name()}_jac", [z, timing, p, sc], [ca.jacobian(c, zp)]),
-            ca.Function(f"{f.name()}_hess", [z, timing, p, lam, sc], [ca.triu(ca.hessian(ca.dot(lam, c), zp)[0])]))
-
-
 @dataclass
 class TranscribedProblem:
     """A structured NLP in scaled variables ``w_scaled`` (physical ``w = scale * w_scaled``).
@@ -224,8 +214,8 @@ class TranscribedProblem:
                           (m * n_blocks, n), False)
         lam_g, lam_f = ca.MX.sym("lam_g", g.shape[0]), ca.MX.sym("lam_f")
         LAM = ca.reshape(lam_g[: m * n_blocks], m, n_blocks)
-        H = scatter(interval_hess.sparsity_out(0), _mapped(interval_hess, n_blocks, threads)(Z, S0, P, LAM, SC).nz[:], (n, n),
-                    True)
+        hessians = _mapped(interval_hess, n_blocks, threads)(Z, S0, P, LAM, SC)
+        H = scatter(interval_hess.sparsity_out(0), hessians.nz[:], (n, n), True)
         f_value, f_gradient = ca.Function("objective", [w_sx], [objective, ca.gradient(objective, w_sx)])(w)
         p_empty = ca.MX.sym("p", 0)
         nlp = {"x": w, "f": f_value, "g": ca.vertcat(g_local_exact, g_global)}

@@ -37,17 +37,21 @@ class SweepProblem:
 
 @dataclass
 class SweepPoint:
-    """One speed's kept answer, ``start`` naming where it started (:data:`SWEEP_STARTS`)."""
+    """One speed's kept answer."""
 
     speed_m_s: float
     problem: SweepProblem
     solution: OCPSolution
-    start: str
 
     @property
     def record(self) -> dict[str, Any]:
-        """The kept answer's ``solution.json`` content (its ``start`` included)."""
+        """The kept answer's ``solution.json`` content (its ``start`` and ``sweep_candidates`` included)."""
         return self.solution.record
+
+    @property
+    def start(self) -> str:
+        """Where the kept answer started (:data:`SWEEP_STARTS`)."""
+        return self.record["start"]
 
 
 def _rank(solution: OCPSolution) -> tuple[bool, float]:
@@ -94,7 +98,7 @@ def speed_sweep(model: FlightModel, speeds_m_s: Iterable[float], problem_at: Cal
             {"start": name, "converged": candidate.record["converged"], "iterations": candidate.record["iterations"],
              "specific_power_W_per_kg": candidate.record["specific_power_W_per_kg"],
              "verified": is_verified(candidate.record)} for candidate, name in candidates]
-        point = SweepPoint(speed, problem, solution, start)
+        point = SweepPoint(speed, problem, solution)
         points.append(point)
         previous = solution
         if on_point is not None:

@@ -2,12 +2,13 @@
 
 Free flight: the joints follow the collocation polynomials of the solution (angles, rates and accelerations);
 the body starts from the OCP's initial state and is integrated by scipy's DOP853 (rtol 1e-9), one collocation
-interval at a time (the held accelerations jump between intervals), through the forward dynamics of the flight model for ``periods`` periods.  Reported: the periodicity residual (the
-largest deviation, after each period, of pitch [rad], height [m] and body velocities [m/s, rad/s] from the
-start, and of the mean forward speed from the target), and the mean power re-computed along the
-re-simulated motion.  Wind tunnel: the cycle-mean body reaction and the power re-evaluated by a fine
-trapezoidal rule, independent of the collocation quadrature.  A solution passes when the residual is below
-``residual_tolerance`` and the re-computed power is within ``power_tolerance`` (relative) of the OCP's.
+interval at a time (the held accelerations jump between intervals), through the forward dynamics of the
+flight model for ``periods`` periods.  Reported: the periodicity residual (the largest deviation, after each
+period, of pitch [rad], height [m] and body velocities [m/s, rad/s] from the start, and of the mean forward
+speed from the target), and the mean power re-computed along the re-simulated motion.  Wind tunnel: the
+cycle-mean body reaction and the power re-evaluated by a fine trapezoidal rule, independent of the
+collocation quadrature.  A solution passes when the residual is below ``residual_tolerance`` and the
+re-computed power is within ``power_tolerance`` (relative) of the OCP's.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         if not solution.ocp.joints_are_states:   # analytic sinusoids, or joints made by the mechanism
             if piece is not None:   # a boundary belongs to the interval ending there: start just inside
                 s = max(s, (k + 1e-9) / intervals)
-            Q, Qd, Qdd = solution.coordinates(np.array([s % 1.0 if piece is None else s]))
+            Q, Qd, Qdd = solution.coordinates(np.array([s]))
             return Q[0, N_BODY:], Qd[0, N_BODY:], Qdd[0, N_BODY:]
         # the interval and local time of col.interval_of, for one scalar time without numpy's overhead
         row = ((s * intervals - k) ** exponents) @ stacked[k]
