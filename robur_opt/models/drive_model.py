@@ -71,15 +71,19 @@ def drive_kinematics(drive: WingDrive, c: Any, cd: Any, cdd: Any) -> dict[str, A
     }
 
 
+def lever_torques(bevel_ratio: float, tau_dihedral: Any, tau_incidence: Any) -> tuple[Any, Any]:
+    """The (front, rear) mechanisms' lever torques [N m] from one wing's dihedral and shoulder-incidence
+    torques: both wings load each lever, the rear one through the bevel gear.  numpy or CasADi."""
+    return 2.0 * tau_dihedral - 2.0 * bevel_ratio * tau_incidence, 2.0 * bevel_ratio * tau_incidence
+
+
 def motor_loads(drive: WingDrive, motor: BrushlessMotor, kinematics: dict[str, Any], tau_dihedral: Any,
                 tau_incidence: Any, o_plus: Any, o_minus: Any, gear_ratios: Any = None) -> dict[str, Any]:
     """Output torques, output power, current, electrical power and rotor speed of the 4 motors (see the
     module docstring) from the one-wing torques of dihedral and shoulder incidence and the output-power split
     ``o_plus, o_minus`` (4 each).  ``gear_ratios``: (front, rear), expressions or numbers (the motor's own
     ``gear_ratio`` for both when None)."""
-    k = drive.bevel_ratio
-    lever_front = 2.0 * tau_dihedral - 2.0 * k * tau_incidence
-    lever_rear = 2.0 * k * tau_incidence
+    lever_front, lever_rear = lever_torques(drive.bevel_ratio, tau_dihedral, tau_incidence)
     tau_u = kinematics["dtheta_du"] * ca.vertcat(lever_front, lever_front, lever_rear, lever_rear)
     front, rear = (motor.gear_ratio, motor.gear_ratio) if gear_ratios is None else (gear_ratios[0], gear_ratios[1])
     n, eta = ca.vertcat(front, front, rear, rear), motor.gear_efficiency

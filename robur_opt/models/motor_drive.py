@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from robur_opt.models.drive_model import lever_torques as drive_lever_torques
 from robur_opt.models.linkage import LinkageConfigurationError
 from robur_opt.models.linkage_trajectory import CrankTrajectory, crank_trajectory
 from robur_opt.models.motor import BrushlessMotor
@@ -78,8 +79,8 @@ def mechanism_motors(motor: BrushlessMotor, gear_ratios: dict[str, float] | None
 
 def lever_torques(drive: WingDrive, tau_one_wing: np.ndarray) -> dict[str, np.ndarray]:
     """Lever torques of the front and rear mechanisms [N m] from one-wing joint torques (n x 4 or n x 2)."""
-    k = drive.bevel_ratio
-    return {"front": 2 * tau_one_wing[:, 0] - k * 2 * tau_one_wing[:, 1], "rear": k * 2 * tau_one_wing[:, 1]}
+    front, rear = drive_lever_torques(drive.bevel_ratio, tau_one_wing[:, 0], tau_one_wing[:, 1])
+    return {"front": front, "rear": rear}
 
 
 def drive_wingbeat(drive: WingDrive, motor: BrushlessMotor, t: np.ndarray, q: np.ndarray, tau_one_wing: np.ndarray,
