@@ -15,10 +15,10 @@ from pathlib import Path
 
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.ocp.collocation import Collocation
-from robur_opt.ocp.mechanism_flight import MechanismFlightOCP
 from robur_opt.ocp.mechanism_run import seed_from_solution
 from robur_opt.ocp.mechanism_settings import MechanismSettings
-from robur_opt.ocp.periodic_flight import FlightOCPSettings
+from robur_opt.ocp.modes.mechanism import MechanismDrive
+from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
 from robur_opt.ocp.run import solve_ocp, solve_wingbeat
 from robur_opt.ocp.seed import default_seed, seed_from_archive
 from robur_opt.ocp.solver import IpoptSettings
@@ -56,10 +56,10 @@ def main() -> None:
     for n in args.mechanism_N:
         free, _ = solve_wingbeat(model, FlightOCPSettings(10.0), Collocation(n, 3, "radau"), seed, IpoptSettings())
         for compile_policy in args.compile:
-            ocp = MechanismFlightOCP(model, FlightOCPSettings(10.0), Collocation(n, 3, "radau"),
-                                     seed_from_solution(free), MechanismSettings(front_crank="oscillating",
-                                                                                 rear_crank="oscillating"),
-                                     free.coordinates)
+            mode = MechanismDrive(model, FlightOCPSettings(10.0), seed_from_solution(free),
+                                  MechanismSettings(front_crank="oscillating", rear_crank="oscillating"),
+                                  free.coordinates)
+            ocp = PeriodicFlightOCP.of(mode, Collocation(n, 3, "radau"))
             _, r = solve_ocp(ocp, IpoptSettings(compile=compile_policy))
             per = 1000 * r["solve_time_s"] / max(r["iterations"], 1)
             print(f"mechanism {compile_policy:>9s} {n:4d} {r['status']:>22s} {r['iterations']:5d} "

@@ -27,8 +27,7 @@ import casadi as ca
 import numpy as np
 
 from robur_opt.models.dynamics import N_BODY, N_COORDINATES, default_flight_model
-from robur_opt.models.vehicle import total_mass
-from robur_opt.models.wingbeat import joint_motion
+from robur_opt.models.wingbeat import joint_motion, stroke_top_time
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
 from robur_opt.ocp.run import solve_wingbeat
@@ -47,15 +46,14 @@ def rockit_problem(ocp_ours: PeriodicFlightOCP, expand: bool, ipopt: IpoptSettin
     """The free-flight problem of ``ocp_ours`` in rockit (imported here: a benchmark dependency only)."""
     from rockit import DirectCollocation, FreeTime, Ocp
 
-    model, seed, settings = ocp_ours.model, ocp_ours.seed, ocp_ours.settings
-    state, point = ocp_ours._full_state_info(), ocp_ours._full_point_info()
+    model, seed, settings, mode = ocp_ours.model, ocp_ours.seed, ocp_ours.settings, ocp_ours.mode
+    state, point = mode.state_info(), mode.point_info()
     period0 = 1.0 / seed.genes[2]
     speed = settings.speed_m_s
     morphology = ca.DM(seed.genes[:2])
-    weight = float(total_mass(model.config, seed.genes[0])) * model.gravity
     n_acc = N_COORDINATES
-    held = np.arange(N_BODY, n_acc)                                  # joint accelerations: controls
-    algebraic = np.concatenate([np.arange(N_BODY), np.arange(n_acc, n_acc + 8)])   # body acc., p+, p-
+    held = mode.points.indices("joint_acc")                                          # the controls
+    algebraic = mode.points.indices("body_acc", "power_plus", "power_minus")
 
     ocp = Ocp(T=FreeTime(period0))
     X = ocp.state(2 * n_acc, scale=ca.DM(state["scale"]))
@@ -70,24 +68,24 @@ def rockit_problem(ocp_ours: PeriodicFlightOCP, expand: bool, ipopt: IpoptSettin
     Qdd = ca.vertcat(body_acc, U)
     ocp.set_der(X, ca.vertcat(Qd, Qdd))
     reaction, tau, _, _ = model.inverse_dynamics(Q, Qd, Qdd, morphology)
-    ocp.add_alg(reaction / ca.DM([weight, weight, 0.2 * weight]))
+    ocp.add_alg(reaction / ca.DM(mode.reaction_scale))
     ocp.add_alg((p_plus - p_minus - tau * Qd[N_BODY:]) / 5.0)
     ocp.subject_to(Z[N_BODY:] >= 0, grid="integrator_roots")
     bounded = np.flatnonzero(np.isfinite(state["lower"]) | np.isfinite(state["upper"]))
     lower, upper = ca.DM(state["lower"][bounded]), ca.DM(state["upper"][bounded])
     for grid in ("control", "integrator_roots"):   # robur-opt's box bounds hold at starts and collocation points
         ocp.subject_to(lower <= (X[list(bounded)] <= upper), grid=grid)
-    ocp.subject_to(ocp_ours.period_bounds[0] <= (ocp.T <= ocp_ours.period_bounds[1]))
+    ocp.subject_to(mode.period_bounds[0] <= (ocp.T <= mode.period_bounds[1]))
     shift = ca.vertcat(speed * ocp.T, ca.DM.zeros(2 * n_acc - 1))
     ocp.subject_to(ocp.at_tf(X) - ocp.at_t0(X) == shift)
     ocp.subject_to(ocp.at_t0(Q[0:2]) == 0)
     ocp.subject_to(ocp.at_t0(Qd[N_BODY]) == 0)      # dihedral rate: the phase
     ocp.add_objective((ocp.integral(2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)))
-                       + ocp.integral(ocp_ours.rho * ca.sumsqr(U))) / ocp.T)
+                       + ocp.integral(mode.rho * ca.sumsqr(U))) / ocp.T)
     # the seed: robur-opt's guess (the default sinusoid from the top of the stroke, clipped to the joint ranges)
     t = ocp.t
-    q, qd, qdd = joint_motion(t + period0 / 4.0, ca.DM(seed.genes))
-    q = ca.fmin(ca.fmax(q, ca.DM(ocp_ours.joint_ranges[:, 0])), ca.DM(ocp_ours.joint_ranges[:, 1]))
+    q, qd, qdd = joint_motion(t + stroke_top_time(period0), ca.DM(seed.genes))
+    q = ca.fmin(ca.fmax(q, ca.DM(mode.joint_ranges[:, 0])), ca.DM(mode.joint_ranges[:, 1]))
     Q0 = ca.vertcat(speed * t, 0.0, seed.pitch_rad, q)
     Qd0 = ca.vertcat(speed, 0.0, 0.0, qd)
     ocp.set_initial(X, ca.vertcat(Q0, Qd0))
@@ -132,8 +130,8 @@ def solve_ours(ocp_ours: PeriodicFlightOCP, ipopt: IpoptSettings) -> dict[str, f
     solution, record = solve_wingbeat(ocp_ours.model, ocp_ours.settings, ocp_ours.transcription, ocp_ours.seed,
                                       ipopt, verify_solution=False)
     timings = solution.result.ipopt_timings_s
-    problem, _, _ = PeriodicFlightOCP(ocp_ours.model, ocp_ours.settings, ocp_ours.transcription,
-                                      ocp_ours.seed).build()
+    problem, _ = PeriodicFlightOCP(ocp_ours.model, ocp_ours.settings, ocp_ours.transcription,
+                                   ocp_ours.seed).build()
     n_g = len(problem.scaled_bounds()[0])
     return {"build_s": record["build_time_s"], "iterations": record["iterations"], "solve_s": timings["total"],
             "own_s": ipopt_own_time(timings), "objective": solution.result.objective,

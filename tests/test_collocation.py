@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from robur_opt.errors import UserInputError
-from robur_opt.ocp.collocation import Collocation, PointModel, transcribe
+from robur_opt.ocp.collocation import Collocation, GridVariables, PointModel, transcribe
 from robur_opt.ocp.solver import IpoptSettings, solve_transcribed
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
@@ -34,8 +34,8 @@ def solve_oscillator(collocation: Collocation, compile: str = "never") -> tuple[
     problem.variable("T", 1, PERIOD, PERIOD, PERIOD, 1.0)
     info = {"lower": -np.inf * np.ones(2), "upper": np.inf * np.ones(2), "scale": np.ones(2)}
     control = {"lower": -np.inf * np.ones(1), "upper": np.inf * np.ones(1), "scale": np.ones(1)}
-    symbols = transcribe(problem, collocation, model, ("T",), info, control, lambda s: np.zeros((len(s), 2)),
-                         lambda s: np.zeros((len(s), 1)), np.ones(1))
+    grid = GridVariables(info, control, lambda s: np.zeros((len(s), 2)), lambda s: np.zeros((len(s), 1)), np.ones(1))
+    symbols = transcribe(problem, collocation, model, ("T",), grid)
     problem.constrain("periodicity", symbols["X_end"] - symbols["X0"][:, 0], 0.0, 0.0)
     result = solve_transcribed(problem, symbols["means"][0], IpoptSettings(tol=1e-10, compile=compile))
     assert result.converged, result.status

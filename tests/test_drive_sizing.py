@@ -9,9 +9,9 @@ import pytest
 
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.ocp.collocation import Collocation
-from robur_opt.ocp.mechanism_flight import MechanismFlightOCP
 from robur_opt.ocp.mechanism_settings import MechanismSettings
-from robur_opt.ocp.periodic_flight import FlightOCPSettings
+from robur_opt.ocp.modes.mechanism import MechanismDrive
+from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
 from robur_opt.ocp.run import solve_ocp
 from robur_opt.ocp.seed import default_seed
 
@@ -28,7 +28,7 @@ def test_optimised_front_gear_ratio_beats_a_scan_of_fixed_ratios():
     settings, transcription = FlightOCPSettings(10.0), Collocation(6, 3, "radau")
     seed = default_seed(model, 10.0)   # started from the seed sinusoid (shares the derived interval functions
     chosen = MechanismSettings(front_crank="oscillating", rear_crank="oscillating")   # with the other tests)
-    optimum, record = solve_ocp(MechanismFlightOCP(model, settings, transcription, seed, chosen),
+    optimum, record = solve_ocp(PeriodicFlightOCP.of(MechanismDrive(model, settings, seed, chosen), transcription),
                                 verify_solution=False)
     assert record["converged"], record["status"]
     front, rear = optimum.design["gear_ratios"]
@@ -41,7 +41,7 @@ def test_optimised_front_gear_ratio_beats_a_scan_of_fixed_ratios():
     scanned = []
     for factor in (1 - SCAN_STEP, 1 + SCAN_STEP):
         fixed = dataclasses.replace(chosen, gear_ratio_bounds={"front": (front * factor,) * 2, "rear": (rear, rear)})
-        ocp = MechanismFlightOCP(model, settings, transcription, seed, fixed)
+        ocp = PeriodicFlightOCP.of(MechanismDrive(model, settings, seed, fixed), transcription)
         _, fixed_record = solve_ocp(ocp, warm_start=warm, verify_solution=False)
         assert fixed_record["converged"], (factor, fixed_record["status"])
         scanned.append(fixed_record["mean_power_W"])
@@ -57,7 +57,8 @@ def test_a_revolving_crank_answer_verifies_with_its_peak_current_under_the_limit
     model = default_flight_model()
     settings = FlightOCPSettings(10.0)
     mechanism = MechanismSettings(front_crank="revolving", rear_crank="oscillating")
-    ocp = MechanismFlightOCP(model, settings, Collocation(12, 3, "radau"), default_seed(model, 10.0), mechanism)
+    ocp = PeriodicFlightOCP.of(MechanismDrive(model, settings, default_seed(model, 10.0), mechanism),
+                               Collocation(12, 3, "radau"))
     solution, record = solve_ocp(ocp)
     assert record["converged"] and record["verification"]["passed"], record["verification"]
     assert record["drive"]["front"]["crank_mode"] == "revolving"
@@ -67,7 +68,7 @@ def test_a_revolving_crank_answer_verifies_with_its_peak_current_under_the_limit
     fine = np.linspace(0.0, 1.0, 10 * len(solution.dense["t"]))
     Q, Qd, Qdd = solution.coordinates(fine)
     tau = np.asarray(model.inverse_dynamics.map(len(fine))(Q.T, Qd.T, Qdd.T, solution.morphology)[1]).T
-    report = ocp.drive_feasibility(solution, fine, tau).report
+    report = ocp.mode.drive_feasibility(solution.beat, fine, tau).report
     exact = max(m["current"]["worst"] / m["current"]["limit"] for m in report["motors"].values())
     assert report["feasible"] and exact <= 1.0
     assert exact <= verified * 1.01, (exact, verified)

@@ -12,9 +12,9 @@ from robur_opt.cli.main import main
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.ocp.collocation import Collocation
-from robur_opt.ocp.mechanism_flight import MechanismFlightOCP
 from robur_opt.ocp.mechanism_settings import MechanismSettings
-from robur_opt.ocp.periodic_flight import FlightOCPSettings
+from robur_opt.ocp.modes.mechanism import MechanismDrive
+from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
 from robur_opt.ocp.seed import default_seed
 
 MODEL = default_flight_model()
@@ -23,8 +23,9 @@ MODEL = default_flight_model()
 def test_assembled_derivatives_with_between_point_checks_equal_the_interval_derivatives(interval_derivatives):
     """Point Hessians and Jacobians plus the between-point limit checks (mapped through the interpolation)
     equal CasADi's Hessian of the whole interval's Lagrangian and its Jacobian."""
-    ocp = MechanismFlightOCP(MODEL, FlightOCPSettings(10.0), Collocation(4, 3, "radau"), default_seed(MODEL, 10.0),
-                             MechanismSettings(front_crank="oscillating", rear_crank="oscillating"))
+    mode = MechanismDrive(MODEL, FlightOCPSettings(10.0), default_seed(MODEL, 10.0),
+                          MechanismSettings(front_crank="oscillating", rear_crank="oscillating"))
+    ocp = PeriodicFlightOCP.of(mode, Collocation(4, 3, "radau"))
     values = interval_derivatives(ocp.build()[0])
     for name in ("hessian", "jacobian"):
         expected = values[f"direct_{name}"]

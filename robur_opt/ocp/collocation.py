@@ -31,6 +31,7 @@ from robur_opt.ocp.interval_derivatives import (
     interval_functions,
     interval_lagrangian_hessian,
 )
+from robur_opt.ocp.layout import IntervalLayout
 from robur_opt.ocp.structured_nlp import LocalBlock, TranscribedProblem
 
 SCHEMES = ("radau", "legendre")
@@ -170,23 +171,25 @@ class PointModel:
         return self.function.size1_out(2)
 
 
-def transcribe(
-    problem: TranscribedProblem,
-    collocation: Collocation,
-    model: PointModel,
-    params: tuple[str, ...],
-    state_info: dict[str, np.ndarray],
-    point_info: dict[str, np.ndarray],
-    state_guess: Callable[[np.ndarray], np.ndarray],
-    point_guess: Callable[[np.ndarray], np.ndarray],
-    integral_scale: np.ndarray,
-    constant_per_interval: np.ndarray | None = None,
-) -> dict[str, Any]:
-    """Add the collocation variables and equations over one period.
+@dataclass(frozen=True)
+class GridVariables:
+    """What the collocation grid carries besides the point model: the states' and point variables' bounds and
+    scales (``lower``, ``upper``, ``scale`` vectors), their guesses at normalised times (``s -> n x nx``,
+    ``s -> n x nu``), the lifted integrals' scales and the point variables ``held`` constant over each interval
+    (piecewise-constant controls: with free values at every collocation point an optimiser can make a cost
+    that is sampled at the points vanish there and hide it in between)."""
 
-    ``constant_per_interval`` lists point variables held constant over each interval (piecewise-constant
-    controls): with free values at every collocation point an optimiser can make a cost that is sampled at
-    the points vanish there and hide it in between.
+    state_info: dict[str, np.ndarray]
+    point_info: dict[str, np.ndarray]
+    state_guess: Callable[[np.ndarray], np.ndarray]
+    point_guess: Callable[[np.ndarray], np.ndarray]
+    integral_scale: np.ndarray
+    held: np.ndarray | None = None
+
+
+def transcribe(problem: TranscribedProblem, collocation: Collocation, model: PointModel, params: tuple[str, ...],
+               grid: GridVariables) -> dict[str, Any]:
+    """Add the collocation variables and equations over one period.
 
     ``params`` names the variable blocks that form the global parameter vector ``P`` (``P[0]`` the period).
     Each interval gets lifted integral variables ``I_k = integral over the interval of the integrands``, so
@@ -197,22 +200,23 @@ def transcribe(
     C, D, W = collocation.coefficients
     N, d = collocation.intervals, collocation.degree
     nx, nu, n_int = model.nx, model.nu, model.n_integrands
+    state_info, point_info, integral_scale = grid.state_info, grid.point_info, grid.integral_scale
     width = 1.0 / N   # of an interval, in normalised time (the SX ``h`` below is the same as an input)
     starts = np.arange(N) * width
     s_points = collocation.times()
     X0 = ca.reshape(problem.variable("X0", nx * N, np.tile(state_info["lower"], N), np.tile(state_info["upper"], N),
-                                     state_guess(starts).T, np.tile(state_info["scale"], N)), nx, N)
+                                     grid.state_guess(starts).T, np.tile(state_info["scale"], N)), nx, N)
     Xc = ca.reshape(problem.variable("Xc", nx * N * d, np.tile(state_info["lower"], N * d),
-                                     np.tile(state_info["upper"], N * d), state_guess(s_points).T,
+                                     np.tile(state_info["upper"], N * d), grid.state_guess(s_points).T,
                                      np.tile(state_info["scale"], N * d)), nx, N * d)
     Uc = ca.reshape(problem.variable("Uc", nu * N * d, np.tile(point_info["lower"], N * d),
-                                     np.tile(point_info["upper"], N * d), point_guess(s_points).T,
+                                     np.tile(point_info["upper"], N * d), grid.point_guess(s_points).T,
                                      np.tile(point_info["scale"], N * d)), nu, N * d)
     integral_guess = np.zeros((n_int, N))
     for k in range(N):
         for r in range(d):
             s = (k + collocation.tau[r]) * width
-            x, u = state_guess(np.array([s]))[0], point_guess(np.array([s]))[0]
+            x, u = grid.state_guess(np.array([s]))[0], grid.point_guess(np.array([s]))[0]
             value = model.function(x, u, 0.0, np.concatenate([problem.w_guess[problem_index(problem, name)]
                                                                for name in params]))[2]
             integral_guess[:, k] += W[r] * width * np.asarray(value).ravel()
@@ -236,10 +240,12 @@ def transcribe(
     uc = suc * ca.repmat(S["point"], 1, d)
     P = sp * S["params"]
     period = P[0]
-    held = np.asarray(constant_per_interval if constant_per_interval is not None else [], dtype=int)
+    held = np.asarray(grid.held if grid.held is not None else [], dtype=int)
+    local = IntervalLayout(nx, nu, model.n_path, n_int, d, held.size, model.n_check)
 
     def equations(with_model: bool) -> ca.SX:
-        """The interval's equations; without the model terms, what is left is linear in (z, p)."""
+        """The interval's equations in the order of ``local.rows``; without the model terms, what is left is
+        linear in (z, p)."""
         residuals, paths, integral, checks = [], [], 0, []
         for r in range(d):
             slope = C[0, r] * x0
@@ -261,43 +267,39 @@ def transcribe(
                               if with_model else ca.SX.zeros(model.n_check))
         return ca.vertcat(*residuals, *paths, (sI * S["integrals"] - integral) / S["integrals"], *holds, *checks)
 
-    z = ca.vertcat(sx0, ca.vec(sxc), ca.vec(suc), sI)
+    z = ca.vertcat(sx0, ca.vec(sxc), ca.vec(suc), sI)   # in the order of local.z
 
     def derive(key: str) -> IntervalFunctions:
-        local = equations(with_model=True)
-        function = ca.Function("collocation_interval", [z, timing, sp, sc], [ca.cse(local)])
+        function = ca.Function("collocation_interval", [z, timing, sp, sc], [ca.cse(equations(with_model=True))])
 
         def derivatives() -> tuple[ca.Function, ca.Function]:
             linear_jacobian = ca.Function("collocation_linear_jac", [timing, sc],
                                           [ca.jacobian(equations(False), ca.vertcat(z, sp))])
-            return (interval_constraint_jacobian(model, collocation, layout, z.shape[0], linear_jacobian),
-                    interval_lagrangian_hessian(model, collocation, layout, z.shape[0], local.shape[0]))
+            return (interval_constraint_jacobian(model, collocation, layout, local, linear_jacobian),
+                    interval_lagrangian_hessian(model, collocation, layout, local))
         return IntervalFunctions(function, derivatives, key)
 
     functions = interval_functions(derive, model, collocation, (held,))
     function = functions.function
     p_indices = np.concatenate([problem.indices(name) for name in params])
     x0_idx, xc_idx, uc_idx, i_idx = (problem.indices(n) for n in ("X0", "Xc", "Uc", "I"))
-    n_res, n_path = d * nx, d * model.n_path
+    rows = local.rows
+    check = [np.tile(b, d + 1) if model.n_check else np.zeros(0)
+             for b in (model.check_lower, model.check_upper, model.check_scale)]
+
+    def rows_of(collocation_rows: Any, path: np.ndarray, integrals: Any, holds: float, checks: np.ndarray) -> np.ndarray:
+        return rows.assemble(**{"collocation": collocation_rows, "path": np.tile(path, d), "interval integrals": integrals,
+                                "piecewise-constant controls": holds, "path between collocation points": checks})
+
+    lower = rows_of(0.0, model.path_lower, 0.0, 0.0, check[0])
+    upper = rows_of(0.0, model.path_upper, 0.0, 0.0, check[1])
+    scale = rows_of(np.tile(state_info["scale"], d), model.path_scale, integral_scale, 1.0, check[2])
+    groups = [(name, rows[name].stop - rows[name].start) for name in rows.names if rows[name].stop > rows[name].start]
     for k in range(N):
         z_indices = np.concatenate([x0_idx[k * nx:(k + 1) * nx], xc_idx[k * d * nx:(k + 1) * d * nx],
                                     uc_idx[k * d * nu:(k + 1) * d * nu], i_idx[k * n_int:(k + 1) * n_int]])
-        n_hold = held.size * (d - 1)
-        n_check = (d + 1) * model.n_check
-        check_bounds = [np.tile(b, d + 1) if model.n_check else np.zeros(0)
-                        for b in (model.check_lower, model.check_upper, model.check_scale)]
-        lower = np.concatenate([np.zeros(n_res), np.tile(model.path_lower, d), np.zeros(n_int + n_hold),
-                                check_bounds[0]])
-        upper = np.concatenate([np.zeros(n_res), np.tile(model.path_upper, d), np.zeros(n_int + n_hold),
-                                check_bounds[1]])
-        scale = np.concatenate([np.tile(state_info["scale"], d), np.tile(model.path_scale, d), integral_scale,
-                                np.ones(n_hold), check_bounds[2]])
-        groups = [("collocation", n_res), ("path", n_path), ("interval integrals", n_int),
-                  ("piecewise-constant controls", n_hold), ("path between collocation points", n_check)]
-        problem.add_local(LocalBlock(function, z_indices, p_indices, (float(starts[k]), width), scales,
-                                     functions),
-                          lower, upper, scale,
-                          [g for g in groups if g[1]])
+        problem.add_local(LocalBlock(function, z_indices, p_indices, (float(starts[k]), width), scales, functions),
+                          lower, upper, scale, groups)
     x_end = []
     for k in range(N):
         end = D[0] * X0[:, k]

@@ -30,6 +30,7 @@ from robur_opt.codegen import cache_folder, compiled_group
 
 if TYPE_CHECKING:
     from robur_opt.ocp.collocation import Collocation, PointModel
+    from robur_opt.ocp.layout import IntervalLayout
 
 LOG = logging.getLogger(__name__)
 
@@ -231,8 +232,8 @@ def _check_terms(model: PointModel, layout: ScaleLayout) -> tuple[tuple[ca.SX, .
     return (xs, ds, ps, sigma, sc), values
 
 
-def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, layout: ScaleLayout, n_z: int,
-                                n_constraints: int) -> ca.Function:
+def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, layout: ScaleLayout,
+                                interval: IntervalLayout) -> ca.Function:
     """The interval Lagrangian's Hessian assembled from one *point* Hessian called at each collocation point.
 
     Of an interval's equations only the model terms are nonlinear, and each involves one collocation point
@@ -244,7 +245,7 @@ def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, lay
     Hessian :meth:`TranscribedProblem.mapped_nlp` derives directly (checked equal in the tests).
     """
     nx, nu, n_path, n_int, d = model.nx, model.nu, model.n_path, model.n_integrands, collocation.degree
-    n_p = layout.n_params
+    n_p, n_z = layout.n_params, interval.z.size
     _, _, W = collocation.coefficients
     (xs, us, ps, sigma, weight, sc), terms = _point_terms(model, layout)
     mu_rate, mu_path, mu_integral = ca.SX.sym("mu_rate", nx), ca.SX.sym("mu_path", n_path), ca.SX.sym("mu_I", n_int)
@@ -252,34 +253,32 @@ def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, lay
     point_hessian = ca.Function("collocation_point_hess",
                                 [xs, us, ps, sigma, weight, mu_rate, mu_path, mu_integral, sc],
                                 [ca.cse(ca.triu(ca.hessian(lagrangian, ca.vertcat(xs, us, ps))[0]))])
-    z, timing, p, lam = ca.MX.sym("z", n_z), ca.MX.sym("timing", 2), ca.MX.sym("p", n_p), ca.MX.sym("lam", n_constraints)
+    z, timing, p = ca.MX.sym("z", n_z), ca.MX.sym("timing", 2), ca.MX.sym("p", n_p)
+    lam = ca.MX.sym("lam", interval.rows.size)
     scales = ca.MX.sym("scales", layout.size)
     n_zp, n_y = n_z + n_p, nx + nu + n_p
     hessian = ca.MX(n_zp, n_zp)
     for r in range(d):
-        x_index = nx + r * nx + np.arange(nx)
-        u_index = nx + d * nx + r * nu + np.arange(nu)
+        x_index, u_index, rows = interval.point_state(r), interval.point_variables(r), interval.point_rows(r)
         index = np.concatenate([x_index, u_index, n_z + np.arange(n_p)])   # increasing: triu maps to triu
         selection = ca.DM.triplet(list(index), list(range(n_y)), ca.DM.ones(n_y), n_zp, n_y)
         H_r = point_hessian(z[list(x_index)], z[list(u_index)], p, timing[0] + collocation.tau[r] * timing[1],
-                            W[r] * timing[1], lam[r * nx:(r + 1) * nx],
-                            lam[d * nx + r * n_path:d * nx + (r + 1) * n_path],
-                            lam[d * (nx + n_path):d * (nx + n_path) + n_int], scales)
+                            W[r] * timing[1], lam[rows["collocation"]], lam[rows["path"]],
+                            lam[rows["interval integrals"]], scales)
         hessian = hessian + ca.mtimes([selection, H_r, selection.T])
     if model.n_check:
-        hessian = hessian + _check_hessian(model, collocation, layout, z, timing, p, lam,
-                                           n_constraints - (d + 1) * model.n_check, scales)
+        hessian = hessian + _check_hessian(model, collocation, layout, interval, z, timing, p, lam, scales)
     return ca.Function("collocation_interval_hess", [z, timing, p, lam, scales], [hessian])
 
 
-def interval_constraint_jacobian(model: PointModel, collocation: Collocation, layout: ScaleLayout, n_z: int,
-                                 linear_jacobian: ca.Function) -> ca.Function:
+def interval_constraint_jacobian(model: PointModel, collocation: Collocation, layout: ScaleLayout,
+                                 interval: IntervalLayout, linear_jacobian: ca.Function) -> ca.Function:
     """The interval equations' Jacobian assembled like the Hessian (see :func:`interval_lagrangian_hessian`):
     the linear part (``linear_jacobian``, a function of the interval's width and the scales) plus, at each collocation
     point, the Jacobian of its model terms in ``(x_r, u_r, P)`` and, at each check point, the check's
     Jacobian mapped through the interpolation.  Checked equal to CasADi's Jacobian of the whole interval."""
-    nx, nu, n_path, n_int, d = model.nx, model.nu, model.n_path, model.n_integrands, collocation.degree
-    n_p, n_check = layout.n_params, model.n_check
+    nx, nu, d = model.nx, model.nu, collocation.degree
+    n_p, n_check, n_z = layout.n_params, model.n_check, interval.z.size
     _, _, W = collocation.coefficients
     (xs, us, ps, sigma, weight, sc), terms = _point_terms(model, layout)
     point_jacobian = ca.Function("collocation_point_jac", [xs, us, ps, sigma, weight, sc],
@@ -289,12 +288,10 @@ def interval_constraint_jacobian(model: PointModel, collocation: Collocation, la
     scales = ca.MX.sym("scales", layout.size)
     jacobian = linear_jacobian(timing, scales)
     for r in range(d):
-        x_index = nx + r * nx + np.arange(nx)
-        u_index = nx + d * nx + r * nu + np.arange(nu)
+        x_index, u_index, point_rows = interval.point_state(r), interval.point_variables(r), interval.point_rows(r)
         columns = ca.DM.triplet(list(range(n_y)), list(np.concatenate([x_index, u_index, n_z + np.arange(n_p)])),
                                 ca.DM.ones(n_y), n_y, n_zp)
-        rows = np.concatenate([r * nx + np.arange(nx), d * nx + r * n_path + np.arange(n_path),
-                               d * (nx + n_path) + np.arange(n_int)])
+        rows = np.concatenate([np.arange(b.start, b.stop) for b in point_rows.values()])   # the terms' order
         placement = ca.DM.triplet(list(rows), list(range(n_terms)), ca.DM.ones(n_terms), m, n_terms)
         J_r = point_jacobian(z[list(x_index)], z[list(u_index)], p, timing[0] + collocation.tau[r] * timing[1],
                              W[r] * timing[1], scales)
@@ -303,9 +300,9 @@ def interval_constraint_jacobian(model: PointModel, collocation: Collocation, la
         (cx, cds, cps, check_sigma, csc), values = _check_terms(model, layout)
         check_jacobian = ca.Function("collocation_check_jac", [cx, cds, cps, check_sigma, csc],
                                      [ca.cse(ca.jacobian(values, ca.vertcat(cx, cds, cps)))])
-        first = m - (d + 1) * n_check
         for e, (mid, M, x_mid, d_mid) in enumerate(_check_maps(collocation, nx, n_z, n_p, z, timing, p)):
-            placement = ca.DM.triplet(list(first + e * n_check + np.arange(n_check)), list(range(n_check)),
+            check_rows = interval.check_rows(e)
+            placement = ca.DM.triplet(list(range(check_rows.start, check_rows.stop)), list(range(n_check)),
                                       ca.DM.ones(n_check), m, n_check)
             J_e = check_jacobian(x_mid, d_mid, p, timing[0] + mid * timing[1], scales)
             jacobian = jacobian + ca.mtimes([placement, J_e, M])
@@ -331,8 +328,8 @@ def _check_maps(collocation: Collocation, nx: int, n_z: int, n_p: int, z: ca.MX,
     return maps
 
 
-def _check_hessian(model: PointModel, collocation: Collocation, layout: ScaleLayout, z: ca.MX, timing: ca.MX,
-                   p: ca.MX, lam: ca.MX, first: int, scales: ca.MX) -> ca.MX:
+def _check_hessian(model: PointModel, collocation: Collocation, layout: ScaleLayout, interval: IntervalLayout,
+                   z: ca.MX, timing: ca.MX, p: ca.MX, lam: ca.MX, scales: ca.MX) -> ca.MX:
     """Hessian (upper triangle, in (z, p)) of the between-point checks' Lagrangian: each check is a function
     of the interpolated state ``x = sum_j L_j X_j``, its slope ``sum_j L_j' X_j / h`` and the parameters,
     all linear in the interval's start and collocation states, so its Hessian is ``M^T H_y M``."""
@@ -345,7 +342,6 @@ def _check_hessian(model: PointModel, collocation: Collocation, layout: ScaleLay
     n_zp = z.shape[0] + n_p
     total = ca.MX(n_zp, n_zp)
     for e, (mid, M, x_mid, d_mid) in enumerate(_check_maps(collocation, nx, z.shape[0], n_p, z, timing, p)):
-        H_y = check_hessian(x_mid, d_mid, p, timing[0] + mid * timing[1],
-                            lam[first + e * n_check:first + (e + 1) * n_check], scales)
+        H_y = check_hessian(x_mid, d_mid, p, timing[0] + mid * timing[1], lam[interval.check_rows(e)], scales)
         total = total + ca.triu(ca.mtimes([M.T, H_y, M]))
     return total

@@ -1,26 +1,31 @@
 """What a mechanism-in-the-loop solution reports: its limit margins (the one feasibility check, along the
 re-simulated motion and along the decoded series the export samples), what binds, and its record entries.
 
-Functions of the problem (``ocp``, a :class:`robur_opt.ocp.mechanism_flight.MechanismFlightOCP`) and a
-solution (an :class:`robur_opt.ocp.solution.OCPSolution`).
+Functions of the mode (a :class:`robur_opt.ocp.modes.mechanism.MechanismDrive`), a solved beat's decoded
+values (a :class:`robur_opt.ocp.beat.CollocatedBeat`) and its dense series.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from robur_opt.models.drive_model import DRIVE_COORDINATES, MOTOR_LABELS
 from robur_opt.models.dynamics import N_BODY
 from robur_opt.models.power import power_series
+from robur_opt.ocp.beat import CollocatedBeat
+
+if TYPE_CHECKING:   # the mode imports this module
+    from robur_opt.ocp.modes.mechanism import MechanismDrive
 
 
-def limit_margins(ocp: Any, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
-    """The feasibility check of the solution's drive motion at normalised times ``s`` under one-wing torques
+def limit_margins(mode: MechanismDrive, beat: CollocatedBeat, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray
+                  ) -> dict[str, Any]:
+    """The feasibility check of the beat's drive motion at normalised times ``s`` under one-wing torques
     ``tau`` (rates ``Qd`` for the wing power), summarised as ratios to the limits and margins."""
-    report = ocp.drive_feasibility(solution, s, tau).report
+    report = mode.drive_feasibility(beat, s, tau).report
     motors, mechanisms = report["motors"].values(), report["mechanisms"].values()
     return {
         "max_current_to_limit": max(m["current"]["worst"] / m["current"]["limit"] for m in motors),
@@ -35,18 +40,18 @@ def limit_margins(ocp: Any, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: n
     }
 
 
-def dense_margins(ocp: Any, solution: Any) -> dict[str, Any]:
-    """:func:`limit_margins` along the solution's decoded dense series (what the export samples)."""
-    tr = solution.dense
-    s = tr["t"] / solution.period_s
-    return limit_margins(ocp, solution, s, np.hstack([np.zeros((len(s), N_BODY)), tr["qdot"]]), tr["tau"])
+def dense_margins(mode: MechanismDrive, beat: CollocatedBeat, dense: dict[str, np.ndarray]) -> dict[str, Any]:
+    """:func:`limit_margins` along the beat's decoded dense series (what the export samples)."""
+    s = dense["t"] / beat.period_s
+    return limit_margins(mode, beat, s, np.hstack([np.zeros((len(s), N_BODY)), dense["qdot"]]), dense["tau"])
 
 
-def verification_limits(ocp: Any, solution: Any, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
+def verification_limits(mode: MechanismDrive, beat: CollocatedBeat, dense: dict[str, np.ndarray], s: np.ndarray,
+                        Qd: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
     """The motor and linkage limits checked along the re-simulated motion and along the decoded dense series
     the export samples: both must hold (the worst of the two is reported)."""
-    resimulated = limit_margins(ocp, solution, s, Qd, tau)
-    decoded = dense_margins(ocp, solution)
+    resimulated = limit_margins(mode, beat, s, Qd, tau)
+    decoded = dense_margins(mode, beat, dense)
     margins = {key: (max if key.startswith("max_") else min)(resimulated[key], decoded[key])
                for key in resimulated if key.startswith(("max_", "min_"))}
     met = resimulated["feasible"] and decoded["feasible"]
@@ -59,44 +64,45 @@ def verification_limits(ocp: Any, solution: Any, s: np.ndarray, Qd: np.ndarray, 
             "motor_limits_definition": "the export's feasibility check (motor_drive.motor_feasibility: exact "
                                        "motor model, linkage margins) along the re-simulated motion and along "
                                        "the decoded dense series the export samples, against the motors' "
-                                       f"limits (the OCP holds them {ocp.mechanism.limit_margin:.0%} lower)"}
+                                       f"limits (the OCP holds them {mode.mechanism.limit_margin:.0%} lower)"}
 
 
-def binding_limits(ocp: Any, solution: Any, margins: dict[str, Any]) -> list[str]:
+def binding_limits(mode: MechanismDrive, beat: CollocatedBeat, margins: dict[str, Any]) -> list[str]:
     """What holds the optimum: motor limits within 3 % of binding, a gear ratio at a bound of its range, and
     the configuration margins at the OCP's bounds."""
     binding = list(margins["binding_limits"])
-    for name, ratio, (low, high) in zip(("front", "rear"), solution.design["gear_ratios"], ocp.gear_ratio_bounds()):
+    for name, ratio, (low, high) in zip(("front", "rear"), beat.design["gear_ratios"], mode.gear_ratio_bounds()):
         for bound, value in (("lower", low), ("upper", high)) if low < high else ():
             if abs(ratio - value) <= 1e-3 * value:
                 binding.append(f"{name} gear ratio at its {bound} bound {value:g}")
-    if margins["min_motor_jacobian"] <= ocp.mechanism.min_motor_jacobian + 0.01:
+    if margins["min_motor_jacobian"] <= mode.mechanism.min_motor_jacobian + 0.01:
         binding.append("parallel-singularity margin (1 + J_phi)")
-    if margins["max_lever_sine"] >= ocp.mechanism.max_lever_sine - 0.005:
+    if margins["max_lever_sine"] >= mode.mechanism.max_lever_sine - 0.005:
         binding.append("lever sine")
     return binding
 
 
-def mechanism_record(ocp: Any, solution: Any) -> dict[str, Any]:
+def mechanism_record(mode: MechanismDrive, beat: CollocatedBeat, dense: dict[str, np.ndarray],
+                     specific_power_W_per_kg: float) -> dict[str, Any]:
     """The ``solution.json`` entries of a mechanism-in-the-loop solve: ``drive`` (per mechanism its gear
     ratio, linkage lengths and crank mode), ``motor``, ``binding_limits``,
     ``electrical_specific_power_W_per_kg`` and the details under ``mechanism_in_the_loop``."""
-    margins = dense_margins(ocp, solution)
-    turns = ocp.crank_turns()
-    gear = solution.design["gear_ratios"]
-    links = {"front": ocp.drive.front, "rear": ocp.drive.rear}
+    margins = dense_margins(mode, beat, dense)
+    turns = mode.crank_turns()
+    gear = beat.design["gear_ratios"]
+    links = {"front": mode.drive.front, "rear": mode.drive.rear}
     return {
-        "drive": {name: {"gear_ratio": float(gear[k]), **links[name].as_dict(), "crank_mode": ocp.crank_modes[name]}
+        "drive": {name: {"gear_ratio": float(gear[k]), **links[name].as_dict(), "crank_mode": mode.crank_modes[name]}
                   for k, name in enumerate(("front", "rear"))},
-        "motor": ocp.mechanism.motor_source,
-        "binding_limits": binding_limits(ocp, solution, margins),
-        "electrical_specific_power_W_per_kg": solution.specific_power_W_per_kg,
+        "motor": mode.mechanism.motor_source,
+        "binding_limits": binding_limits(mode, beat, margins),
+        "electrical_specific_power_W_per_kg": specific_power_W_per_kg,
         "mechanism_in_the_loop": {
-            "crank_modes": ocp.crank_modes,
+            "crank_modes": mode.crank_modes,
             "crank_turns_per_beat": {"front": float(turns[0] / (2 * math.pi)), "rear": float(turns[2] / (2 * math.pi))},
-            "front": ocp.drive.front.as_dict(), "rear": ocp.drive.rear.as_dict(),
-            "bevel_ratio": ocp.drive.bevel_ratio, "motor": ocp.motor.as_dict(),
-            "gear_ratio_bounds": {name: list(b) for name, b in zip(("front", "rear"), ocp.gear_ratio_bounds())},
+            "front": mode.drive.front.as_dict(), "rear": mode.drive.rear.as_dict(),
+            "bevel_ratio": mode.drive.bevel_ratio, "motor": mode.motor.as_dict(),
+            "gear_ratio_bounds": {name: list(b) for name, b in zip(("front", "rear"), mode.gear_ratio_bounds())},
             "dense_grid": margins,
             "drive_coordinates": list(DRIVE_COORDINATES), "motors": list(MOTOR_LABELS),
         }}

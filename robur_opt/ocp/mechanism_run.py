@@ -22,9 +22,9 @@ from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.motor_drive import drive_wingbeat
 from robur_opt.models.wingbeat import gene_bounds
 from robur_opt.ocp.collocation import Collocation
-from robur_opt.ocp.mechanism_flight import MechanismFlightOCP
 from robur_opt.ocp.mechanism_settings import CRANK_MODES, MechanismSettings
-from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
+from robur_opt.ocp.modes.mechanism import MechanismDrive
+from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
 from robur_opt.ocp.run import seed_record, solve_ocp, solve_wingbeat
 from robur_opt.ocp.solution import OCPSolution, write_solution
 from robur_opt.ocp.solver import IpoptSettings
@@ -35,11 +35,11 @@ LOG = logging.getLogger(__name__)
 
 def seed_from_solution(solution: OCPSolution) -> Seed:
     """A seed carrying a solution's frequency, morphology and mean pitch (the genes set the scales)."""
-    genes = solution.ocp.seed.genes.copy()
+    genes = solution.mode.seed.genes.copy()
     genes[:2] = solution.morphology
     genes[2] = solution.frequency_hz
     # a free wing may end a hair outside the genome's bounds (IPOPT's bound relaxation)
-    genes = np.clip(genes, *gene_bounds(solution.ocp.config))
+    genes = np.clip(genes, *gene_bounds(solution.mode.config))
     return Seed(genes, float(np.mean(solution.dense["pitch"])), "free-joint optimum",
                 solution.specific_power_W_per_kg)
 
@@ -87,7 +87,7 @@ def solve_mechanism_wingbeat(
     for front, rear in itertools.product(front_modes, rear_modes):
         options = dataclasses.replace(mechanism, front_crank=front, rear_crank=rear)
         try:
-            ocp = MechanismFlightOCP(model, settings, transcription, reference_seed, options, reference)
+            ocp = PeriodicFlightOCP.of(MechanismDrive(model, settings, reference_seed, options, reference), transcription)
         except ValueError as error:
             LOG.warning("crank modes front %s, rear %s skipped: %s", front, rear, error)
             continue

@@ -1,6 +1,6 @@
 """What the mechanism-in-the-loop OCP is given: the drive, the motor, the crank modes, the margins it holds.
 
-Defaults (assumed, see :mod:`robur_opt.ocp.mechanism_flight`): a margin of 0.05 to the parallel
+Defaults (assumed, see :mod:`robur_opt.ocp.modes.mechanism`): a margin of 0.05 to the parallel
 singularity (``1 + J_phi``), the lever within +-78.5 deg, the motor limits held 2 % inside (what the checked
 points cannot see; the re-simulation checks the limits themselves), each mechanism's gear ratio free within
 the motor's ``gear_ratio_range`` unless ``gear_ratio_bounds`` says otherwise.

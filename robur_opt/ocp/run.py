@@ -58,7 +58,7 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     ipopt = dataclasses.replace(ipopt, compile=ocp.compile_policy(ipopt.compile))
     model, settings, seed = ocp.model, ocp.settings, ocp.seed
     build_start = time.perf_counter()
-    problem, objective, _ = ocp.build()
+    problem, objective = ocp.build()
     problem_build_time = time.perf_counter() - build_start
     if warm_start is not None and "problem" in warm_start:
         difference = first_difference(warm_start_identity(ocp), warm_start["problem"])
@@ -108,8 +108,7 @@ def verify_record(solution: OCPSolution) -> dict[str, Any]:
 def warm_start_identity(ocp: PeriodicFlightOCP) -> dict[str, Any]:
     """What a warm start must share with the problem it starts (beyond the vector lengths): the mode and
     the transcription, as ``solution.json`` records them."""
-    record_mode = "wind_tunnel" if ocp.settings.wind_tunnel else "free_flight"
-    return {"mode": record_mode, "sinusoidal_joints": ocp.settings.sinusoidal_joints,
+    return {"mode": ocp.mode.record_mode, "sinusoidal_joints": ocp.settings.sinusoidal_joints,
             "free_morphology": ocp.settings.free_morphology, "folding": ocp.settings.folding,
             "transcription": {"scheme": ocp.transcription.scheme, "degree": ocp.transcription.degree,
                               "intervals": ocp.transcription.intervals}}

@@ -18,7 +18,7 @@ from scipy.optimize import brentq
 from robur_opt.errors import UserInputError
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.wingbeat import GENE_NAMES, check_genes, default_genes
-from robur_opt.ocp.periodic_flight import Seed
+from robur_opt.ocp.flight_settings import Seed
 from robur_opt.simulation.flight import FlightSimulator
 from robur_opt.simulation.wind_tunnel import wind_tunnel
 

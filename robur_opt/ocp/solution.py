@@ -5,7 +5,10 @@ Output contract (``robur-opt solve --out DIR``): ``DIR/solution.json`` with ``st
 solver's ``nlp_build_time_s``), ``solve_time_s``, ``speed_m_s``, ``frequency_Hz``, ``mean_power_W``,
 ``specific_power_W_per_kg``, ``morphology`` (``wing_area_m2``, ``aspect_ratio``), ``seed`` (with its
 ``specific_power_W_per_kg``), ``verification`` (``passed``, ``periodicity_residual``,
-``resimulated_specific_power_W_per_kg``) and more; ``DIR/trajectory.npz`` with ``t`` (one period), ``q``,
+``resimulated_specific_power_W_per_kg``), ``dense_grid_mean_power_W`` (the objective's power, as
+``mean_power_W``, by the trapezoidal rule along the dense series), ``dense_grid_mean_joint_power_W``
+(``2 sum_j |tau_j qdot_j|`` there: the same in the free-joint modes, the wings' mechanical power with the
+mechanism) and more; ``DIR/trajectory.npz`` with ``t`` (one period), ``q``,
 ``qdot``, ``qddot``, ``tau`` (n x 4, joint order as in the flight model), the body states and the powers;
 ``DIR/ocp_solution.npz`` the raw collocation values and multipliers (for a warm start); figures.
 """
@@ -21,34 +24,62 @@ from typing import Any
 
 import numpy as np
 
-from robur_opt.models.dynamics import N_BODY
+from robur_opt.errors import UserInputError
+from robur_opt.models.dynamics import N_BODY, FlightModel
 from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
-from robur_opt.models.wingbeat import genes_from_harmonic
+from robur_opt.ocp.beat import CollocatedBeat
+from robur_opt.ocp.modes import FlightMode
 from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
 from robur_opt.ocp.solver import NlpResult, blas_threads
+from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 LOG = logging.getLogger(__name__)
 
 
 @dataclass
 class OCPSolution:
-    """Physical values of a solved (or failed) periodic wingbeat."""
+    """A solved (or failed) periodic wingbeat: its decoded values (``beat``), what they mean (``mode``), the
+    solver's result, its powers and dense series, and its ``solution.json`` record once recorded."""
 
-    ocp: PeriodicFlightOCP
+    mode: FlightMode
     result: NlpResult
-    period_s: float
-    morphology: np.ndarray
-    pitch_rad: float
-    start: np.ndarray          # N x nx
-    points: np.ndarray         # N x d x nx
-    controls: np.ndarray       # N x d x nu
+    beat: CollocatedBeat
     mean_power_W: float
     regularisation_W: float
     dense: dict[str, np.ndarray] = field(default_factory=dict)
-    sinusoid_genes: np.ndarray | None = None   # all 12 genes when the joints are sinusoidal
-    design: dict[str, np.ndarray] = field(default_factory=dict)   # a mode's design variables (e.g. gear ratios)
     record: dict[str, Any] = field(default_factory=dict)   # the solution.json content, once recorded
+
+    @property
+    def period_s(self) -> float:
+        return self.beat.period_s
+
+    @property
+    def morphology(self) -> np.ndarray:
+        """Wing area [m^2] and aspect ratio."""
+        return self.beat.morphology
+
+    @property
+    def pitch_rad(self) -> float:
+        return self.beat.pitch_rad
+
+    @property
+    def design(self) -> dict[str, np.ndarray]:
+        """The mode's design values by name (e.g. ``gear_ratios``)."""
+        return self.beat.design
+
+    @property
+    def sinusoid_genes(self) -> np.ndarray | None:
+        """All 12 genes when the joints are sinusoidal, else None."""
+        return self.beat.sinusoid_genes
+
+    @property
+    def model(self) -> FlightModel:
+        return self.mode.model
+
+    @property
+    def speed_m_s(self) -> float:
+        return self.mode.settings.speed_m_s
 
     @property
     def verified(self) -> bool:
@@ -56,13 +87,23 @@ class OCPSolution:
         return is_verified(self.record)
 
     def sample(self, points: int = 200) -> dict[str, np.ndarray]:
-        """Named series on a uniform grid of ``points`` over one period (end point excluded): ``t`` [s],
-        ``q``, ``qdot``, ``tau`` (points x 4: rad, rad/s, N m for one wing) and ``power_abs_W`` (both wings),
-        linearly interpolated from the dense series."""
+        """Named series on a uniform grid of ``points`` over one period (end point excluded).
+
+        Parameters
+        ----------
+        points : int
+            Samples over one period, at least 2.
+
+        Returns
+        -------
+        dict
+            ``t`` [s], ``q``, ``qdot``, ``tau`` (points x 4: rad, rad/s, N m for one wing) and ``power_abs_W``
+            (both wings), interpolated from the dense series.
+        """
         from robur_opt.setpoints import resample_periodic
 
         if points < 2:
-            raise ValueError(f"points={points} must be >= 2")
+            raise UserInputError(f"points={points} must be >= 2")
         tr = self.dense
         t = np.arange(points) * self.period_s / points
         out = {"t": t}
@@ -73,9 +114,31 @@ class OCPSolution:
 
     def export(self, path: str | Path, rate_Hz: float = 1000.0, periods: int = 1, motor: Any = None,
                force: bool = False) -> Path:
-        """Motor set-points as ``path`` (CSV) and its JSON sidecar, as ``robur-opt export`` writes them;
-        raises :class:`robur_opt.setpoints.SetpointsRefused` for an answer the motors or linkage cannot
-        make or that did not converge or verify (``force`` writes it anyway).  Returns the CSV path."""
+        """Motor set-points as ``robur-opt export`` writes them.
+
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file; its JSON sidecar is written beside it.
+        rate_Hz : float
+            Set-point rate.
+        periods : int
+            Beats written.
+        motor : optional
+            The motor to check against (the solve's own when None).
+        force : bool
+            Write an answer the motors or linkage cannot make, or that did not converge or verify.
+
+        Returns
+        -------
+        Path
+            The CSV path.
+
+        Raises
+        ------
+        robur_opt.setpoints.SetpointsRefused
+            For an answer that may not be acted on, unless ``force``.
+        """
         from robur_opt.setpoints import motor_setpoints
 
         setpoints = motor_setpoints(self.record, self.dense, rate_Hz, periods, motor, force=force,
@@ -88,45 +151,40 @@ class OCPSolution:
 
     @property
     def total_mass_kg(self) -> float:
-        return float(total_mass(self.ocp.config, self.morphology[0]))
+        return float(total_mass(self.mode.config, self.morphology[0]))
 
     @property
     def specific_power_W_per_kg(self) -> float:
         return self.mean_power_W / self.total_mass_kg
 
     def coordinates(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Q, Qdot, Qddot (n x 7, the flight model's coordinates) at normalised times ``s`` (the OCP's mode
-        says how they follow from the collocation polynomials)."""
-        return self.ocp.coordinates(self, np.asarray(s, float))
+        """Q, Qdot, Qddot (n x 7, the flight model's coordinates) at normalised times ``s`` (the mode says how
+        they follow from the collocation polynomials)."""
+        return self.mode.coordinates(self.beat, np.asarray(s, float))
 
 
-def decode(ocp: PeriodicFlightOCP, problem: Any, result: NlpResult, dense_per_interval: int = 20) -> OCPSolution:
+def decode(ocp: PeriodicFlightOCP, problem: TranscribedProblem, result: NlpResult, dense_per_interval: int = 20
+           ) -> OCPSolution:
     """Unpack the decision vector and evaluate torques and powers on a dense grid over one period."""
-    col = ocp.transcription
+    mode, col = ocp.mode, ocp.transcription
     N, d = col.intervals, col.degree
-    nx, nu, n_int = ocp.sizes()
+    nx, nu, n_int = mode.sizes()
     w = result.w
-    start = problem.block_values(w, "X0").reshape(N, nx)
-    points = problem.block_values(w, "Xc").reshape(N, d, nx)
-    controls = problem.block_values(w, "Uc").reshape(N, d, nu)
     integrals = problem.block_values(w, "I").reshape(N, n_int).sum(axis=0)
-    solution = OCPSolution(
-        ocp=ocp, result=result, period_s=float(problem.block_values(w, "T")[0]),
-        morphology=problem.block_values(w, "morphology"), pitch_rad=float(problem.block_values(w, "pitch")[0]),
-        start=start, points=points, controls=controls, mean_power_W=float(integrals[0]),
-        regularisation_W=float(integrals[1]),
-    )
-    solution.design = {name: problem.block_values(w, name) for name in ocp.design_parameters()}
-    if ocp.sinusoidal:
-        solution.sinusoid_genes = genes_from_harmonic(solution.morphology, 1.0 / solution.period_s,
-                                                      problem.block_values(w, "sinusoid_genes"))
+    period, morphology = float(problem.block_values(w, "T")[0]), problem.block_values(w, "morphology")
+    design, genes = mode.decoded_design({name: problem.block_values(w, name) for name in mode.parameters()},
+                                        morphology, period)
+    beat = CollocatedBeat(col, period, morphology, float(problem.block_values(w, "pitch")[0]),
+                          problem.block_values(w, "X0").reshape(N, nx), problem.block_values(w, "Xc").reshape(N, d, nx),
+                          problem.block_values(w, "Uc").reshape(N, d, nu), design, genes)
+    solution = OCPSolution(mode, result, beat, mean_power_W=float(integrals[0]), regularisation_W=float(integrals[1]))
     s = np.linspace(0.0, 1.0, N * dense_per_interval + 1)
     Q, Qd, Qdd = solution.coordinates(s)
-    reaction, tau, tau_aero, _ = (np.asarray(v) for v in ocp.model.inverse_dynamics.map(len(s))(
-        Q.T, Qd.T, Qdd.T, solution.morphology))
+    reaction, tau, tau_aero, _ = (np.asarray(v) for v in mode.model.inverse_dynamics.map(len(s))(
+        Q.T, Qd.T, Qdd.T, morphology))
     powers = power_series(tau.T, tau_aero.T, Qd[:, N_BODY:])
-    solution.dense = {**ocp.extra_series(solution, s, tau.T),
-        "t": s * solution.period_s, "x": Q[:, 0], "z": Q[:, 1], "pitch": Q[:, 2],
+    solution.dense = {**mode.extra_series(beat, s, tau.T),
+        "t": s * period, "x": Q[:, 0], "z": Q[:, 1], "pitch": Q[:, 2],
         "xdot": Qd[:, 0], "zdot": Qd[:, 1], "pitchdot": Qd[:, 2],
         "q": Q[:, N_BODY:], "qdot": Qd[:, N_BODY:], "qddot": Qdd[:, N_BODY:], "tau": tau.T, "tau_aero": tau_aero.T,
         "power_abs_W": powers["abs"], "power_aero_W": powers["aero"], "power_positive_W": powers["positive"],
@@ -139,24 +197,28 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
                     solver_settings: dict[str, Any]) -> dict[str, Any]:
     """The ``solution.json`` content."""
     r = solution.result
-    ocp = solution.ocp
+    mode, settings, col = solution.mode, solution.mode.settings, solution.beat.transcription
     tr = solution.dense
+    # the objective's power along the dense series (electrical plus wrist for the mechanism), as mean_power_W
+    rates = np.column_stack([tr["xdot"], tr["zdot"], tr["pitchdot"], tr["qdot"]])
+    objective_power = mode.instantaneous_power(solution.beat, tr["t"] / solution.period_s, rates, tr["tau"],
+                                               tr["tau_aero"])
     return {
         "status": r.status, "converged": r.converged, "iterations": r.iterations,
         "build_time_s": r.build_time_s, "solve_time_s": r.solve_time_s,
-        "speed_m_s": ocp.settings.speed_m_s, "frequency_Hz": solution.frequency_hz, "period_s": solution.period_s,
+        "speed_m_s": settings.speed_m_s, "frequency_Hz": solution.frequency_hz, "period_s": solution.period_s,
         "mean_power_W": solution.mean_power_W, "specific_power_W_per_kg": solution.specific_power_W_per_kg,
         "regularisation_W": solution.regularisation_W, "total_mass_kg": solution.total_mass_kg,
-        "dense_grid_mean_power_W": float(np.trapezoid(tr["power_abs_W"], tr["t"]) / solution.period_s),
+        "dense_grid_mean_power_W": float(np.trapezoid(objective_power, tr["t"]) / solution.period_s),
+        "dense_grid_mean_joint_power_W": float(np.trapezoid(tr["power_abs_W"], tr["t"]) / solution.period_s),
         "morphology": {"wing_area_m2": float(solution.morphology[0]), "aspect_ratio": float(solution.morphology[1])},
-        "mode": "wind_tunnel" if ocp.settings.wind_tunnel else "free_flight",
-        "folding": ocp.settings.folding, "free_morphology": ocp.settings.free_morphology,
-        "sinusoidal_joints": ocp.settings.sinusoidal_joints,
-        "pitch_rad": solution.pitch_rad if ocp.settings.wind_tunnel else None,
+        "mode": mode.record_mode,
+        "folding": settings.folding, "free_morphology": settings.free_morphology,
+        "sinusoidal_joints": settings.sinusoidal_joints,
+        "pitch_rad": solution.pitch_rad if settings.wind_tunnel else None,
         "amplitudes_deg": {name: math.degrees(0.5 * (np.max(tr["q"][:, k]) - np.min(tr["q"][:, k])))
                            for k, name in enumerate(("dihedral", "shoulder_incidence", "wrist_sweep", "wrist_incidence"))},
-        "transcription": {"scheme": ocp.transcription.scheme, "degree": ocp.transcription.degree,
-                          "intervals": ocp.transcription.intervals},
+        "transcription": {"scheme": col.scheme, "degree": col.degree, "intervals": col.intervals},
         "solver": {**solver_settings, "linear_solver_used": r.linear_solver,
                    "interval_functions": "compiled" if r.compiled else "virtual machine",
                    "blas_threads": blas_threads(), "interval_threads": r.interval_threads},
@@ -164,8 +226,8 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
         "violated_groups": [g for g, v in r.violations.items() if v > 1e-4],
         "seed": seed_info,
         "verification": verification,
-        "objective": ocp.objective_description,
-        **ocp.extra_record(solution),
+        "objective": mode.objective_description,
+        **mode.extra_record(solution.beat, tr, solution.specific_power_W_per_kg),
     }
 
 
@@ -243,7 +305,7 @@ def write_solution(folder: Path, solution: OCPSolution, record: dict[str, Any], 
     for axis in axes.ravel():
         axis.grid(True, alpha=0.3)
     figure.suptitle(f"{'CONVERGED' if r.converged else 'NOT CONVERGED (' + r.status + ')'}: "
-                    f"V = {solution.ocp.settings.speed_m_s:g} m/s, f = {solution.frequency_hz:.2f} Hz, "
+                    f"V = {solution.speed_m_s:g} m/s, f = {solution.frequency_hz:.2f} Hz, "
                     f"{solution.specific_power_W_per_kg:.2f} W/kg")
     # fixed margins: tight_layout measured every label and took a quarter of the figure's time
     figure.subplots_adjust(left=0.05, right=0.99, bottom=0.06, top=0.92, wspace=0.25, hspace=0.12)

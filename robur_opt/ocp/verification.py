@@ -32,11 +32,12 @@ default free-flight answer at 10 m/s re-simulates to 3e-12 of the power and 1e-6
 def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 2e-2,
            power_tolerance: float = 0.02, samples_per_period: int = 400) -> dict[str, Any]:
     """Re-simulate and compare; returns the ``verification`` record."""
-    model = solution.ocp.model
+    mode, beat = solution.mode, solution.beat
+    model = mode.model
     period = solution.period_s
     morphology = solution.morphology
-    speed = solution.ocp.settings.speed_m_s
-    if not solution.ocp.free_flight:
+    speed = solution.speed_m_s
+    if not mode.body_is_free:
         s = np.linspace(0.0, 1.0, 4001)
         Q, Qd, Qdd = solution.coordinates(s)
         reaction, tau, tau_aero, _ = (np.asarray(v) for v in model.inverse_dynamics.map(len(s))(Q.T, Qd.T, Qdd.T,
@@ -47,14 +48,13 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         return _record("cycle-mean body reaction by a 4000-interval trapezoidal rule (scaled by the weight)",
                        residual, power, solution, residual_tolerance, power_tolerance, 1)
 
-    col = solution.ocp.transcription
-    n_q = solution.start.shape[1] // 2
-    joint = slice(N_BODY, n_q)
-    rate = slice(n_q + N_BODY, 2 * n_q)
-    n_joints, intervals = n_q - N_BODY, col.intervals
-    if solution.ocp.joints_are_states:   # the joint polynomials, once (else coordinates() derives the joints)
-        values = col.polynomial(solution.start, solution.points)
-        slope = col.polynomial(solution.start, solution.points, derivative=1)[:, :, rate] / period
+    col = beat.transcription
+    intervals = col.intervals
+    if mode.joints_are_states:   # the joint polynomials, once (else coordinates() derives the joints)
+        joint, rate = mode.states["joints"], mode.states["joint_rates"]
+        n_joints = joint.stop - joint.start
+        values = col.polynomial(beat.start, beat.points)
+        slope = col.polynomial(beat.start, beat.points, derivative=1)[:, :, rate] / period
         slope = np.concatenate([np.zeros_like(slope[:, :1]), slope], axis=1)   # padded to the values' degree
         # angles, rates and accelerations side by side: one product per evaluation
         stacked = np.concatenate([values[:, :, joint], values[:, :, rate], slope], axis=2)
@@ -69,7 +69,7 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         else:
             k = piece % intervals
             s = min(max(t / period - piece // intervals, k / intervals), (k + 1) / intervals)
-        if not solution.ocp.joints_are_states:   # analytic sinusoids, or joints made by the mechanism
+        if not mode.joints_are_states:   # analytic sinusoids, or joints made by the mechanism
             if piece is not None:   # a boundary belongs to the interval ending there: start just inside
                 s = max(s, (k + 1e-9) / intervals)
             Q, Qd, Qdd = solution.coordinates(np.array([s]))
@@ -118,9 +118,9 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
     _, tau, tau_aero, _, _ = (np.asarray(v) for v in model.dynamics.map(len(t_eval))(Q.T, Qd.T, np.array(Qdds).T,
                                                                                         morphology))
     s_eval = (t_eval / period) % 1.0
-    instantaneous = solution.ocp.instantaneous_power(solution, s_eval, Qd, tau.T, tau_aero.T)
+    instantaneous = mode.instantaneous_power(beat, s_eval, Qd, tau.T, tau_aero.T)
     power = np.trapezoid(instantaneous, t_eval) / (periods * period)
-    extra = solution.ocp.verification_extras(solution, s_eval, Qd, tau.T)
+    extra = mode.verification_extras(beat, solution.dense, s_eval, Qd, tau.T)
     record = extra | _record("max over periods of |state(kT) - state(0)| (pitch rad, z m, velocities m/s and rad/s) and of "
                    "the mean-speed error (m/s)", residual, power, solution, residual_tolerance, power_tolerance,
                    periods)
@@ -144,6 +144,6 @@ def _record(definition: str, residual: float, power: float, solution: OCPSolutio
         "resimulated_specific_power_W_per_kg": specific,
         "power_relative_error": power_error,
         "periods": periods,
-        "integrator": "scipy DOP853, rtol 1e-9" if solution.ocp.free_flight else "trapezoidal rule",
+        "integrator": "scipy DOP853, rtol 1e-9" if solution.mode.body_is_free else "trapezoidal rule",
         "tolerances": {"periodicity_residual": residual_tolerance, "power_relative_error": power_tolerance},
     }
