@@ -31,7 +31,7 @@ from robur_opt.ocp.interval_derivatives import (
     interval_functions,
     interval_lagrangian_hessian,
 )
-from robur_opt.ocp.layout import IntervalLayout
+from robur_opt.ocp.layout import IntervalLayout, Layout
 from robur_opt.ocp.structured_nlp import LocalBlock, TranscribedProblem
 
 SCHEMES = ("radau", "legendre")
@@ -149,6 +149,8 @@ class PointModel:
     check_lower: np.ndarray | None = None
     check_upper: np.ndarray | None = None
     check_scale: np.ndarray | None = None
+    path_rows: Layout | None = None      # which path rows each constraint name holds, when named
+    check_rows: Layout | None = None
 
     @property
     def n_check(self) -> int:

@@ -12,6 +12,7 @@ for any of them.  Subclasses only fill in these declarations; the shared context
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -36,14 +37,34 @@ GlobalVariable = tuple[Any, Any, np.ndarray, Any]
 """``(lower, upper, guess, scale)`` of a global decision variable."""
 
 
-def stack_rows(rows: dict[str, tuple[Any, Any, Any, Any]]) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
-    """Named path-constraint rows ``name -> (expression, lower, upper, scale)`` (bounds and scales scalars or
-    vectors) as one expression and its bound and scale vectors, in the order given."""
+@dataclass(frozen=True)
+class Rows:
+    """Named constraint rows stacked: one expression, its bounds and scales, and which rows each name holds."""
+
+    expression: Any
+    lower: np.ndarray
+    upper: np.ndarray
+    scale: np.ndarray
+    layout: Layout
+
+
+def stack_rows(rows: dict[str, tuple[Any, Any, Any, Any]]) -> Rows:
+    """Named rows ``name -> (expression, lower, upper, scale)`` (bounds and scales scalars or vectors) stacked
+    in the order given."""
     pieces = list(rows.values())
-    expression = ca.vertcat(*[p[0] for p in pieces])
     lower, upper, scale = (np.concatenate([np.broadcast_to(np.asarray(p[i], float), (p[0].shape[0],)) for p in pieces])
                            for i in (1, 2, 3))
-    return expression, lower, upper, scale
+    return Rows(ca.vertcat(*[p[0] for p in pieces]), lower, upper, scale,
+                Layout([(name, p[0].shape[0]) for name, p in rows.items()]))
+
+
+def point_model_of(function: ca.Function, path: Rows, check: ca.Function | None = None, checked: Rows | None = None
+                ) -> PointModel:
+    """The :class:`PointModel` of a point Function with its named path rows (and between-point checks)."""
+    if check is None or checked is None:
+        return PointModel(function, path.lower, path.upper, path.scale, path_rows=path.layout)
+    return PointModel(function, path.lower, path.upper, path.scale, check, checked.lower, checked.upper, checked.scale,
+                      path_rows=path.layout, check_rows=checked.layout)
 
 
 class FlightMode:

@@ -26,7 +26,7 @@ from robur_opt.models.dynamics import N_BODY, N_JOINTS
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.layout import Layout
-from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, stack_rows
+from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, point_model_of, stack_rows
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 
@@ -77,12 +77,12 @@ class FreeJoints(FlightMode):
         Qdd = ca.vertcat(u[U["body_acc"]], u[U["joint_acc"]])
         reaction, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, P[parameters["morphology"]])
         p_plus, p_minus = u[U["power_plus"]], u[U["power_minus"]]
-        path, lower, upper, scale = stack_rows({
+        path = stack_rows({
             "body reaction": (reaction, 0.0, 0.0, self.reaction_scale),
             "power split": (p_plus - p_minus - tau * x[S["joint_rates"]], 0.0, 0.0, POWER_SCALE_W)})
         integrands = ca.vertcat(2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(u[U["joint_acc"]]))
-        function = ca.Function("flight_point", [x, u, t, P], [ca.vertcat(Qd, Qdd), path, integrands])
-        return PointModel(function, lower, upper, scale)
+        function = ca.Function("flight_point", [x, u, t, P], [ca.vertcat(Qd, Qdd), path.expression, integrands])
+        return point_model_of(function, path)
 
     def held_controls(self) -> np.ndarray:
         return self.points.indices("joint_acc")

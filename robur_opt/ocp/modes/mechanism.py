@@ -50,7 +50,7 @@ from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.layout import Layout
 from robur_opt.ocp.mechanism_report import mechanism_record, verification_limits
 from robur_opt.ocp.mechanism_settings import MechanismSettings
-from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, GlobalVariable, stack_rows
+from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, GlobalVariable, Rows, point_model_of, stack_rows
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 from robur_opt.periodic_signal import FourierSeries
 
@@ -224,7 +224,7 @@ class MechanismDrive(FlightMode):
         loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], u[U["output_plus"]], u[U["output_minus"]],
                             gear)
         limits = self._limit_rows(loads, kin, Q)
-        path, lower, upper, scale = stack_rows({
+        path = stack_rows({
             "body reaction": (reaction, 0.0, 0.0, self.reaction_scale),
             "wrist power split": (u[U["wrist_plus"]] - u[U["wrist_minus"]] - tau[2:] * x[S["wrist_rates"]],
                                   0.0, 0.0, POWER_SCALE_W),
@@ -236,11 +236,10 @@ class MechanismDrive(FlightMode):
         integrands = ca.vertcat(ca.sum1(u[U["electrical_plus"]]) + 2.0 * ca.sum1(u[U["wrist_plus"]] + u[U["wrist_minus"]]),
                                 self.rho * ca.sumsqr(Qdd[N_BODY:]))
         rates = ca.vertcat(x[S["body_rates"]], x[S["drive_rates"]], x[S["wrist_rates"]])
-        function = ca.Function("mechanism_point", [x, u, t, P], [ca.vertcat(rates, acc), path, integrands])
-        check, check_bounds = self._limit_checks(parameters)
-        return PointModel(function, lower, upper, scale, check, *check_bounds)
+        function = ca.Function("mechanism_point", [x, u, t, P], [ca.vertcat(rates, acc), path.expression, integrands])
+        return point_model_of(function, path, *self._limit_checks(parameters))
 
-    def _limit_checks(self, parameters: Layout) -> tuple[ca.Function, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    def _limit_checks(self, parameters: Layout) -> tuple[ca.Function, Rows]:
         """The motor and linkage limits as a function of the interpolated state and its slope, checked
         between the collocation points: with limits at the points only, the optimum put current peaks
         28 % above the limit midway between them (N = 20).  The accelerations are the slope of the rate
@@ -254,11 +253,9 @@ class MechanismDrive(FlightMode):
         loads = self._complementary_loads(kin, tau, P[parameters[GEAR_RATIOS]])
         limits = self._limit_rows(loads, kin, Q)
         power = self.mechanism.limits()[2]
-        values, *bounds = stack_rows({"motor current": limits.pop("motor current"),
-                                      "rotor speed": limits.pop("rotor speed"),
-                                      "electrical power": (loads["electrical_power"], -np.inf, power, power),
-                                      **limits})
-        return ca.Function("mechanism_limits", [x, dxds, t, P], [values]), tuple(bounds)
+        checked = stack_rows({"motor current": limits.pop("motor current"), "rotor speed": limits.pop("rotor speed"),
+                              "electrical power": (loads["electrical_power"], -np.inf, power, power), **limits})
+        return ca.Function("mechanism_limits", [x, dxds, t, P], [checked.expression]), checked
 
     def _complementary_loads(self, kin: dict[str, Any], tau: Any, gear: Any) -> dict[str, Any]:
         """Motor loads with the output-power split taken complementary (what the optimum makes it): for

@@ -29,7 +29,7 @@ from robur_opt.models.wingbeat import (
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.layout import Layout
-from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, GlobalVariable, stack_rows
+from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, GlobalVariable, point_model_of, stack_rows
 from robur_opt.ocp.modes.free_joints import FreeJoints
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
@@ -83,14 +83,14 @@ class SinusoidalJoints(FlightMode):
         radius = harmonic_bounds(self.gene_lower, self.gene_upper)[2]
         amplitude = ca.vertcat(ca.sumsqr(harmonic[SHOULDER_INCIDENCE_HARMONIC]),
                                ca.sumsqr(harmonic[WRIST_INCIDENCE_HARMONIC])) - radius**2
-        path, lower, upper, scale = stack_rows({
+        path = stack_rows({
             "body reaction": (reaction, 0.0, 0.0, self.reaction_scale),
             "power split": (p_plus - p_minus - tau * qd_j, 0.0, 0.0, POWER_SCALE_W),
             "incidence amplitudes": (amplitude, -np.inf, 0.0, radius**2)})
         integrands = ca.vertcat(2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(qdd_j))
         function = ca.Function("flight_point", [x, u, t, P], [ca.vertcat(x[S["body_rates"]], u[U["body_acc"]]),
-                                                              path, integrands])
-        return PointModel(function, lower, upper, scale)
+                                                              path.expression, integrands])
+        return point_model_of(function, path)
 
     def boundary_constraints(self, problem: TranscribedProblem, X0: Any, means: Any, scale: np.ndarray) -> None:
         self.pin_start_position(problem, X0)

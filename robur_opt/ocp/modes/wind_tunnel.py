@@ -17,7 +17,7 @@ from robur_opt.models.dynamics import N_BODY, N_JOINTS
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.layout import Layout
-from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, GlobalVariable, stack_rows
+from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, GlobalVariable, point_model_of, stack_rows
 from robur_opt.ocp.modes.free_joints import FreeJoints
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
@@ -74,13 +74,13 @@ class WindTunnel(FlightMode):
         Qdd = ca.vertcat(0.0, 0.0, 0.0, u[U["joint_acc"]])
         reaction, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, P[parameters["morphology"]])
         p_plus, p_minus = u[U["power_plus"]], u[U["power_minus"]]
-        path, lower, upper, scale = stack_rows({
+        path = stack_rows({
             "power split": (p_plus - p_minus - tau * x[S["joint_rates"]], 0.0, 0.0, POWER_SCALE_W)})
         integrands = ca.vertcat(2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(u[U["joint_acc"]]),
                                 reaction)
         function = ca.Function("flight_point", [x, u, t, P], [ca.vertcat(x[S["joint_rates"]], u[U["joint_acc"]]),
-                                                              path, integrands])
-        return PointModel(function, lower, upper, scale)
+                                                              path.expression, integrands])
+        return point_model_of(function, path)
 
     def held_controls(self) -> np.ndarray:
         return self.points.indices("joint_acc")
