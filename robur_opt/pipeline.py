@@ -69,13 +69,21 @@ class GARun:
                 for x, f in zip(self.result.archive_X, self.result.archive_F)]
 
     def seed(self, pick: str | int = "min-power", tolerance_m: float = 1.0) -> Seed:
-        """The OCP's starting point from the archive: ``"min-power"`` (lowest power within ``tolerance_m``
-        of level flight, else the most level), ``"knee"``, or an archive index; the body pitch is the
-        seed's wind-tunnel trim.
+        """The OCP's starting point from the archive.
+
+        Parameters
+        ----------
+        pick : str or int
+            ``"min-power"`` (the lowest power within ``tolerance_m`` of level flight, else the most level
+            member), ``"knee"`` (the front's knee) or an archive index.
+        tolerance_m : float
+            How far from level [m] a ``min-power`` member may fly.
 
         Returns
         -------
-        Seed: genes, trim pitch, source, power, and this run's speed and folding setting.
+        Seed
+            Genes, the body pitch (the wingbeat's wind-tunnel trim), source, power, and this run's speed and
+            folding setting.
         """
         index = pick_member(self.archive, str(pick), tolerance_m)
         genes = np.array(self.result.archive_X[index], float)
@@ -83,7 +91,18 @@ class GARun:
                     float(self.result.archive_F[index, 1]), self.speed_m_s, self.folding)
 
     def write(self, folder: str | Path) -> list[Path]:
-        """The run's files (archive.csv/json, evaluations.csv, pareto.png), as ``robur-opt evolve`` writes."""
+        """The run's files, as ``robur-opt evolve`` writes them.
+
+        Parameters
+        ----------
+        folder : str or Path
+            Where to write ``archive.csv``, ``archive.json``, ``evaluations.csv`` and ``pareto.png``.
+
+        Returns
+        -------
+        list of Path
+            The files written.
+        """
         return write_run_outputs(self.result, Path(folder), GENE_NAMES, OBJECTIVE_NAMES,
                                  {"speed_m_s": self.speed_m_s, "folding": self.folding})
 
@@ -95,13 +114,27 @@ def evolve(speed_m_s: float, population: int = 40, generations: int = 25, seed: 
 
     Parameters
     ----------
-    speed_m_s: target speed; population: even, >= 4; generations: after the first; seed: random seed.
-    folding: allow the wrist sweep (False pins it at zero); epsilon: archive boxes (horizontality m,
-    power W/kg); executor: ``"inprocess"``, ``"process"`` or ``"dask"``; config_path: a vehicle TOML.
+    speed_m_s : float
+        Target flight speed [m/s].
+    population : int
+        Individuals per generation (even, at least 4).
+    generations : int
+        Generations after the first.
+    seed : int
+        Random seed: the same seed gives the same archive.
+    folding : bool
+        Allow the wrist sweep (False pins it at zero).
+    epsilon : tuple of float
+        The archive's box sizes: horizontality [m], specific power [W/kg].
+    executor : str
+        ``"inprocess"``, ``"process"`` or ``"dask"``.
+    config_path : str, optional
+        A vehicle TOML (the embedded defaults when None).
 
     Returns
     -------
-    GARun: the archive and every evaluation, with :meth:`GARun.seed` to start the OCP from.
+    GARun
+        The archive and every evaluation, with :meth:`GARun.seed` to start the OCP from.
     """
     low, high = SIMULATION_SPEED_RANGE_M_S
     if not low <= speed_m_s <= high:
@@ -130,17 +163,43 @@ def solve(seed: Seed, intervals: int = 25, degree: int = 3, scheme: str = "radau
 
     Parameters
     ----------
-    seed: the starting wingbeat (``GARun.seed`` gives one, with its speed and folding setting).
-    intervals, degree, scheme: the collocation.  speed_m_s, folding: default to the seed's.
-    wind_tunnel: body held at the speed.  ipopt: solver settings.  motor, crank_modes: for ``mechanism``
-    (every combination of the front and rear crank modes given is solved; the best verified is kept).
-    out: also write the solve's files there.  allow_failure: return a failed solve instead of raising.
-    settings: further :class:`FlightOCPSettings` fields (``free_morphology``, ``sinusoidal_joints``, ...).
+    seed : Seed
+        The starting wingbeat (:meth:`GARun.seed` gives one, with its speed and folding setting).
+    intervals, degree, scheme : int, int, str
+        The collocation: N intervals, degree 1-5, ``"radau"`` or ``"legendre"``.
+    mechanism : bool
+        Solve with the linkage and motors in the loop (after the free-joint optimum it starts from).
+    speed_m_s : float, optional
+        Flight speed [m/s]; the seed's when None.
+    folding : bool, optional
+        Allow the wrist sweep; the seed's setting when None.
+    wind_tunnel : bool
+        Hold the body at the speed instead of flying it.
+    ipopt : IpoptSettings, optional
+        Solver settings.
+    motor : BrushlessMotor, optional
+        The motor behind the gearheads (``mechanism``); the embedded ``motor.toml`` when None.
+    model : FlightModel, optional
+        The flight model; the embedded vehicle when None.
+    out : str or Path, optional
+        Also write the solve's files there (as ``robur-opt solve --out``).
+    allow_failure : bool
+        Return a failed solve (unconverged or unverified) instead of raising.
+    crank_modes : tuple of str
+        With ``mechanism``: the front and rear crank modes to combine (each combination is solved, the
+        best verified kept).
+    **settings
+        Further :class:`FlightOCPSettings` fields (``free_morphology``, ``sinusoidal_joints``, ...).
 
     Returns
     -------
-    OCPSolution: the verified answer, with ``record`` (the solution.json content), ``sample`` and
-    ``export``.  Raises :class:`SolveFailed` when IPOPT fails or the answer does not verify.
+    OCPSolution
+        The verified answer, with ``record`` (the ``solution.json`` content), ``sample`` and ``export``.
+
+    Raises
+    ------
+    SolveFailed
+        When IPOPT fails or the re-simulation does not verify the answer (unless ``allow_failure``).
     """
     speed = speed_m_s if speed_m_s is not None else seed.speed_m_s
     if speed is None:

@@ -52,8 +52,8 @@ def test_a_failed_solve_is_raised_not_returned(run):
     assert attempt.record["converged"] is False
 
 
-@pytest.mark.slow
 def test_the_mechanism_in_the_loop_api(run, tmp_path):
+    """The public API's mechanism line (one crank mode, N = 12: about 25 s with the GA run)."""
     drive = ro.solve(run.seed("min-power"), intervals=12, mechanism=True, crank_modes=("oscillating",))
     assert drive.verified and "mechanism_cost" in drive.record
     path = drive.export(tmp_path / "motors.csv", rate_Hz=400, force=True)

@@ -210,7 +210,7 @@ def s4083() -> AirfoilModel:
 
 def _cached_fit(fit: Callable[[], np.ndarray], size: int) -> np.ndarray:
     """The S4083 fit's parameters: from the cache folder when a fit of the same data, code and scipy was
-    saved there (JSON, exact floats), else fitted (about 2.5 s) and saved atomically."""
+    saved there (JSON, exact floats), else fitted (seconds) and saved atomically."""
     import scipy
 
     from robur_opt.codegen import cache_folder

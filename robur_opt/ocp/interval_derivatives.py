@@ -35,10 +35,8 @@ if TYPE_CHECKING:
 LOG = logging.getLogger(__name__)
 
 INTERVAL_COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_OCP_CFLAGS", "-O1").split()) + ("-fPIC", "-shared")
-"""gcc flags for the interval functions.  Measured here on the free-flight interval (degree 3): at -O1 the
-point-assembled Hessian (4 MB of C) compiles in 31 s and runs 4x faster than in CasADi's virtual machine,
-the Jacobian in 23 s and 5x; the Hessian derived of the whole interval (15 MB) took 175 s at -O1 and
-6.5 minutes at -O2, and -O0 ran only 1.5x faster than the virtual machine."""
+"""gcc flags for the interval functions: -O1, the best trade of gcc's time against the library's speed of
+those measured (docs/measurements.md); ``$ROBUR_OPT_OCP_CFLAGS`` overrides it."""
 INTERVAL_DERIVATIVES_VERSION = "point-jacobian-hessian-3-scale-inputs"
 """Part of the cache key of compiled interval functions: change it when the way the Jacobian or Hessian is
 built from the interval Function changes."""
@@ -98,12 +96,13 @@ def _derivation_source() -> str:
 class IntervalFunctions:
     """An interval Function with its Jacobian and Lagrangian Hessian, derived on first use.
 
-    Their derivation (mostly the point Hessians' ``ca.cse``) takes about 2 s for free flight and 13 s for
-    the mechanism in the loop; a compiled library in the cache is keyed by the interval Function alone and
-    needs neither, so a solve with the library cached does not derive them.  When they are needed (the
+    Their derivation (mostly the point Hessians' ``ca.cse``) takes seconds, for the mechanism in the loop
+    most of its build (docs/measurements.md); a compiled library in the cache is keyed by the interval
+    Function alone and needs neither, so a solve with the library cached does not derive them.  When they are needed (the
     virtual machine runs them, or a library is generated) they come from the disk cache when a process
     derived them before (``derivatives_<key>.casadi`` beside the compiled libraries, CasADi's own
-    serialisation: the mechanism's 87 MB load in 1.2 s), else they are derived and stored there."""
+    serialisation, which loads about ten times faster than it derives), else they are derived and stored
+    there."""
 
     def __init__(self, function: ca.Function,
                  derive_derivatives: Callable[[], tuple[ca.Function, ca.Function]], key: str | None = None) -> None:

@@ -1,8 +1,8 @@
 """IPOPT on a transcribed problem: scaling, options, HSL detection with fallback, warm starts, status.
 
 Variables are scaled by their nominal magnitudes (``w = scale * w_scaled``) and constraints divided by
-theirs, so that IPOPT sees quantities of order one.  Options default to ``mu_strategy=adaptive`` (measured
-here to converge in far fewer iterations than the monotone default) and MUMPS; an HSL solver is used when
+theirs, so that IPOPT sees quantities of order one.  Options default to ``mu_strategy=adaptive`` (it
+converged in far fewer iterations than the monotone default) and MUMPS; an HSL solver is used when
 asked for and present, else the fallback to MUMPS is logged.  A warm start passes primal *and* dual values
 (``warm_start_init_point``) with a small ``mu_init``: primal values alone help little.
 
@@ -36,10 +36,8 @@ LOG = logging.getLogger(__name__)
 BLAS_THREADS_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
 if not any(name in os.environ for name in BLAS_THREADS_VARIABLES):
     # MUMPS's BLAS (the casadi wheel's own OpenBLAS, loaded with the IPOPT plugin at the first solve, so this
-    # takes effect) on one thread.  Measured at N = 25 against both cores: 10 m/s in the same time (47
-    # against 48 iterations), 16 m/s in 2.3 s (64) against 3.3 s (94), each at half the CPU, which a process
-    # pool gives to another solve; and the answer no longer depends on how many cores the machine has (the
-    # BLAS's rounding, hence IPOPT's path, changes with its thread count).  A user's setting is kept.
+    # takes effect) on one thread: as fast at half the CPU, and the answer no longer depends on the machine's
+    # core count (docs/measurements.md).  A user's setting is kept.
     os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
 
@@ -166,18 +164,15 @@ class NlpResult:
 
 
 MUMPS_PIVOT_ORDER = 5
-"""MUMPS's fill-reducing ordering: METIS (IPOPT's default, 7, lets MUMPS choose).  Measured on the free-flight
-problem at 10 m/s from the default seed: IPOPT's own time per iteration (its wall time less the callbacks)
-45 ms instead of 76 ms at N = 50, 13.7 instead of 19.5 ms at N = 25; AMD (0) 121 ms, QAMD (6) 102, SCOTCH (3)
-and PORD (4) 61 ms at N = 50.  ``IpoptSettings(extra={"mumps_pivot_order": ...})`` overrides it."""
+"""MUMPS's fill-reducing ordering: METIS (IPOPT's default, 7, lets MUMPS choose), the fastest of the six
+measured (docs/measurements.md).  ``IpoptSettings(extra={"mumps_pivot_order": ...})`` overrides it."""
 WARM_START_SAME = (1e-5, 1e-8)
 """IPOPT's ``mu_init`` and warm-start bound pushes for a start from the same problem's solution (a re-solve,
 a resume): it stays where it is, 0-1 iterations."""
 WARM_START_NEIGHBOUR = (1e-1, 1e-2)
 """The same for a start from a neighbouring problem's solution (``warm_start["neighbour"]``: continuation
-over speed).  Measured from 8 to 10, 10 to 12, 12 to 16 and 16 to 20 m/s at N = 25: 42-63 iterations against
-139-372 with :data:`WARM_START_SAME` (whose tiny pushes pin the multipliers of the other problem), and
-optima within 0.3 % of each other."""
+over speed): :data:`WARM_START_SAME`'s tiny pushes pin the multipliers of the other problem and took 2-6x the
+iterations (docs/measurements.md)."""
 
 
 def solve_transcribed(

@@ -47,10 +47,8 @@ INTERVAL_THREADS_VARIABLE = "ROBUR_OPT_THREADS"
 
 def interval_threads(compiled: bool) -> int:
     """Threads the interval functions are mapped on: ``$ROBUR_OPT_THREADS`` when set, else two (at most the
-    machine's cores) in CasADi's virtual machine and one when compiled.  Measured at N = 25 (free flight,
-    virtual machine): Hessian 4.5 -> 2.4 s, Jacobian 1.7 -> 0.9 s, the whole solve 7.2 -> 4.2 s on two
-    threads, the same iterates; the mechanism at N = 12, four crank-mode combinations: 160 -> 115 s.
-    Compiled (N = 50) the callbacks took 1.9 s of 5.3 s and two threads gained nothing."""
+    machine's cores) in CasADi's virtual machine, where two threads nearly halve the callbacks' time with the
+    same iterates, and one when compiled, where they gained nothing (docs/measurements.md)."""
     if INTERVAL_THREADS_VARIABLE in os.environ:
         try:
             return max(1, int(os.environ[INTERVAL_THREADS_VARIABLE]))

@@ -1,8 +1,8 @@
 """A sweep over speed: each speed solved from its own seed and by continuation from the previous speed's
 answer, the better verified one kept.
 
-Neither start wins everywhere (measured at N = 25 from the default seeds): from 8 to 20 m/s the seed's
-solve was 0.1-0.3 % better, at 7 m/s continuation from 8 m/s was 1.4 % better.  Both are solved without
+Neither start wins everywhere (docs/measurements.md): the seed's solve is usually a little better, but at
+low speed continuation was better by more.  Both are solved without
 verification; the candidates are ranked (converged first, then the lower power) and re-simulated in that
 order until one verifies, so a sweep re-simulates once per speed when its best candidate holds.
 """

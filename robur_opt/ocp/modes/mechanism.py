@@ -71,7 +71,7 @@ class MechanismDrive(FlightMode):
     objective_description = ("mean of the four motors' electrical power without regeneration (sum e+, "
                              "e+ - e- = R i^2 + rotor power) plus 2 sum |tau qdot| of the wrist joints; "
                              "plus rho mean(sum qddot^2) reported as regularisation_W")
-    compiles_on_first_use = False   # measured: 7 min 49 s of gcc at 3.7 GB for a 1.9x faster iteration
+    compiles_on_first_use = False   # minutes of gcc and GBs for a 2x faster iteration (docs/measurements.md)
     joints_are_states = False
     states = Layout([("body", N_BODY), ("drive", N_DRIVE), ("wrist", N_WRIST), ("body_rates", N_BODY),
                      ("drive_rates", N_DRIVE), ("wrist_rates", N_WRIST)])
