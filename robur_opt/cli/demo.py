@@ -36,8 +36,8 @@ from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
 from robur_opt.ocp.periodic_flight import FlightOCPSettings
 from robur_opt.ocp.run import solve_wingbeat
-from robur_opt.ocp.seed import seed_from_archive
 from robur_opt.ocp.solution import is_verified, status_problem
+from robur_opt.pipeline import GARun
 from robur_opt.setpoints import SetpointsRefused, motor_setpoints
 
 
@@ -87,7 +87,7 @@ def _run_demo(args: argparse.Namespace, out: Path, plt) -> int:
                       {"seed": 0, "speed_m_s": args.speed, "folding": True, "title": "demo GA"})
     ga_time = time.perf_counter() - start
     model = default_flight_model()
-    seed = seed_from_archive(model, ga_folder, "min-power", args.speed)
+    seed = GARun(result, args.speed, True, model).seed("min-power")   # in memory: the files are for the user
     settings = FlightOCPSettings(args.speed)
     solution, record = solve_wingbeat(model, settings, Collocation(args.N, 3, "radau"), seed, out=out / "ocp")
     summary = {
