@@ -192,3 +192,21 @@ def test_derived_interval_functions_are_cached_on_disk(tmp_path, monkeypatch, ca
     assert (again.jacobian.serialize(), again.hessian.serialize()) == expected
     assert "ignoring the cached interval derivatives" in caplog.text
     assert path.stat().st_size > 1000
+
+
+def test_the_derivatives_cache_keeps_the_most_recently_used_files(tmp_path):
+    """Beyond ``keep``, the least recently used derivatives files go; other files in the cache stay."""
+    import os
+
+    from robur_opt.ocp.interval_derivatives import prune_derivatives
+
+    for k in range(5):
+        path = tmp_path / f"derivatives_{k}.casadi"
+        path.write_bytes(b"x")
+        os.utime(path, (1000.0 + k, 1000.0 + k))
+    os.utime(tmp_path / "derivatives_0.casadi")   # used just now (a load touches it)
+    (tmp_path / "collocation_interval_1.so").write_bytes(b"y")
+    removed = prune_derivatives(tmp_path, keep=3)
+    assert sorted(p.name for p in removed) == ["derivatives_1.casadi", "derivatives_2.casadi"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["collocation_interval_1.so", "derivatives_0.casadi",
+                                                          "derivatives_3.casadi", "derivatives_4.casadi"]

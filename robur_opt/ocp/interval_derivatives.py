@@ -93,6 +93,25 @@ def _derivation_source() -> str:
                           ).hexdigest()
 
 
+DERIVATIVES_FILES_KEPT = 8
+"""How many ``derivatives_*.casadi`` files the cache keeps (the least recently used beyond are deleted when
+another is written): each solve kind, scheme and code version makes its own, the mechanism's near 90 MB."""
+
+
+def prune_derivatives(folder: Path, keep: int = DERIVATIVES_FILES_KEPT) -> list[Path]:
+    """Delete all but the ``keep`` most recently used derivatives files in ``folder`` (files this module
+    made, by their name); returns those deleted."""
+    files = sorted(folder.glob("derivatives_*.casadi"), key=lambda f: f.stat().st_mtime, reverse=True)
+    removed = []
+    for stale in files[keep:]:
+        try:
+            stale.unlink()
+            removed.append(stale)
+        except OSError:   # another process removed or holds it: leave it
+            pass
+    return removed
+
+
 class IntervalFunctions:
     """An interval Function with its Jacobian and Lagrangian Hessian, derived on first use.
 
@@ -135,6 +154,10 @@ class IntervalFunctions:
         if (jacobian.name(), hessian.name()) != names or jacobian.n_in() != 4 or hessian.n_in() != 5:
             LOG.warning("ignoring the cached interval derivatives %s: not this interval's", path)
             return None
+        try:
+            os.utime(path)   # recently used: kept by the pruning
+        except OSError:
+            pass
         return jacobian, hessian
 
     def _derive_and_store(self) -> tuple[ca.Function, ca.Function]:
@@ -151,6 +174,7 @@ class IntervalFunctions:
             serializer.pack(list(pair))
             del serializer   # flushes and closes the file
             os.replace(scratch, path)
+            prune_derivatives(path.parent)
         except (OSError, RuntimeError) as error:   # a full disk or a read-only cache: the solve goes on
             LOG.warning("could not cache the interval derivatives in %s: %s", path, error)
             if scratch is not None:
