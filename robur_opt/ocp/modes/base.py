@@ -58,6 +58,13 @@ def stack_rows(rows: dict[str, tuple[Any, Any, Any, Any]]) -> Rows:
                 Layout([(name, p[0].shape[0]) for name, p in rows.items()]))
 
 
+def select_blocks(info: dict[str, np.ndarray], layout: Layout, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """The named blocks (in the order given) of every vector in ``info`` (bounds and scales laid out by
+    ``layout``): one mode's variables as a subset of another's."""
+    rows = layout.indices(*names)
+    return {key: value[rows] for key, value in info.items()}
+
+
 def point_model_of(function: ca.Function, path: Rows, check: ca.Function | None = None, checked: Rows | None = None
                 ) -> PointModel:
     """The :class:`PointModel` of a point Function with its named path rows (and between-point checks)."""

@@ -40,13 +40,14 @@ import numpy as np
 
 from robur_opt.errors import UserInputError
 from robur_opt.models.drive_model import drive_kinematics, motor_loads
-from robur_opt.models.dynamics import N_BODY
+from robur_opt.models.dynamics import N_BODY, FlightModel
 from robur_opt.models.linkage import LinkageConfigurationError
 from robur_opt.models.linkage_trajectory import crank_trajectory
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.motor_drive import MotorTrajectory, crank_motion_feasibility, mechanism_motors, turns_per_period
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
+from robur_opt.ocp.flight_settings import FlightOCPSettings, Seed
 from robur_opt.ocp.layout import Layout
 from robur_opt.ocp.mechanism_report import mechanism_record, verification_limits
 from robur_opt.ocp.mechanism_settings import MechanismSettings
@@ -81,8 +82,8 @@ class MechanismDrive(FlightMode):
                      ("electrical_plus", N_DRIVE), ("electrical_minus", N_DRIVE)])  # and its electrical power
     ACCELERATIONS = ("body_acc", "drive_acc", "wrist_acc")
 
-    def __init__(self, model: Any, settings: Any, seed: Any, mechanism: MechanismSettings | None = None,
-                 reference: ReferenceMotion | None = None) -> None:
+    def __init__(self, model: FlightModel, settings: FlightOCPSettings, seed: Seed,
+                 mechanism: MechanismSettings | None = None, reference: ReferenceMotion | None = None) -> None:
         if settings.wind_tunnel or settings.sinusoidal_joints:
             raise UserInputError("the mechanism-in-the-loop problem is a free-flight problem with general joints: "
                                  "wind_tunnel and sinusoidal_joints must be off")

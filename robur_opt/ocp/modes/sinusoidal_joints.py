@@ -29,7 +29,14 @@ from robur_opt.models.wingbeat import (
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.layout import Layout
-from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, GlobalVariable, point_model_of, stack_rows
+from robur_opt.ocp.modes.base import (
+    POWER_SCALE_W,
+    FlightMode,
+    GlobalVariable,
+    point_model_of,
+    select_blocks,
+    stack_rows,
+)
 from robur_opt.ocp.modes.free_joints import FreeJoints
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
@@ -48,12 +55,10 @@ class SinusoidalJoints(FlightMode):
         self._free = FreeJoints(self.model, self.settings, self.seed)   # the same body, with free joints
 
     def state_info(self) -> dict[str, np.ndarray]:
-        rows = self._free.states.indices(*self.states.names)
-        return {key: value[rows] for key, value in self._free.state_info().items()}
+        return select_blocks(self._free.state_info(), self._free.states, self.states.names)
 
     def point_info(self) -> dict[str, np.ndarray]:
-        rows = self._free.points.indices(*self.points.names)
-        return {key: value[rows] for key, value in self._free.point_info().items()}
+        return select_blocks(self._free.point_info(), self._free.points, self.points.names)
 
     def state_guess(self, s: np.ndarray) -> np.ndarray:
         return self._free.state_guess(s)[:, self._free.states.indices(*self.states.names)]

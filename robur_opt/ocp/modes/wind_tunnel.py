@@ -17,7 +17,14 @@ from robur_opt.models.dynamics import N_BODY, N_JOINTS
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.layout import Layout
-from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, GlobalVariable, point_model_of, stack_rows
+from robur_opt.ocp.modes.base import (
+    POWER_SCALE_W,
+    FlightMode,
+    GlobalVariable,
+    point_model_of,
+    select_blocks,
+    stack_rows,
+)
 from robur_opt.ocp.modes.free_joints import FreeJoints
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
@@ -35,14 +42,11 @@ class WindTunnel(FlightMode):
         super().__init__(*args, **kwargs)
         self._free = FreeJoints(self.model, self.settings, self.seed)   # the same joints, with a body
 
-    def _rows(self, info: dict[str, np.ndarray], layout: Layout, names: tuple[str, ...]) -> dict[str, np.ndarray]:
-        return {key: value[layout.indices(*names)] for key, value in info.items()}
-
     def state_info(self) -> dict[str, np.ndarray]:
-        return self._rows(self._free.state_info(), self._free.states, self.states.names)
+        return select_blocks(self._free.state_info(), self._free.states, self.states.names)
 
     def point_info(self) -> dict[str, np.ndarray]:
-        return self._rows(self._free.point_info(), self._free.points, self.points.names)
+        return select_blocks(self._free.point_info(), self._free.points, self.points.names)
 
     def state_guess(self, s: np.ndarray) -> np.ndarray:
         q, qd, _ = self.seed_motion(s)
