@@ -34,7 +34,7 @@ from robur_opt.models.vehicle import load_vehicle_config
 from robur_opt.models.wingbeat import GENE_NAMES, genes_as_dict
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
-from robur_opt.ocp.mechanism_settings import MechanismSettings
+from robur_opt.ocp.mechanism_settings import DEFAULT_LINKAGE_BOUNDS, MechanismSettings
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
 from robur_opt.ocp.run import solve_wingbeat
 from robur_opt.ocp.seed import pick_member, trim_pitch
@@ -157,7 +157,8 @@ def solve(seed: Seed, intervals: int = 25, degree: int = 3, scheme: str = "radau
           speed_m_s: float | None = None, folding: bool | None = None, wind_tunnel: bool = False,
           ipopt: IpoptSettings | None = None, motor: BrushlessMotor | None = None,
           model: FlightModel | None = None, out: str | Path | None = None, allow_failure: bool = False,
-          crank_modes: tuple[str, ...] = ("revolving", "oscillating"), **settings: Any) -> OCPSolution:
+          crank_modes: tuple[str, ...] = ("revolving", "oscillating"), free_linkage: bool = False,
+          **settings: Any) -> OCPSolution:
     """The periodic minimum-power wingbeat from ``seed``: free joints, or (``mechanism``) the mechanism and
     motors in the loop (every crank mode tried, the best verified kept).
 
@@ -188,6 +189,9 @@ def solve(seed: Seed, intervals: int = 25, degree: int = 3, scheme: str = "radau
     crank_modes : tuple of str
         With ``mechanism``: the front and rear crank modes to combine (each combination is solved, the
         best verified kept).
+    free_linkage : bool
+        With ``mechanism``: the linkage lengths are design variables too (within
+        :data:`robur_opt.ocp.mechanism_settings.DEFAULT_LINKAGE_BOUNDS`).
     **settings
         Further :class:`FlightOCPSettings` fields (``free_morphology``, ``sinusoidal_joints``, ...).
 
@@ -201,6 +205,8 @@ def solve(seed: Seed, intervals: int = 25, degree: int = 3, scheme: str = "radau
     SolveFailed
         When IPOPT fails or the re-simulation does not verify the answer (unless ``allow_failure``).
     """
+    if free_linkage and not mechanism:
+        raise UserInputError("solve: free_linkage designs the mechanisms' lengths: it needs mechanism=True")
     speed = speed_m_s if speed_m_s is not None else seed.speed_m_s
     if speed is None:
         raise UserInputError("solve: the seed does not say its speed; give speed_m_s")
@@ -212,7 +218,9 @@ def solve(seed: Seed, intervals: int = 25, degree: int = 3, scheme: str = "radau
         solution, _ = solve_mechanism_wingbeat(model, problem, transcription, seed,
                                                MechanismSettings(motor=motor or BrushlessMotor.from_config(),
                                                                  motor_source="embedded motor.toml" if motor is None
-                                                                 else "a motor given to robur_opt.solve"),
+                                                                 else "a motor given to robur_opt.solve",
+                                                                 linkage_bounds=DEFAULT_LINKAGE_BOUNDS
+                                                                 if free_linkage else None),
                                                ipopt, None if out is None else Path(out), crank_modes, crank_modes)
     else:
         solution, _ = solve_wingbeat(model, problem, transcription, seed, ipopt, None,

@@ -112,8 +112,11 @@ def motor_setpoints(record: dict[str, Any], series: dict[str, np.ndarray], rate_
     mechanism = record.get("drive") if isinstance(record.get("drive"), dict) else None
     own_motion = mechanism is not None and all(name in series for name in DRIVE_SERIES)
     if own_motion:
-        if {name: {k: mechanism[name][k] for k in ("a_m", "b_m", "L_m")} for name in ("front", "rear")} \
-                != {"front": drive.front.as_dict(), "rear": drive.rear.as_dict()}:
+        dimensions = {name: {k: mechanism[name][k] for k in ("a_m", "b_m", "L_m")} for name in ("front", "rear")}
+        if (record.get("mechanism_in_the_loop") or {}).get("linkage_lengths_free") is True:
+            # the optimiser chose the lengths: the set-points are for a mechanism built to them
+            drive = drive.with_lengths([dimensions[name][k] for name in ("front", "rear") for k in ("a_m", "b_m", "L_m")])
+        elif dimensions != {"front": drive.front.as_dict(), "rear": drive.rear.as_dict()}:
             raise SetpointsRefused("the solution was optimised for other mechanism dimensions than "
                                    "mechanism.toml's", forceable=False)
         solved_with = (record.get("mechanism_in_the_loop") or {}).get("motor")

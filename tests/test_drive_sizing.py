@@ -18,16 +18,23 @@ from robur_opt.ocp.seed import default_seed
 SCAN_STEP = 0.15   # relative step of the scan either side of the chosen ratio
 
 
-def test_optimised_front_gear_ratio_beats_a_scan_of_fixed_ratios():
+MODEL = default_flight_model()
+SETTINGS, SMALL = FlightOCPSettings(10.0), Collocation(6, 3, "radau")
+OSCILLATING = MechanismSettings(front_crank="oscillating", rear_crank="oscillating")
+
+
+@pytest.fixture(scope="module")
+def seed():
+    return default_seed(MODEL, 10.0)   # solves start from the seed sinusoid (sharing the derived interval functions)
+
+
+def test_optimised_front_gear_ratio_beats_a_scan_of_fixed_ratios(seed):
     """On a small problem (N = 6, both cranks oscillating) the front ratio the OCP chooses gives less
     electrical power than the same problem with the front ratio fixed one scan step below or above it (the
     rear ratio held at its chosen value, each fixed-ratio problem started from the optimum with its
     multipliers): the scan's best lies within one step of the OCP's choice.  A choice at a bound of the
     range is reported among the binding limits."""
-    model = default_flight_model()
-    settings, transcription = FlightOCPSettings(10.0), Collocation(6, 3, "radau")
-    seed = default_seed(model, 10.0)   # started from the seed sinusoid (shares the derived interval functions
-    chosen = MechanismSettings(front_crank="oscillating", rear_crank="oscillating")   # with the other tests)
+    model, settings, transcription, chosen = MODEL, SETTINGS, SMALL, OSCILLATING
     optimum, record = solve_ocp(PeriodicFlightOCP.of(MechanismDrive(model, settings, seed, chosen), transcription),
                                 verify_solution=False)
     assert record["converged"], record["status"]
@@ -72,3 +79,33 @@ def test_a_revolving_crank_answer_verifies_with_its_peak_current_under_the_limit
     exact = max(m["current"]["worst"] / m["current"]["limit"] for m in report["motors"].values())
     assert report["feasible"] and exact <= 1.0
     assert exact <= verified * 1.01, (exact, verified)
+
+
+def test_free_linkage_lengths_meet_their_conditions_and_export(seed):
+    """With the linkage lengths free (N = 8, both cranks oscillating): within their bounds, the rod condition
+    L > sqrt(2) b met, no more electrical power than with the drive's own lengths (a feasible design of
+    the free problem), verified along the re-simulated motion (closure, lever reach, singularity and motor
+    limits), and exported feasible for a mechanism built to the chosen lengths, which the sidecar names."""
+    from robur_opt.ocp.mechanism_settings import DEFAULT_LINKAGE_BOUNDS
+    from robur_opt.setpoints import motor_setpoints
+
+    transcription = Collocation(8, 3, "radau")   # N = 6 re-simulates 3-6 % off periodic, fixed lengths or free
+    free = dataclasses.replace(OSCILLATING, linkage_bounds=DEFAULT_LINKAGE_BOUNDS)
+    solution, record = solve_ocp(PeriodicFlightOCP.of(MechanismDrive(MODEL, SETTINGS, seed, free), transcription))
+    assert record["converged"] and record["verification"]["passed"], record["verification"]
+    assert record["mechanism_in_the_loop"]["linkage_lengths_free"] is True
+    _, fixed_record = solve_ocp(PeriodicFlightOCP.of(MechanismDrive(MODEL, SETTINGS, seed, OSCILLATING), transcription),
+                                verify_solution=False)
+    assert record["mean_power_W"] <= fixed_record["mean_power_W"] * (1 + 2e-3), \
+        (record["mean_power_W"], fixed_record["mean_power_W"])
+    for name in ("front", "rear"):
+        chosen, bounds = record["drive"][name], DEFAULT_LINKAGE_BOUNDS[name]
+        for key, (low, high) in bounds.items():
+            assert low * (1 - 1e-6) <= chosen[key] <= high * (1 + 1e-6), (name, key, chosen[key])
+        assert chosen["L_m"] > np.sqrt(2.0) * chosen["b_m"]
+    limits = record["verification"]["motor_limits"]
+    assert limits["min_motor_jacobian"] >= 0.05 * 0.99 and limits["max_lever_sine"] <= 0.98 + 1e-3
+    setpoints = motor_setpoints(record, solution.dense, 400.0, source="free-linkage solve")
+    assert setpoints.feasible
+    assert {name: setpoints.sidecar[name] for name in ("front", "rear")} == \
+        {name: {k: record["drive"][name][k] for k in ("a_m", "b_m", "L_m")} for name in ("front", "rear")}

@@ -20,7 +20,7 @@ from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.wingbeat import GENE_NAMES
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
-from robur_opt.ocp.mechanism_settings import MechanismSettings
+from robur_opt.ocp.mechanism_settings import DEFAULT_LINKAGE_BOUNDS, MechanismSettings
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
 from robur_opt.ocp.run import seed_record, solve_wingbeat, warm_start_from
 from robur_opt.ocp.seed import default_seed, seed_from_archive
@@ -91,6 +91,11 @@ def register(subcommands: argparse._SubParsersAction) -> None:
                        help="front crank mode with --mechanism (auto: both, keep the better; default)")
     solve.add_argument("--rear-crank", choices=("revolving", "oscillating", "auto"), default="auto",
                        help="rear crank mode with --mechanism (auto: both, keep the better; default)")
+    solve.add_argument("--free-linkage", action="store_true",
+                       help="with --mechanism: each mechanism's lengths a, b, L are design variables too, within "
+                            "mechanism_settings.DEFAULT_LINKAGE_BOUNDS (lever 15-30 mm, crank 10-30 mm, rod 20-80 "
+                            "mm), the rod condition L > sqrt(2) b and the closure held; the chosen lengths are in "
+                            "solution.json's drive and the export uses them")
     solve.add_argument("--motor", type=Path, default=None, help="motor TOML (default: the embedded motor.toml)")
     add_ocp_arguments(solve)
     solve.set_defaults(run=run_solve)
@@ -110,6 +115,8 @@ def run_solve(args: argparse.Namespace) -> int:
     if args.mechanism and (args.wind_tunnel or args.sinusoidal or args.warm_start is not None):
         raise UserInputError("--mechanism is a free-flight problem: it excludes --wind-tunnel, --sinusoidal and "
                              "--warm-start")
+    if args.free_linkage and not args.mechanism:
+        raise UserInputError("--free-linkage designs the mechanisms' lengths: it needs --mechanism")
     motor = BrushlessMotor.from_config(args.motor) if args.mechanism else None
     warm = warm_start_from(args.warm_start) if args.warm_start else None
     config = load_config_from_args(args)
@@ -118,7 +125,8 @@ def run_solve(args: argparse.Namespace) -> int:
     seed = make_seed(args, model, args.speed, folding)
     if args.mechanism:
         modes = {"auto": ("revolving", "oscillating"), "revolving": ("revolving",), "oscillating": ("oscillating",)}
-        mechanism = MechanismSettings(motor=motor, motor_source=str(args.motor) if args.motor else "embedded motor.toml")
+        mechanism = MechanismSettings(motor=motor, motor_source=str(args.motor) if args.motor else "embedded motor.toml",
+                                      linkage_bounds=DEFAULT_LINKAGE_BOUNDS if args.free_linkage else None)
         solution, record = solve_mechanism_wingbeat(model, settings, transcription, seed, mechanism, ipopt, args.out,
                                                     modes[args.front_crank], modes[args.rear_crank])
         cost = record["mechanism_cost"]
@@ -127,7 +135,8 @@ def run_solve(args: argparse.Namespace) -> int:
               f"{cost['free_joint_mechanical_specific_power_W_per_kg']:.3f} W/kg mechanical with free joints "
               f"(x{cost['electrical_over_free_joint_mechanical']:.2f}); "
               + "; ".join(f"{name} crank {d['crank_mode']}, gear ratio {d['gear_ratio']:.2f}"
-                          for name, d in drive.items())
+                          + (f", a/b/L {1000 * d['a_m']:.1f}/{1000 * d['b_m']:.1f}/{1000 * d['L_m']:.1f} mm"
+                             if args.free_linkage else "") for name, d in drive.items())
               + f"; binding: {', '.join(record['binding_limits']) or 'none'}; motor limits met on re-simulation: "
               f"{record['verification'].get('motor_limits_met')}")
     else:

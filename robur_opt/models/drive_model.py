@@ -31,6 +31,7 @@ from typing import Any
 
 import casadi as ca
 
+from robur_opt.models.linkage import LINKAGE_OUTPUTS, linkage_function
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.wing_drive import WingDrive
 
@@ -45,22 +46,33 @@ def _along(expression: Any, c: Any, cd: Any, cdd: Any | None = None) -> Any:
     return ca.jtimes(expression, ca.vertcat(c, cd), ca.vertcat(cd, cdd))
 
 
-def drive_kinematics(drive: WingDrive, c: Any, cd: Any, cdd: Any) -> dict[str, Any]:
+LINKAGE_LENGTHS = ("front_a_m", "front_b_m", "front_L_m", "rear_a_m", "rear_b_m", "rear_L_m")
+"""The order of the linkage lengths when they are variables (:func:`drive_kinematics`'s ``lengths``)."""
+
+
+def drive_kinematics(drive: WingDrive, c: Any, cd: Any, cdd: Any, lengths: Any = None) -> dict[str, Any]:
     """Joint and motor motion for SX drive coordinates ``c, cd, cdd`` (4 each).
 
-    Returns ``q, qd, qdd`` (dihedral and shoulder incidence), ``u, ud, udd`` (the 4 motor angles), ``theta``
-    (front, rear), ``dtheta_du`` (4: the front pair, then the rear pair) and per mechanism ``motor_jacobian``
-    (``1 + J_phi``), ``lever`` (``(L - lambda) / (2 a)``, the sine of the flapping angle).
+    ``lengths``: the two mechanisms' ``(a, b, L)`` as expressions (6, in :data:`LINKAGE_LENGTHS` order) when
+    they are design variables; None uses ``drive``'s.  Returns ``q, qd, qdd`` (dihedral and shoulder
+    incidence), ``u, ud, udd`` (the 4 motor angles), ``theta`` (front, rear), ``dtheta_du`` (4: the front
+    pair, then the rear pair) and per mechanism ``motor_jacobian`` (``1 + J_phi``), ``lever``
+    (``(L - lambda) / (2 a)``, the sine of the flapping angle) and ``closure`` (``sqrt_arg / L^2``, the rod
+    closure's square-root argument, positive where the mechanism assembles).
     """
-    outputs = {}
-    for name, link, (ia, ip) in (("front", drive.front, (0, 1)), ("rear", drive.rear, (2, 3))):
-        outputs[name] = link.symbolic(c[ia], c[ip])
+    outputs, dimensions = {}, {}
+    for k, (name, link, (ia, ip)) in enumerate((("front", drive.front, (0, 1)), ("rear", drive.rear, (2, 3)))):
+        if lengths is None:
+            outputs[name], dimensions[name] = link.symbolic(c[ia], c[ip]), (link.a, link.b, link.L)
+        else:
+            a, b, L = lengths[3 * k], lengths[3 * k + 1], lengths[3 * k + 2]
+            outputs[name] = dict(zip(LINKAGE_OUTPUTS, linkage_function()(c[ia], c[ip], a, b, L)))
+            dimensions[name] = (a, b, L)
     theta = ca.vertcat(outputs["front"]["theta"], outputs["rear"]["theta"])
     q = ca.vertcat(theta[0], drive.bevel_ratio * (theta[1] - theta[0]))
     u = ca.vertcat(outputs["front"]["u1"], outputs["front"]["u2"], outputs["rear"]["u1"], outputs["rear"]["u2"])
     qd, ud = _along(q, c, cd), _along(u, c, cd)
-    lever = ca.vertcat(*[(link.L - outputs[n]["lam"]) / (2.0 * link.a)
-                         for n, link in (("front", drive.front), ("rear", drive.rear))])
+    lever = ca.vertcat(*[(dimensions[n][2] - outputs[n]["lam"]) / (2.0 * dimensions[n][0]) for n in ("front", "rear")])
     return {
         "q": q, "qd": qd, "qdd": _along(qd, c, cd, cdd), "u": u, "ud": ud, "udd": _along(ud, c, cd, cdd),
         "theta": theta,
@@ -68,6 +80,7 @@ def drive_kinematics(drive: WingDrive, c: Any, cd: Any, cdd: Any) -> dict[str, A
                                 outputs["rear"]["dtheta_du1"], outputs["rear"]["dtheta_du2"]),
         "motor_jacobian": ca.vertcat(1.0 + outputs["front"]["J_phi"], 1.0 + outputs["rear"]["J_phi"]),
         "lever": lever,
+        "closure": ca.vertcat(*[outputs[n]["sqrt_arg"] / dimensions[n][2] ** 2 for n in ("front", "rear")]),
     }
 
 

@@ -112,7 +112,8 @@ def motor_jacobian_expr(alpha: Any, phi: Any, a: Any, b: Any, L: Any) -> tuple[A
 # One compiled function serves every design (a, b, L are inputs)
 # ----------------------------------------------------------------------------------------------------
 
-_OUTPUT_NAMES = ("lam", "theta", "u1", "u2", "J_alpha", "J_phi", "dtheta_du1", "dtheta_du2", "sqrt_arg")
+LINKAGE_OUTPUTS = ("lam", "theta", "u1", "u2", "J_alpha", "J_phi", "dtheta_du1", "dtheta_du2", "sqrt_arg")
+"""The outputs of :func:`linkage_function`, in order."""
 
 
 @functools.lru_cache(maxsize=1)
@@ -127,7 +128,7 @@ def linkage_function() -> ca.Function:
     dth_du1, dth_du2 = motor_jacobian_expr(alpha, phi, a, b, L)
     outputs = [lam, theta, u1, u2, j_alpha, j_phi, dth_du1, dth_du2, sqrt_argument(alpha, phi, b, L)]
     return ca.Function(
-        "parallel_linkage", [alpha, phi, a, b, L], outputs, ["alpha", "phi", "a", "b", "L"], list(_OUTPUT_NAMES)
+        "parallel_linkage", [alpha, phi, a, b, L], outputs, ["alpha", "phi", "a", "b", "L"], list(LINKAGE_OUTPUTS)
     )
 
 
@@ -138,10 +139,10 @@ def _evaluate(alpha: Any, phi: Any, a: float, b: float, L: float) -> dict[str, n
     flat_alpha = alpha_arr.reshape(1, -1)
     flat_phi = phi_arr.reshape(1, -1)
     if flat_alpha.size == 0:
-        return {name: np.zeros(shape) for name in _OUTPUT_NAMES}
+        return {name: np.zeros(shape) for name in LINKAGE_OUTPUTS}
     with np.errstate(invalid="ignore"):
         results = linkage_function()(flat_alpha, flat_phi, a, b, L)
-    return {name: np.asarray(value).reshape(shape) for name, value in zip(_OUTPUT_NAMES, results)}
+    return {name: np.asarray(value).reshape(shape) for name, value in zip(LINKAGE_OUTPUTS, results)}
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -316,7 +317,7 @@ class ParallelLinkage:
     def symbolic(self, alpha: Any, phi: Any) -> dict[str, Any]:
         """CasADi expressions of every output for this design on symbols ``alpha, phi`` (for the OCP)."""
         outputs = linkage_function()(alpha, phi, self.a, self.b, self.L)
-        return dict(zip(_OUTPUT_NAMES, outputs))
+        return dict(zip(LINKAGE_OUTPUTS, outputs))
 
     def as_dict(self) -> dict[str, float]:
         """Dimensions as ``{a_m, b_m, L_m}``."""

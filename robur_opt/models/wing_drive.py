@@ -55,6 +55,16 @@ class WingDrive:
         rear = ParallelLinkage(a=config["rear"]["a_m"], b=config["rear"]["b_m"], L=config["rear"]["L_m"])
         return cls(front=front, rear=rear, bevel_ratio=float(config["bevel"]["ratio"]))
 
+    @property
+    def lengths(self) -> np.ndarray:
+        """The linkage lengths ``(a, b, L)`` of the front then the rear mechanism [m] (6)."""
+        return np.array([getattr(link, k) for link in (self.front, self.rear) for k in ("a", "b", "L")], float)
+
+    def with_lengths(self, lengths: Any) -> "WingDrive":
+        """The same drive (bevel ratio) with the linkage lengths ``lengths`` (6, as :attr:`lengths`) [m]."""
+        values = np.asarray(lengths, float)
+        return WingDrive(ParallelLinkage(*values[:3]), ParallelLinkage(*values[3:]), self.bevel_ratio)
+
     def mechanism_angles(self, dihedral: Any, shoulder_incidence: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(theta_front, theta_rear)`` [rad] producing the given dihedral and shoulder incidence [rad]."""
         dihedral = np.asarray(dihedral, dtype=float)

@@ -16,6 +16,7 @@ from robur_opt.models.drive_model import DRIVE_COORDINATES, MOTOR_LABELS
 from robur_opt.models.dynamics import N_BODY
 from robur_opt.models.power import power_series
 from robur_opt.ocp.beat import CollocatedBeat
+from robur_opt.ocp.modes.linkage_design import lengths_at_bounds
 
 if TYPE_CHECKING:   # the mode imports this module
     from robur_opt.ocp.modes.mechanism import MechanismDrive
@@ -79,6 +80,8 @@ def binding_limits(mode: MechanismDrive, beat: CollocatedBeat, margins: dict[str
         binding.append("parallel-singularity margin (1 + J_phi)")
     if margins["max_lever_sine"] >= mode.mechanism.max_lever_sine - 0.005:
         binding.append("lever sine")
+    if mode.free_linkage:
+        binding.extend(lengths_at_bounds(mode.mechanism, beat.design["linkage_lengths"]))
     return binding
 
 
@@ -90,7 +93,8 @@ def mechanism_record(mode: MechanismDrive, beat: CollocatedBeat, dense: dict[str
     margins = dense_margins(mode, beat, dense)
     turns = mode.crank_turns()
     gear = beat.design["gear_ratios"]
-    links = {"front": mode.drive.front, "rear": mode.drive.rear}
+    drive = mode.chosen_drive(beat)
+    links = {"front": drive.front, "rear": drive.rear}
     return {
         "drive": {name: {"gear_ratio": float(gear[k]), **links[name].as_dict(), "crank_mode": mode.crank_modes[name]}
                   for k, name in enumerate(("front", "rear"))},
@@ -100,8 +104,10 @@ def mechanism_record(mode: MechanismDrive, beat: CollocatedBeat, dense: dict[str
         "mechanism_in_the_loop": {
             "crank_modes": mode.crank_modes,
             "crank_turns_per_beat": {"front": float(turns[0] / (2 * math.pi)), "rear": float(turns[2] / (2 * math.pi))},
-            "front": mode.drive.front.as_dict(), "rear": mode.drive.rear.as_dict(),
-            "bevel_ratio": mode.drive.bevel_ratio, "motor": mode.motor.as_dict(),
+            "front": drive.front.as_dict(), "rear": drive.rear.as_dict(),
+            "bevel_ratio": drive.bevel_ratio, "motor": mode.motor.as_dict(),
+            "linkage_lengths_free": mode.free_linkage,
+            "linkage_bounds": mode.mechanism.linkage_bounds,
             "gear_ratio_bounds": {name: list(b) for name, b in zip(("front", "rear"), mode.gear_ratio_bounds())},
             "dense_grid": margins,
             "drive_coordinates": list(DRIVE_COORDINATES), "motors": list(MOTOR_LABELS),

@@ -101,7 +101,8 @@ def solve_mechanism_wingbeat(
     solution, record = min(good or attempts, key=lambda a: a[1]["mean_power_W"] if a[1]["converged"] else np.inf)
     mass = solution.total_mass_kg
     # through the gearheads the mechanism answer chose (the comparison isolates what the wingbeat changes)
-    through_drive = free_joint_electrical(free, mechanism, {k: v["gear_ratio"] for k, v in record["drive"].items()}) \
+    chosen = dataclasses.replace(mechanism, drive=solution.mode.chosen_drive(solution.beat))   # its lengths too
+    through_drive = free_joint_electrical(free, chosen, {k: v["gear_ratio"] for k, v in record["drive"].items()}) \
         if free_record["converged"] else None
     record["mechanism_cost"] = {
         "free_joint_mechanical_specific_power_W_per_kg": free_record["specific_power_W_per_kg"],

@@ -106,6 +106,10 @@ class TranscribedProblem:
             store.append(np.broadcast_to(array.ravel(order="F") if array.ndim > 1 else array, (size,)).copy())
         return v * ca.DM(self.w_scale[-1])
 
+    def physical(self, name: str) -> ca.SX:
+        """The physical expression of variable block ``name`` (what :meth:`variable` returned)."""
+        return self.symbols[list(self.blocks).index(name)] * ca.DM(self.w_scale[list(self.blocks).index(name)])
+
     def indices(self, name: str) -> np.ndarray:
         """Global indices of block ``name``."""
         start, size = self.blocks[name]

@@ -12,7 +12,9 @@ output power ``o+ - o- = tau_u udot`` and of its electrical power ``e+ - e- = P_
   solves the combinations asked for and keeps the best converged and verified one: the optimum chooses.
 * Design variables: the gear ratio ``n`` of each mechanism's gearheads (front, rear) within the motor's
   ``gear_ratio_range`` (``MechanismSettings.gear_ratio_bounds``; equal bounds fix it), in the parameter
-  vector after period, morphology and pitch (:data:`GEAR_RATIOS`).
+  vector after period, morphology and pitch (:data:`GEAR_RATIOS`); with ``linkage_bounds`` also the linkage
+  lengths (:data:`LINKAGE`, :mod:`robur_opt.ocp.modes.linkage_design`: the rod condition and the closure's
+  real square root are then constraints too).
 * Path constraints: the motors' current ``|i| <= i_max`` and rotor speed ``|n udot| <= speed_max``, electrical
   power ``e+ <= P_max`` (a bound), the distance to the parallel singularity ``1 + J_phi >= margin``, the
   lever sine ``|(L - lambda)/(2 a)| <= max`` (keeps ``theta = asin(.)`` regular), and the joint ranges of
@@ -33,6 +35,7 @@ periodicity and the power, the motor and linkage limits with the export's own ch
 
 from __future__ import annotations
 
+import math
 from typing import Any, Callable
 
 import casadi as ca
@@ -41,10 +44,9 @@ import numpy as np
 from robur_opt.errors import UserInputError
 from robur_opt.models.drive_model import drive_kinematics, motor_loads
 from robur_opt.models.dynamics import N_BODY, FlightModel
-from robur_opt.models.linkage import LinkageConfigurationError
-from robur_opt.models.linkage_trajectory import crank_trajectory
 from robur_opt.models.motor import BrushlessMotor
-from robur_opt.models.motor_drive import MotorTrajectory, crank_motion_feasibility, mechanism_motors, turns_per_period
+from robur_opt.models.motor_drive import MotorTrajectory, crank_motion_feasibility, mechanism_motors
+from robur_opt.models.wing_drive import WingDrive
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.flight_settings import FlightOCPSettings, Seed
@@ -52,13 +54,14 @@ from robur_opt.ocp.layout import Layout
 from robur_opt.ocp.mechanism_report import mechanism_record, verification_limits
 from robur_opt.ocp.mechanism_settings import MechanismSettings
 from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, GlobalVariable, Rows, point_model_of, stack_rows
+from robur_opt.ocp.modes.crank_guess import fit_crank_guess
+from robur_opt.ocp.modes.linkage_design import constrain_rod_condition, linkage_guess, linkage_variable
 from robur_opt.ocp.structured_nlp import TranscribedProblem
-from robur_opt.periodic_signal import FourierSeries
 
-GUESS_HARMONICS = 6   # the guess's crank inputs keep what a coarse collocation grid can follow
 N_DRIVE = 4           # drive coordinates (alpha_f, phi_f, alpha_r, phi_r)
 N_WRIST = 2           # wrist joints (sweep, incidence)
 GEAR_RATIOS = "gear_ratios"   # the parameter block of the (front, rear) gear ratios
+LINKAGE = "linkage_lengths"    # the parameter block of the linkage lengths, when free (LINKAGE_LENGTHS order)
 WRIST_JOINTS = slice(N_BODY + 2, N_BODY + 4)   # the wrist joints (sweep, incidence) in the flight model's Q
 
 ReferenceMotion = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -91,22 +94,26 @@ class MechanismDrive(FlightMode):
         self.mechanism = mechanism or MechanismSettings()
         self.drive, self.motor = self.mechanism.drive, self.mechanism.motor
         self.reference = reference or self.seed_coordinates
-        self._drive_guess = self._fit_drive_guess()
+        self._crank_guess = fit_crank_guess(self.drive, (self.mechanism.front_crank, self.mechanism.rear_crank),
+                                            self.reference, 1.0 / self.seed.genes[2])
+        self.free_linkage = self.mechanism.free_linkage
         c, cd, cdd = (ca.SX.sym(n, N_DRIVE) for n in ("c", "cd", "cdd"))
-        tau, gear = ca.SX.sym("tau", 2), ca.SX.sym("gear_ratios", 2)
-        kin = drive_kinematics(self.drive, c, cd, cdd)
+        tau, gear, lengths = ca.SX.sym("tau", 2), ca.SX.sym("gear_ratios", 2), ca.SX.sym("lengths", 6)
+        kin = drive_kinematics(self.drive, c, cd, cdd, lengths if self.free_linkage else None)
         loads = self._complementary_loads(kin, tau, gear)
-        self._motion = ca.Function("drive_motion", [c, cd, cdd, tau, gear],
+        self._motion = ca.Function("drive_motion", [c, cd, cdd, tau, gear, lengths],
                                    [kin["q"], kin["qd"], kin["qdd"], kin["u"], kin["ud"], kin["udd"], loads["tau_u"],
                                     loads["current"], loads["electrical_power"], kin["motor_jacobian"], kin["lever"]],
-                                   ["c", "cd", "cdd", "tau", "gear_ratios"],
+                                   ["c", "cd", "cdd", "tau", "gear_ratios", "linkage_lengths"],
                                    ["q", "qd", "qdd", "u", "ud", "udd", "tau_u", "current", "electrical_power",
                                     "motor_jacobian", "lever"])
 
     # -- sizes, bounds, scales -------------------------------------------------------------------
     def state_info(self) -> dict[str, np.ndarray]:
         rate = self.config["ocp"]["joint_rate_limit_rad_s"]
-        phi_max = [self.drive.front.max_half_phase(), self.drive.rear.max_half_phase()]
+        # with free lengths the closure, lever and singularity rows bound the half-phase instead
+        phi_max = [math.pi / 2, math.pi / 2] if self.free_linkage else \
+            [self.drive.front.max_half_phase(), self.drive.rear.max_half_phase()]
         wrist = self.joint_ranges[2:]
         blocks = self.body_state_info() | {
             "drive": {"lower": [-np.inf, -phi_max[0], -np.inf, -phi_max[1]],
@@ -130,61 +137,27 @@ class MechanismDrive(FlightMode):
         return {"lower": lower, "upper": upper, "scale": scale}
 
     # -- the initial guess ---------------------------------------------------------------------------
-    def _fit_drive_guess(self) -> dict[str, Any]:
-        """Crank inputs of the reference motion by the closed-form inverse kinematics in the chosen modes,
-        as Fourier series (smooth rates and accelerations for the guess)."""
-        n = 256
-        s = np.arange(n) / n
-        Q = self.reference(s)[0]
-        period = 1.0 / self.seed.genes[2]
-        theta_front, theta_rear = self.drive.mechanism_angles(Q[:, N_BODY], Q[:, N_BODY + 1])
-        series, turns = [], []
-        for link, theta, mode in ((self.drive.front, theta_front, self.mechanism.front_crank),
-                                  (self.drive.rear, theta_rear, self.mechanism.rear_crank)):
-            try:
-                crank = crank_trajectory(link, s * period, theta, period, mode=mode)
-            except LinkageConfigurationError:
-                # several reversals per half-stroke: start a revolving crank from the fundamental harmonic
-                fundamental = FourierSeries.from_samples(1.0, theta, harmonics=1).value(s)
-                try:
-                    crank = crank_trajectory(link, s * period, fundamental, period, mode=mode)
-                except LinkageConfigurationError as error:
-                    raise UserInputError(f"the reference wingbeat cannot start a {mode} crank: {error}") from error
-            alpha = np.unwrap(crank.alpha)
-            gained = turns_per_period(alpha)
-            turns.append(gained)
-            series.append(FourierSeries.from_samples(1.0, alpha - gained * s, harmonics=GUESS_HARMONICS))
-            series.append(FourierSeries.from_samples(1.0, crank.phi, harmonics=GUESS_HARMONICS))
-        return {"series": series, "turns": np.array([turns[0], 0.0, turns[1], 0.0])}
-
-    def _drive_motion_guess(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Drive coordinates and their time derivatives at normalised times ``s`` (n x 4 each)."""
-        period = 1.0 / self.seed.genes[2]
-        series, turns = self._drive_guess["series"], self._drive_guess["turns"]
-        c = np.column_stack([f.value(s) for f in series]) + turns * s[:, None]
-        cd = (np.column_stack([f.derivative(s) for f in series]) + turns) / period
-        cdd = np.column_stack([f.derivative(s, 2) for f in series]) / period**2
-        return c, cd, cdd
-
     def state_guess(self, s: np.ndarray) -> np.ndarray:
         Q, Qd, _ = self.reference(s)
-        c, cd, _ = self._drive_motion_guess(s)
+        c, cd, _ = self._crank_guess.motion(s)
         return self.states.assemble(body=Q[:, :N_BODY], drive=c, wrist=Q[:, WRIST_JOINTS], body_rates=Qd[:, :N_BODY],
                                     drive_rates=cd, wrist_rates=Qd[:, WRIST_JOINTS])
 
     def point_guess(self, s: np.ndarray) -> np.ndarray:
         Q, Qd, Qdd = self.reference(s)
-        c, cd, cdd = self._drive_motion_guess(s)
+        c, cd, cdd = self._crank_guess.motion(s)
         n = len(s)
         gear = self._gear_ratio_guess()
-        motion = self._motion.map(n)(c.T, cd.T, cdd.T, np.zeros((2, n)), gear)
+        lengths = linkage_guess(self.mechanism)
+        motion = self._motion.map(n)(c.T, cd.T, cdd.T, np.zeros((2, n)), gear, lengths)
         q, qd, qdd = (np.asarray(v).T for v in motion[:3])
         Qf = np.hstack([Q[:, :N_BODY], q, Q[:, WRIST_JOINTS]])
         Qdf = np.hstack([Qd[:, :N_BODY], qd, Qd[:, WRIST_JOINTS]])
         Qddf = np.hstack([Qdd[:, :N_BODY], qdd, Qdd[:, WRIST_JOINTS]])
         _, tau, _, _ = self.model.inverse_dynamics.map(n)(Qf.T, Qdf.T, Qddf.T, self.seed.genes[0:2])
         tau = np.asarray(tau).T
-        loads = self._motion.map(n)(c=c.T, cd=cd.T, cdd=cdd.T, tau=tau[:, :2].T, gear_ratios=gear)
+        loads = self._motion.map(n)(c=c.T, cd=cd.T, cdd=cdd.T, tau=tau[:, :2].T, gear_ratios=gear,
+                                    linkage_lengths=lengths)
         output_power = np.asarray(loads["tau_u"]).T * np.asarray(loads["ud"]).T
         electrical = np.asarray(loads["electrical_power"]).T
         wrist_power = tau[:, 2:] * Qdf[:, WRIST_JOINTS]
@@ -195,11 +168,11 @@ class MechanismDrive(FlightMode):
             electrical_plus=np.maximum(electrical, 0), electrical_minus=np.maximum(-electrical, 0))
 
     # -- the NLP ---------------------------------------------------------------------------------------
-    def _joint_coordinates(self, x: Any, acc: Any) -> tuple[Any, Any, Any, dict[str, Any]]:
-        """The flight model's Q, Qdot, Qddot and the drive kinematics for SX states and the accelerations
-        (body, drive, wrist)."""
+    def _joint_coordinates(self, x: Any, acc: Any, lengths: Any) -> tuple[Any, Any, Any, dict[str, Any]]:
+        """The flight model's Q, Qdot, Qddot and the drive kinematics for SX states, the accelerations (body,
+        drive, wrist) and the linkage lengths (None: the drive's)."""
         S = self.states
-        kin = drive_kinematics(self.drive, x[S["drive"]], x[S["drive_rates"]], acc[N_BODY:N_BODY + N_DRIVE])
+        kin = drive_kinematics(self.drive, x[S["drive"]], x[S["drive_rates"]], acc[N_BODY:N_BODY + N_DRIVE], lengths)
         return (ca.vertcat(x[S["body"]], kin["q"], x[S["wrist"]]),
                 ca.vertcat(x[S["body_rates"]], kin["qd"], x[S["wrist_rates"]]),
                 ca.vertcat(acc[:N_BODY], kin["qdd"], acc[N_BODY + N_DRIVE:]), kin)
@@ -209,18 +182,24 @@ class MechanismDrive(FlightMode):
         mech = self.mechanism
         current, rotor_speed, _ = mech.limits()
         ranges = self.joint_ranges[:2]
-        return {"motor current": (loads["current"], -current, current, current),
+        rows = {"motor current": (loads["current"], -current, current, current),
                 "rotor speed": (loads["rotor_speed"], -rotor_speed, rotor_speed, rotor_speed),
                 "parallel-singularity margin": (kin["motor_jacobian"], mech.min_motor_jacobian, np.inf, 1.0),
                 "lever sine": (kin["lever"], -mech.max_lever_sine, mech.max_lever_sine, 1.0),
                 "driven joint ranges": (Q[N_BODY:N_BODY + 2], ranges[:, 0], ranges[:, 1], 1.0)}
+        if self.free_linkage:   # the fixed design's half-phase bounds keep it; free lengths need the row
+            rows["rod closure"] = (kin["closure"], mech.min_closure, np.inf, 1.0)
+        return rows
+
+    def _lengths(self, P: Any, parameters: Layout) -> Any:
+        return P[parameters[LINKAGE]] if self.free_linkage else None
 
     def point_model(self, parameters: Layout) -> PointModel:
         S, U = self.states, self.points
         x, u, t, P = ca.SX.sym("x", S.size), ca.SX.sym("u", U.size), ca.SX.sym("t"), ca.SX.sym("P", parameters.size)
         gear = P[parameters[GEAR_RATIOS]]
         acc = ca.vertcat(*(u[U[name]] for name in self.ACCELERATIONS))
-        Q, Qd, Qdd, kin = self._joint_coordinates(x, acc)
+        Q, Qd, Qdd, kin = self._joint_coordinates(x, acc, self._lengths(P, parameters))
         reaction, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, P[parameters["morphology"]])
         loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], u[U["output_plus"]], u[U["output_minus"]],
                             gear)
@@ -249,7 +228,7 @@ class MechanismDrive(FlightMode):
         x, dxds, t = ca.SX.sym("x", S.size), ca.SX.sym("dxds", S.size), ca.SX.sym("t")
         P = ca.SX.sym("P", parameters.size)
         xdot = dxds / P[parameters.index("T")]
-        Q, Qd, Qdd, kin = self._joint_coordinates(x, xdot[S["body_rates"].start:])
+        Q, Qd, Qdd, kin = self._joint_coordinates(x, xdot[S["body_rates"].start:], self._lengths(P, parameters))
         _, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, P[parameters["morphology"]])
         loads = self._complementary_loads(kin, tau, P[parameters[GEAR_RATIOS]])
         limits = self._limit_rows(loads, kin, Q)
@@ -277,14 +256,15 @@ class MechanismDrive(FlightMode):
         or the settings' ``gear_ratio_bounds`` (equal bounds fix it)."""
         bounds, guess = self.gear_ratio_bounds(), self._gear_ratio_guess()
         # scaled by the motor's nominal ratio, not the bounds: one interval Function serves every range
-        return {GEAR_RATIOS: (bounds[:, 0], bounds[:, 1], guess, np.full(2, self.motor.gear_ratio))}
+        ratios = {GEAR_RATIOS: (bounds[:, 0], bounds[:, 1], guess, np.full(2, self.motor.gear_ratio))}
+        return ratios | ({LINKAGE: linkage_variable(self.mechanism)} if self.free_linkage else {})
 
     def held_controls(self) -> np.ndarray:
         return self.points.indices("drive_acc", "wrist_acc")
 
     def periodic_shift(self, period: Any) -> Any:
         """``V T`` on the forward position and the turns a revolving crank gains; every other state periodic."""
-        turns = self._drive_guess["turns"]
+        turns = self._crank_guess.turns
         S = self.states
         return ca.vertcat(self.settings.speed_m_s * period, ca.SX.zeros(N_BODY - 1), ca.DM(turns),
                           ca.SX.zeros(S.size - S["drive"].stop))
@@ -292,12 +272,14 @@ class MechanismDrive(FlightMode):
     def boundary_constraints(self, problem: TranscribedProblem, X0: Any, means: Any, scale: np.ndarray) -> None:
         """Phase: a revolving front crank starts at its guess's angle, an oscillating one at rest."""
         if self.mechanism.front_crank == "revolving":
-            start = float(self._drive_motion_guess(np.array([0.0]))[0][0, 0])
+            start = float(self._crank_guess.motion(np.array([0.0]))[0][0, 0])
             problem.constrain("phase", X0[self.states.index("drive")], start, start, 1.0)
         else:
             rate = self.states.index("drive_rates")
             problem.constrain("phase", X0[rate], 0.0, 0.0, scale[rate])
         self.pin_start_position(problem, X0)
+        if self.free_linkage:
+            constrain_rod_condition(problem, problem.physical(LINKAGE))
 
     # -- what a solution means ---------------------------------------------------------------------
     def _drive_of(self, beat: CollocatedBeat, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -311,7 +293,8 @@ class MechanismDrive(FlightMode):
         S = self.states
         c, cd, cdd = x[:, S["drive"]], x[:, S["drive_rates"]], xdot[:, S["drive_rates"]]
         q, qd, qdd = (np.asarray(v).T for v in self._motion.map(len(s))(c.T, cd.T, cdd.T, np.zeros((2, len(s))),
-                                                                      self._gear_ratio_guess())[:3])
+                                                                      self._gear_ratio_guess(),
+                                                                      self._lengths_of(beat))[:3])
         Q = np.hstack([x[:, S["body"]], q, x[:, S["wrist"]]])
         Qd = np.hstack([x[:, S["body_rates"]], qd, x[:, S["wrist_rates"]]])
         Qdd = np.hstack([xdot[:, S["body_rates"]], qdd, xdot[:, S["wrist_rates"]]])
@@ -321,7 +304,7 @@ class MechanismDrive(FlightMode):
         """Motor angles, speeds, accelerations, output torques, currents (driving reflection, as in the OCP)
         and electrical powers at normalised times ``s`` for one-wing joint torques ``tau`` (n x 4)."""
         c, cd, cdd = self._drive_of(beat, s)
-        out = self._motion.map(len(s))(c.T, cd.T, cdd.T, tau[:, :2].T, beat.design[GEAR_RATIOS])
+        out = self._motion.map(len(s))(c.T, cd.T, cdd.T, tau[:, :2].T, beat.design[GEAR_RATIOS], self._lengths_of(beat))
         names = ("u", "ud", "udd", "tau_u", "current", "electrical_power", "motor_jacobian", "lever")
         values = dict(zip(names, (np.asarray(v).T for v in out[3:])))
         values["c"] = c
@@ -343,12 +326,21 @@ class MechanismDrive(FlightMode):
         """The one feasibility check (:func:`robur_opt.models.motor_drive.motor_feasibility`, as export runs
         it) of the beat's exact drive motion at normalised times ``s`` under one-wing torques ``tau``."""
         m = self.motors(beat, s, tau)
-        return crank_motion_feasibility(self.drive, self.chosen_motors(beat), s * beat.period_s, beat.period_s,
+        return crank_motion_feasibility(self.chosen_drive(beat), self.chosen_motors(beat), s * beat.period_s,
+                                        beat.period_s,
                                         m["c"], m["ud"], m["udd"], tau, self.crank_modes)
 
     @property
     def crank_modes(self) -> dict[str, str]:
         return {"front": self.mechanism.front_crank, "rear": self.mechanism.rear_crank}
+
+    def _lengths_of(self, beat: CollocatedBeat) -> np.ndarray:
+        """The beat's linkage lengths (6, :data:`LINKAGE_LENGTHS` order): its own when free, else the drive's."""
+        return np.asarray(beat.design[LINKAGE], float) if self.free_linkage else self.drive.lengths
+
+    def chosen_drive(self, beat: CollocatedBeat) -> WingDrive:
+        """The drive with the beat's linkage lengths (the given drive when they are fixed)."""
+        return self.drive.with_lengths(beat.design[LINKAGE]) if self.free_linkage else self.drive
 
     def chosen_motors(self, beat: CollocatedBeat) -> dict[str, BrushlessMotor]:
         """Each mechanism's motor behind the gearhead the beat chose."""
@@ -366,4 +358,4 @@ class MechanismDrive(FlightMode):
 
     def crank_turns(self) -> np.ndarray:
         """Turns gained per beat by the drive coordinates [rad] (2 pi on a revolving crank's alpha)."""
-        return self._drive_guess["turns"]
+        return self._crank_guess.turns
