@@ -70,6 +70,10 @@ def make_settings(args: argparse.Namespace, speed: float, folding: bool) -> tupl
 
 def make_seed(args: argparse.Namespace, model: FlightModel, speed: float, folding: bool) -> Seed:
     seed = seed_from_archive(model, args.seed_from, args.pick, speed) if args.seed_from else default_seed(model, speed)
+    if not args.seed_from and not math.isfinite(seed.specific_power_W_per_kg):
+        print(f"robur-opt: warning: the default sinusoid's ten-second flight diverges at {speed:g} m/s; the OCP starts "
+              "from it anyway and may end in a poor local optimum: seed it from a GA run at this speed "
+              "(--seed-from EVOLVE_DIR)", file=sys.stderr)
     if not folding:
         genes = seed.genes.copy()
         genes[GENE_NAMES.index("wrist_sweep_amplitude_rad")] = 0.0

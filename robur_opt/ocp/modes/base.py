@@ -6,12 +6,14 @@ their bounds, scales and guess from the seed, its further global variables, the 
 point, what periodicity means for it and which boundary conditions fix it; and, given decoded values
 (:class:`robur_opt.ocp.beat.CollocatedBeat`), the flight model's coordinates and the power its objective
 counts.  The OCP assembles the rest (period, morphology, pitch, transcription, periodicity, means, objective)
-for any of them.  Subclasses only fill in these declarations; the shared context lives here.
+for any of them.  A mode fills in the abstract declarations and may override the defaults; the shared
+context (the seed's motion and scales, the free body's bounds) lives here.
 """
 
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any
 
@@ -65,8 +67,8 @@ def select_blocks(info: dict[str, np.ndarray], layout: Layout, names: tuple[str,
     return {key: value[rows] for key, value in info.items()}
 
 
-def point_model_of(function: ca.Function, path: Rows, check: ca.Function | None = None, checked: Rows | None = None
-                ) -> PointModel:
+def point_model_of(function: ca.Function, path: Rows, check: ca.Function | None = None,
+                   checked: Rows | None = None) -> PointModel:
     """The :class:`PointModel` of a point Function with its named path rows (and between-point checks)."""
     if check is None or checked is None:
         return PointModel(function, path.lower, path.upper, path.scale, path_rows=path.layout)
@@ -74,7 +76,7 @@ def point_model_of(function: ca.Function, path: Rows, check: ca.Function | None 
                       path_rows=path.layout, check_rows=checked.layout)
 
 
-class FlightMode:
+class FlightMode(ABC):
     """One kind of periodic wingbeat problem (see the module docstring).  Class attributes:
 
     ``record_mode`` (``solution.json``'s ``mode``), ``objective_description``, ``compiles_on_first_use``
@@ -159,19 +161,21 @@ class FlightMode:
                                "scale": [v, 1.0, 1.0]}}
 
     # -- what a mode declares (defaults) -------------------------------------------------------------
+    @abstractmethod
     def state_info(self) -> dict[str, np.ndarray]:
         """``lower``, ``upper``, ``scale`` of the states (vectors in :attr:`states` order)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def point_info(self) -> dict[str, np.ndarray]:
         """``lower``, ``upper``, ``scale`` of the point variables (vectors in :attr:`points` order)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def state_guess(self, s: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+        """The states' guess (n x nx) at normalised times ``s``, from the seed (or the mode's reference)."""
 
+    @abstractmethod
     def point_guess(self, s: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
+        """The point variables' guess (n x nu) at normalised times ``s``."""
 
     def pitch_bounds(self) -> tuple[float, float]:
         """Bounds of the global ``pitch`` (the held body's pitch; fixed at the setting's, or 0, where the body
@@ -183,10 +187,10 @@ class FlightMode:
         """The mode's own global variables, after :data:`PARAMETERS` in the parameter vector, in order."""
         return {}
 
+    @abstractmethod
     def point_model(self, parameters: Layout) -> PointModel:
         """The SX model of one collocation point (dynamics, path constraints, integrands) for a parameter
         vector laid out as ``parameters``."""
-        raise NotImplementedError
 
     def held_controls(self) -> np.ndarray | None:
         """Point variables held constant over each interval (the joint accelerations), or None."""
@@ -215,9 +219,9 @@ class FlightMode:
         """The design values a solution carries (by name) and its 12 sinusoid genes (None: not sinusoidal)."""
         return values, None
 
+    @abstractmethod
     def coordinates(self, beat: CollocatedBeat, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Q, Qdot, Qddot (n x 7, the flight model's coordinates) of ``beat`` at normalised times ``s``."""
-        raise NotImplementedError
 
     def instantaneous_power(self, beat: CollocatedBeat, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray,
                             tau_aero: np.ndarray) -> np.ndarray:
