@@ -39,11 +39,13 @@ def main() -> None:
                                          default_seed(model, 10.0), ipopt=IpoptSettings(compile=args.compile),
                                          front_modes=tuple(args.modes), rear_modes=tuple(args.modes))
     wall = time.perf_counter() - start
-    print(f"{'front':>11s} {'rear':>11s} {'status':>22s} {'verified':>8s} {'W/kg':>7s} {'ratios':>13s}  why not")
+    print(f"{'front':>11s} {'rear':>11s} {'status':>22s} {'iter':>5s} {'solve [s]':>9s} {'verified':>8s} {'W/kg':>7s} "
+          f"{'ratios':>13s}  why not")
     for c in record["mechanism_cost"]["combinations"]:
         ratios = f"{c['gear_ratios']['front']:.1f}/{c['gear_ratios']['rear']:.1f}"
-        print(f"{c['front']:>11s} {c['rear']:>11s} {c['status']:>22s} {str(c['verified']):>8s} "
-              f"{c['specific_power_W_per_kg']:7.2f} {ratios:>13s}  {'; '.join(c['why_not_verified'] or [])}")
+        print(f"{c['front']:>11s} {c['rear']:>11s} {c['status']:>22s} {c['iterations']:5d} {c['solve_time_s']:9.1f} "
+              f"{str(c['verified']):>8s} {c['specific_power_W_per_kg']:7.2f} {ratios:>13s}  "
+              f"{'; '.join(c['why_not_verified'] or [])}")
     print(f"kept: {record['drive']['front']['crank_mode']}/{record['drive']['rear']['crank_mode']}, "
           f"{record['specific_power_W_per_kg']:.2f} W/kg electrical against "
           f"{record['mechanism_cost']['free_joint_mechanical_specific_power_W_per_kg']:.2f} W/kg free-joint "

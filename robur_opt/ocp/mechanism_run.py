@@ -118,7 +118,8 @@ def solve_mechanism_wingbeat(
                           "verified": r["verification"]["passed"],
                           "why_not_verified": r["verification"].get("failed_checks") if r["converged"] else None,
                           "gear_ratios": {k: v["gear_ratio"] for k, v in r["drive"].items()},
-                          "specific_power_W_per_kg": r["specific_power_W_per_kg"]} for _, r in attempts],
+                          "specific_power_W_per_kg": r["specific_power_W_per_kg"],
+                          "iterations": r["iterations"], "solve_time_s": r["solve_time_s"]} for _, r in attempts],
     }
     if out is not None:   # written only now: an interrupt before this point changes no file
         _, seed_series = seed_record(model, seed, settings.speed_m_s)
