@@ -104,11 +104,12 @@ class TranscribedProblem:
         for store, value in ((self.w_lower, lower), (self.w_upper, upper), (self.w_guess, guess), (self.w_scale, scale)):
             array = np.asarray(value, float)
             store.append(np.broadcast_to(array.ravel(order="F") if array.ndim > 1 else array, (size,)).copy())
-        return v * ca.DM(self.w_scale[-1])
+        return self.physical(name)
 
     def physical(self, name: str) -> ca.SX:
-        """The physical expression of variable block ``name`` (what :meth:`variable` returned)."""
-        return self.symbols[list(self.blocks).index(name)] * ca.DM(self.w_scale[list(self.blocks).index(name)])
+        """The physical expression ``scale * symbol`` of variable block ``name`` (what :meth:`variable` returned)."""
+        k = list(self.blocks).index(name)
+        return self.symbols[k] * ca.DM(self.w_scale[k])
 
     def indices(self, name: str) -> np.ndarray:
         """Global indices of block ``name``."""

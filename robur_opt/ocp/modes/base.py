@@ -67,6 +67,13 @@ def select_blocks(info: dict[str, np.ndarray], layout: Layout, names: tuple[str,
     return {key: value[rows] for key, value in info.items()}
 
 
+def assemble_info(layout: Layout, blocks: dict[str, dict[str, Any]]) -> dict[str, np.ndarray]:
+    """``lower``, ``upper`` and ``scale`` vectors in ``layout``'s order from each block's own (``blocks``:
+    block name -> {lower, upper, scale}, scalars filling their block)."""
+    return {key: layout.assemble(**{name: blocks[name][key] for name in layout.names})
+            for key in ("lower", "upper", "scale")}
+
+
 def point_model_of(function: ca.Function, path: Rows, check: ca.Function | None = None,
                    checked: Rows | None = None) -> PointModel:
     """The :class:`PointModel` of a point Function with its named path rows (and between-point checks)."""

@@ -26,7 +26,7 @@ from robur_opt.models.dynamics import N_BODY, N_JOINTS
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.layout import Layout
-from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, point_model_of, stack_rows
+from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, assemble_info, point_model_of, stack_rows
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 
@@ -44,9 +44,7 @@ class FreeJoints(FlightMode):
                 "joint_rates": {"lower": -rate, "upper": rate, "scale": self.omega}}
 
     def state_info(self) -> dict[str, np.ndarray]:
-        blocks = self.body_state_info() | self.joint_state_info()
-        return {key: self.states.assemble(**{name: blocks[name][key] for name in self.states.names})
-                for key in ("lower", "upper", "scale")}
+        return assemble_info(self.states, self.body_state_info() | self.joint_state_info())
 
     def point_info(self) -> dict[str, np.ndarray]:
         omega = self.omega

@@ -53,7 +53,15 @@ from robur_opt.ocp.flight_settings import FlightOCPSettings, Seed
 from robur_opt.ocp.layout import Layout
 from robur_opt.ocp.mechanism_report import mechanism_record, verification_limits
 from robur_opt.ocp.mechanism_settings import MechanismSettings
-from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, GlobalVariable, Rows, point_model_of, stack_rows
+from robur_opt.ocp.modes.base import (
+    POWER_SCALE_W,
+    FlightMode,
+    GlobalVariable,
+    Rows,
+    assemble_info,
+    point_model_of,
+    stack_rows,
+)
 from robur_opt.ocp.modes.crank_guess import fit_crank_guess
 from robur_opt.ocp.modes.linkage_design import constrain_rod_condition, linkage_guess, linkage_variable
 from robur_opt.ocp.structured_nlp import TranscribedProblem
@@ -121,8 +129,7 @@ class MechanismDrive(FlightMode):
             "wrist": {"lower": wrist[:, 0], "upper": wrist[:, 1], "scale": 1.0},
             "drive_rates": {"lower": -rate, "upper": rate, "scale": self.omega},
             "wrist_rates": {"lower": -rate, "upper": rate, "scale": self.omega}}
-        return {key: self.states.assemble(**{name: blocks[name][key] for name in self.states.names})
-                for key in ("lower", "upper", "scale")}
+        return assemble_info(self.states, blocks)
 
     def point_info(self) -> dict[str, np.ndarray]:
         omega, U = self.omega, self.points
