@@ -100,19 +100,42 @@ def _load(names: Sequence[str], library: Path) -> list[ca.Function] | None:
         return None
 
 
-def _build(source_path: Path, library: Path, flags: Sequence[str], label: str, libraries: Sequence[str] = ()) -> bool:
-    """Compile ``source_path`` into ``library`` atomically, its digest recorded first; False (logged) if the
-    compiler fails."""
-    temporary = library.with_name(f".{library.name}.{os.getpid()}.tmp")
-    command = [os.environ.get("CC", "gcc"), *flags, str(source_path), "-o", str(temporary), *libraries, "-lm"]
-    LOG.info("compiling %s (%d kB of C, %s), cached as %s", label, source_path.stat().st_size // 1024,
+def _build(sources: Sequence[Path], library: Path, flags: Sequence[str], label: str,
+           libraries: Sequence[str] = ()) -> bool:
+    """Compile each of ``sources`` to an object (as many at a time as the machine has cores: gcc's time grows
+    faster than a file's size, so one file per function, the biggest first), then link them with
+    ``libraries`` into ``library`` atomically, its digest recorded first; False (logged) if the compiler
+    fails."""
+    compiler = os.environ.get("CC", "gcc")
+    compile_flags = [flag for flag in flags if flag != "-shared"]
+    size_kB = sum(source.stat().st_size for source in sources) // 1024
+    parallel = max(1, min(len(sources), os.cpu_count() or 1))
+    LOG.info("compiling %s (%d kB of C in %d files, %s), cached as %s", label, size_kB, len(sources),
              " ".join(flags), library)
-    print(f"robur-opt: compiling {label} once ({source_path.stat().st_size // 1024} kB of C, cached in "
-          f"{library.parent}) ...", file=sys.stderr, flush=True)
+    side_by_side = f" in {len(sources)} files, {parallel} at a time" if len(sources) > 1 else ""
+    print(f"robur-opt: compiling {label} once ({size_kB} kB of C{side_by_side}, cached in {library.parent}) ...",
+          file=sys.stderr, flush=True)
     start = time.perf_counter()
-    result = subprocess.run(command, capture_output=True, text=True)
-    if result.returncode != 0:
-        LOG.warning("compilation of %s failed, using CasADi's virtual machine: %s", label, result.stderr[-2000:])
+    objects = [source.with_suffix(".o") for source in sources]
+    pending = sorted(zip(sources, objects), key=lambda pair: -pair[0].stat().st_size)   # the biggest first
+    running: list[subprocess.Popen] = []
+    failed = ""
+    while pending or running:
+        while pending and len(running) < parallel:
+            source, target = pending.pop(0)
+            running.append(subprocess.Popen([compiler, *compile_flags, "-c", str(source), "-o", str(target)],
+                                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
+        process = running.pop(0)
+        _, error = process.communicate()
+        if process.returncode != 0:
+            failed = failed or error[-2000:]
+    temporary = library.with_name(f".{library.name}.{os.getpid()}.tmp")
+    if not failed:
+        result = subprocess.run([compiler, "-shared", *map(str, objects), "-o", str(temporary), *libraries, "-lm"],
+                                capture_output=True, text=True)
+        failed = "" if result.returncode == 0 else result.stderr[-2000:] or "link failed"
+    if failed:
+        LOG.warning("compilation of %s failed, using CasADi's virtual machine: %s", label, failed)
         temporary.unlink(missing_ok=True)
         return False
     digest_temporary = library.with_name(f".{library.name}.{os.getpid()}.sha256.tmp")
@@ -216,7 +239,7 @@ def compiled_source(name: str, source: str, flags: Sequence[str], libraries: Seq
     with tempfile.TemporaryDirectory() as scratch:
         source_path = Path(scratch) / f"{name}.c"
         source_path.write_text(source)
-        if not _build(source_path, library, (*flags, "-fPIC", "-shared"), name, libraries):
+        if not _build([source_path], library, (*flags, "-fPIC", "-shared"), name, libraries):
             return None
     return library
 
@@ -260,10 +283,12 @@ def compiled_group(name: str, functions: Sequence[ca.Function] | Callable[[], Se
             raise ValueError(f"compiled_group: derived {[f.name() for f in derived]}, named {list(names)}")
         library.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory() as scratch:
-            generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-            for function in derived:
+            sources = []
+            for function in derived:   # one file each: compiled side by side, then linked into one library
+                generator = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
                 generator.add(function)
-            if not _build(Path(generator.generate(scratch + os.sep)), library, flags, name):
+                sources.append(Path(generator.generate(scratch + os.sep)))
+            if not _build(sources, library, flags, name):
                 return derived
     loaded = _load(list(names), library)
     return list(derive()) if loaded is None else loaded
