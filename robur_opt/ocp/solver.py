@@ -75,7 +75,8 @@ class IpoptSettings:
 
 
 LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "spral", "wsmp")
-"""IPOPT's ``linear_solver`` values; all but MUMPS need a library the casadi wheel does not ship."""
+"""IPOPT's ``linear_solver`` values.  The casadi wheel ships MUMPS and SPRAL (SPRAL ran 7x slower per
+iteration here, docs/measurements.md); the HSL solvers, Pardiso and WSMP need a library it does not ship."""
 
 
 @functools.lru_cache(maxsize=8)
