@@ -115,7 +115,8 @@ def motor_setpoints(record: dict[str, Any], series: dict[str, np.ndarray], rate_
         dimensions = {name: {k: mechanism[name][k] for k in ("a_m", "b_m", "L_m")} for name in ("front", "rear")}
         if (record.get("mechanism_in_the_loop") or {}).get("linkage_lengths_free") is True:
             # the optimiser chose the lengths: the set-points are for a mechanism built to them
-            drive = drive.with_lengths([dimensions[name][k] for name in ("front", "rear") for k in ("a_m", "b_m", "L_m")])
+            drive = drive.with_lengths([dimensions[name][k] for name in ("front", "rear")
+                                        for k in ("a_m", "b_m", "L_m")])
         elif dimensions != {"front": drive.front.as_dict(), "rear": drive.rear.as_dict()}:
             raise SetpointsRefused("the solution was optimised for other mechanism dimensions than "
                                    "mechanism.toml's", forceable=False)

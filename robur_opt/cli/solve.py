@@ -129,7 +129,8 @@ def run_solve(args: argparse.Namespace) -> int:
     seed = make_seed(args, model, args.speed, folding)
     if args.mechanism:
         modes = {"auto": ("revolving", "oscillating"), "revolving": ("revolving",), "oscillating": ("oscillating",)}
-        mechanism = MechanismSettings(motor=motor, motor_source=str(args.motor) if args.motor else "embedded motor.toml",
+        source = str(args.motor) if args.motor else "embedded motor.toml"
+        mechanism = MechanismSettings(motor=motor, motor_source=source,
                                       linkage_bounds=DEFAULT_LINKAGE_BOUNDS if args.free_linkage else None)
         solution, record = solve_mechanism_wingbeat(model, settings, transcription, seed, mechanism, ipopt, args.out,
                                                     modes[args.front_crank], modes[args.rear_crank])

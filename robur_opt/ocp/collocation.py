@@ -289,9 +289,11 @@ def transcribe(problem: TranscribedProblem, collocation: Collocation, model: Poi
     check = [np.tile(b, d + 1) if model.n_check else np.zeros(0)
              for b in (model.check_lower, model.check_upper, model.check_scale)]
 
-    def rows_of(collocation_rows: Any, path: np.ndarray, integrals: Any, holds: float, checks: np.ndarray) -> np.ndarray:
-        return rows.assemble(**{"collocation": collocation_rows, "path": np.tile(path, d), "interval integrals": integrals,
-                                "piecewise-constant controls": holds, "path between collocation points": checks})
+    def rows_of(collocation_rows: Any, path: np.ndarray, integrals: Any, holds: float,
+                checks: np.ndarray) -> np.ndarray:
+        return rows.assemble(**{"collocation": collocation_rows, "path": np.tile(path, d),
+                                "interval integrals": integrals, "piecewise-constant controls": holds,
+                                "path between collocation points": checks})
 
     lower = rows_of(0.0, model.path_lower, 0.0, 0.0, check[0])
     upper = rows_of(0.0, model.path_upper, 0.0, 0.0, check[1])

@@ -117,11 +117,11 @@ class IntervalFunctions:
 
     Their derivation (mostly the point Hessians' ``ca.cse``) takes seconds, for the mechanism in the loop
     most of its build (docs/measurements.md); a compiled library in the cache is keyed by the interval
-    Function alone and needs neither, so a solve with the library cached does not derive them.  When they are needed (the
-    virtual machine runs them, or a library is generated) they come from the disk cache when a process
-    derived them before (``derivatives_<key>.casadi`` beside the compiled libraries, CasADi's own
-    serialisation, which loads about ten times faster than it derives), else they are derived and stored
-    there."""
+    Function alone and needs neither, so a solve with the library cached does not derive them.  When they
+    are needed (the virtual machine runs them, or a library is generated) they come from the disk cache
+    when a process derived them before (``derivatives_<key>.casadi`` beside the compiled libraries,
+    CasADi's own serialisation, which loads about ten times faster than it derives), else they are derived
+    and stored there."""
 
     def __init__(self, function: ca.Function,
                  derive_derivatives: Callable[[], tuple[ca.Function, ca.Function]], key: str | None = None) -> None:

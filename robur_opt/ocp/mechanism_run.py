@@ -87,7 +87,8 @@ def solve_mechanism_wingbeat(
     for front, rear in itertools.product(front_modes, rear_modes):
         options = dataclasses.replace(mechanism, front_crank=front, rear_crank=rear)
         try:
-            ocp = PeriodicFlightOCP.of(MechanismDrive(model, settings, reference_seed, options, reference), transcription)
+            mode = MechanismDrive(model, settings, reference_seed, options, reference)
+            ocp = PeriodicFlightOCP.of(mode, transcription)
         except ValueError as error:
             LOG.warning("crank modes front %s, rear %s skipped: %s", front, rear, error)
             continue

@@ -110,7 +110,8 @@ class FlightSimulator:
     threads: worker threads of the population map (default: the machine's cores).
     vectorised: with ``compile_to_c``, run the chunk of :mod:`robur_opt.simulation.vectorised` (several
         individuals per SIMD instruction, libmvec's transcendentals: the same flights to about 1e-12, several
-        times faster per thread, see benchmarks/simulator_speed.py); False, or no working compiler, runs CasADi's mapped chunk.
+        times faster per thread, see benchmarks/simulator_speed.py); False, or no working compiler, runs
+        CasADi's mapped chunk.
     """
 
     def __init__(

@@ -220,8 +220,8 @@ class MechanismDrive(FlightMode):
             "electrical power split": (u[U["electrical_plus"]] - u[U["electrical_minus"]] - loads["electrical_power"],
                                        0.0, 0.0, POWER_SCALE_W),
             **limits})
-        integrands = ca.vertcat(ca.sum1(u[U["electrical_plus"]]) + 2.0 * ca.sum1(u[U["wrist_plus"]] + u[U["wrist_minus"]]),
-                                self.rho * ca.sumsqr(Qdd[N_BODY:]))
+        electrical, wrist = ca.sum1(u[U["electrical_plus"]]), ca.sum1(u[U["wrist_plus"]] + u[U["wrist_minus"]])
+        integrands = ca.vertcat(electrical + 2.0 * wrist, self.rho * ca.sumsqr(Qdd[N_BODY:]))
         rates = ca.vertcat(x[S["body_rates"]], x[S["drive_rates"]], x[S["wrist_rates"]])
         function = ca.Function("mechanism_point", [x, u, t, P], [ca.vertcat(rates, acc), path.expression, integrands])
         return point_model_of(function, path, *self._limit_checks(parameters))
