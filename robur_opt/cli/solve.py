@@ -133,7 +133,9 @@ def run_solve(args: argparse.Namespace) -> int:
         mechanism = MechanismSettings(motor=motor, motor_source=source,
                                       linkage_bounds=DEFAULT_LINKAGE_BOUNDS if args.free_linkage else None)
         solution, record = solve_mechanism_wingbeat(model, settings, transcription, seed, mechanism, ipopt, args.out,
-                                                    modes[args.front_crank], modes[args.rear_crank])
+                                                    modes[args.front_crank], modes[args.rear_crank],
+                                                    progress=lambda line: print(f"robur-opt: {line}", file=sys.stderr,
+                                                                                flush=True))
         cost = record["mechanism_cost"]
         drive = record["drive"]
         print(f"mechanism in the loop: {record['specific_power_W_per_kg']:.3f} W/kg electrical against "

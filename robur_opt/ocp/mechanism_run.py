@@ -13,7 +13,7 @@ import dataclasses
 import itertools
 import logging
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -66,17 +66,23 @@ def solve_mechanism_wingbeat(
     model: FlightModel, settings: FlightOCPSettings, transcription: Collocation, seed: Seed,
     mechanism: MechanismSettings | None = None, ipopt: IpoptSettings | None = None, out: Path | None = None,
     front_modes: tuple[str, ...] = ("revolving",), rear_modes: tuple[str, ...] = ("revolving",),
-    free_joint: tuple[OCPSolution, dict[str, Any]] | None = None,
+    free_joint: tuple[OCPSolution, dict[str, Any]] | None = None, progress: Callable[[str], None] | None = None,
 ) -> tuple[OCPSolution, dict[str, Any]]:
     """The mechanism-in-the-loop optimum over the crank-mode combinations asked for, with the cost report.
 
     ``free_joint``: the free-joint optimum at the same speed and settings (solution, record), when the caller
-    has it already (it is then neither solved again nor written to ``OUT/free_joints``)."""
+    has it already (it is then neither solved again nor written to ``OUT/free_joints``).  ``progress``: called
+    with one line after the free-joint solve and after each combination (a solve at N = 25 takes minutes)."""
+    progress = progress or (lambda line: None)
     mechanism = mechanism or MechanismSettings()
     for mode in (*front_modes, *rear_modes):
         if mode not in CRANK_MODES:
             raise UserInputError(f"crank mode {mode!r} must be one of {', '.join(CRANK_MODES)}")
-    free, free_record = free_joint or solve_wingbeat(model, settings, transcription, seed, ipopt)
+    if free_joint is None:
+        free, free_record = solve_wingbeat(model, settings, transcription, seed, ipopt)
+        progress(f"free joints: {_outcome(free_record)}")
+    else:
+        free, free_record = free_joint
     if free_record["converged"]:
         reference_seed, reference = seed_from_solution(free), free.coordinates
     else:
@@ -84,7 +90,8 @@ def solve_mechanism_wingbeat(
                     free_record["status"])
         reference_seed, reference = seed, None
     attempts = []
-    for front, rear in itertools.product(front_modes, rear_modes):
+    combinations = list(itertools.product(front_modes, rear_modes))
+    for number, (front, rear) in enumerate(combinations, 1):
         options = dataclasses.replace(mechanism, front_crank=front, rear_crank=rear)
         try:
             mode = MechanismDrive(model, settings, reference_seed, options, reference)
@@ -94,8 +101,7 @@ def solve_mechanism_wingbeat(
             continue
         solution, record = solve_ocp(ocp, ipopt)
         attempts.append((solution, record))
-        LOG.info("crank modes front %s, rear %s: %s, %.3f W/kg", front, rear, record["status"],
-                 record["specific_power_W_per_kg"])
+        progress(f"crank modes front {front}, rear {rear} ({number} of {len(combinations)}): {_outcome(record)}")
     if not attempts:
         raise UserInputError("no crank-mode combination could start from the reference wingbeat")
     good = [a for a in attempts if a[1]["converged"] and a[1]["verification"]["passed"]]
@@ -129,3 +135,10 @@ def solve_mechanism_wingbeat(
         write_solution(Path(out), solution, record, seed_series)
     return solution, record
 
+
+
+def _outcome(record: dict[str, Any]) -> str:
+    """One solve's outcome for a progress line."""
+    verdict = "verified" if record["verification"].get("passed") else "not verified"
+    return (f"{record['status']}, {verdict}, {record['specific_power_W_per_kg']:.3f} W/kg, "
+            f"{record['iterations']} iterations, {record['solve_time_s']:.1f} s")
