@@ -41,7 +41,7 @@ COMPILE_FLAGS = OPTIMISATION_FLAGS + ("-fPIC", "-shared")
 COMPILE_POLICIES = ("never", "cached", "auto", "always")
 """``never``: CasADi's virtual machine; ``cached``: a compiled library if one is in the cache, else the
 virtual machine; ``always``: compile on a cache miss (and wait for it); ``auto`` (a solve's default):
-``always`` for a problem kind whose compilation is affordable (about a minute, once per kind: the interval
+``always`` for a problem kind whose compilation is affordable (under half a minute, once per kind: the interval
 functions take the scales and the wind tunnel's speed as inputs, so one library serves every seed and
 speed), ``cached`` for one whose compilation is not (the mechanism in the loop: minutes and GBs); the
 problem decides

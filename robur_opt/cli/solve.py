@@ -49,7 +49,7 @@ def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--verbose", action="store_true", help="print IPOPT's iterations")
     parser.add_argument("--compile", choices=COMPILE_POLICIES, default="auto",
                         help="interval functions as compiled C: never | cached (if in the cache) | auto (default: "
-                             "compile once per problem kind on first use, about a minute; --mechanism runs the "
+                             "compile once per problem kind on first use, under half a minute; --mechanism runs the "
                              "virtual machine unless cached) | always (compile on a miss, --mechanism included: "
                              "minutes and GBs, see docs/ocp.md)")
 

@@ -34,9 +34,10 @@ if TYPE_CHECKING:
 
 LOG = logging.getLogger(__name__)
 
-INTERVAL_COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_OCP_CFLAGS", "-O1").split()) + ("-fPIC", "-shared")
-"""gcc flags for the interval functions: -O1, the best trade of gcc's time against the library's speed of
-those measured (docs/measurements.md); ``$ROBUR_OPT_OCP_CFLAGS`` overrides it."""
+INTERVAL_COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_OCP_CFLAGS", "-Og").split()) + ("-fPIC", "-shared")
+"""gcc flags for the interval functions: -Og, as fast a library as -O1 (the same iterates, bit for bit) for
+two thirds of gcc's time, the best trade of those measured (docs/measurements.md);
+``$ROBUR_OPT_OCP_CFLAGS`` overrides it."""
 INTERVAL_DERIVATIVES_VERSION = "point-jacobian-hessian-3-scale-inputs"
 """Part of the cache key of compiled interval functions: change it when the way the Jacobian or Hessian is
 built from the interval Function changes."""
