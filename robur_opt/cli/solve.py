@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -49,9 +50,9 @@ def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--verbose", action="store_true", help="print IPOPT's iterations")
     parser.add_argument("--compile", choices=COMPILE_POLICIES, default="auto",
                         help="interval functions as compiled C: never | cached (if in the cache) | auto (default: "
-                             "compile once per problem kind on first use, under half a minute; --mechanism runs the "
-                             "virtual machine unless cached) | always (compile on a miss, --mechanism included: "
-                             "minutes and GBs, see docs/ocp.md)")
+                             "compile once per problem kind on first use: under half a minute, and for solve "
+                             "--mechanism about 3 minutes and 2 GB, then about 3x faster mechanism solves) | always "
+                             "(compile on a miss)")
 
 
 def make_settings(args: argparse.Namespace, speed: float, folding: bool) -> tuple[FlightOCPSettings, Collocation, IpoptSettings]:
@@ -128,6 +129,8 @@ def run_solve(args: argparse.Namespace) -> int:
     model = FlightModel(config)
     seed = make_seed(args, model, args.speed, folding)
     if args.mechanism:
+        if ipopt.compile == "auto":   # asked for at the command line: worth its one-time compilation
+            ipopt = dataclasses.replace(ipopt, compile="always")
         modes = {"auto": ("revolving", "oscillating"), "revolving": ("revolving",), "oscillating": ("oscillating",)}
         source = str(args.motor) if args.motor else "embedded motor.toml"
         mechanism = MechanismSettings(motor=motor, motor_source=source,

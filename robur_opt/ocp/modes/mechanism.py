@@ -83,7 +83,8 @@ class MechanismDrive(FlightMode):
     objective_description = ("mean of the four motors' electrical power without regeneration (sum e+, "
                              "e+ - e- = R i^2 + rotor power) plus 2 sum |tau qdot| of the wrist joints; "
                              "plus rho mean(sum qddot^2) reported as regularisation_W")
-    compiles_on_first_use = False   # minutes of gcc and GBs for a 2x faster iteration (docs/measurements.md)
+    compiles_on_first_use = False   # minutes of gcc and GBs (docs/measurements.md): the library's callers run the
+                                    # virtual machine unless it is cached; robur-opt solve --mechanism compiles
     joints_are_states = False
     states = Layout([("body", N_BODY), ("drive", N_DRIVE), ("wrist", N_WRIST), ("body_rates", N_BODY),
                      ("drive_rates", N_DRIVE), ("wrist_rates", N_WRIST)])
