@@ -50,9 +50,8 @@ def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--verbose", action="store_true", help="print IPOPT's iterations")
     parser.add_argument("--compile", choices=COMPILE_POLICIES, default="auto",
                         help="interval functions as compiled C: never | cached (if in the cache) | auto (default: "
-                             "compile once per problem kind on first use: under half a minute, and for solve "
-                             "--mechanism about 3 minutes and 2 GB, then about 3x faster mechanism solves) | always "
-                             "(compile on a miss)")
+                             "compile once per problem kind on first use, solve --mechanism included; the times "
+                             "are in docs/measurements.md) | always (compile on a miss)")
 
 
 def make_settings(args: argparse.Namespace, speed: float, folding: bool) -> tuple[FlightOCPSettings, Collocation, IpoptSettings]:
