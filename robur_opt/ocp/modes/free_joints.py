@@ -26,7 +26,7 @@ from robur_opt.models.dynamics import N_BODY, N_JOINTS
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.layout import Layout
-from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, assemble_info, point_model_of, stack_rows
+from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, assemble_info, point_model_of, select_blocks, stack_rows
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 
@@ -95,3 +95,18 @@ class FreeJoints(FlightMode):
         S = self.states
         return (x[:, S.indices("body", "joints")], x[:, S.indices("body_rates", "joint_rates")],
                 xdot[:, S.indices("body_rates", "joint_rates")])
+
+
+class FreeJointsSubset(FlightMode):
+    """A mode whose states and point variables are some of :class:`FreeJoints`' blocks, with the same bounds
+    and scales (the wind tunnel's joints without the body, the sinusoid's body without the joints)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._free = FreeJoints(self.model, self.settings, self.seed)
+
+    def state_info(self) -> dict[str, np.ndarray]:
+        return select_blocks(self._free.state_info(), self._free.states, self.states.names)
+
+    def point_info(self) -> dict[str, np.ndarray]:
+        return select_blocks(self._free.point_info(), self._free.points, self.points.names)

@@ -29,36 +29,19 @@ from robur_opt.models.wingbeat import (
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.layout import Layout
-from robur_opt.ocp.modes.base import (
-    POWER_SCALE_W,
-    FlightMode,
-    GlobalVariable,
-    point_model_of,
-    select_blocks,
-    stack_rows,
-)
-from robur_opt.ocp.modes.free_joints import FreeJoints
+from robur_opt.ocp.modes.base import POWER_SCALE_W, GlobalVariable, point_model_of, stack_rows
+from robur_opt.ocp.modes.free_joints import FreeJointsSubset
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 HARMONIC_GENES = "sinusoid_genes"   # the parameter block of the genes in harmonic form (9 values)
 
 
-class SinusoidalJoints(FlightMode):
+class SinusoidalJoints(FreeJointsSubset):
     """Free flight, the joints analytic sinusoids of free genes (module docstring)."""
 
     joints_are_states = False
     states = Layout([("body", N_BODY), ("body_rates", N_BODY)])
     points = Layout([("body_acc", N_BODY), ("power_plus", N_JOINTS), ("power_minus", N_JOINTS)])
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self._free = FreeJoints(self.model, self.settings, self.seed)   # the same body, with free joints
-
-    def state_info(self) -> dict[str, np.ndarray]:
-        return select_blocks(self._free.state_info(), self._free.states, self.states.names)
-
-    def point_info(self) -> dict[str, np.ndarray]:
-        return select_blocks(self._free.point_info(), self._free.points, self.points.names)
 
     def state_guess(self, s: np.ndarray) -> np.ndarray:
         return self._free.state_guess(s)[:, self._free.states.indices(*self.states.names)]

@@ -17,19 +17,12 @@ from robur_opt.models.dynamics import N_BODY, N_JOINTS
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.layout import Layout
-from robur_opt.ocp.modes.base import (
-    POWER_SCALE_W,
-    FlightMode,
-    GlobalVariable,
-    point_model_of,
-    select_blocks,
-    stack_rows,
-)
-from robur_opt.ocp.modes.free_joints import FreeJoints
+from robur_opt.ocp.modes.base import POWER_SCALE_W, GlobalVariable, point_model_of, stack_rows
+from robur_opt.ocp.modes.free_joints import FreeJointsSubset
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 
-class WindTunnel(FlightMode):
+class WindTunnel(FreeJointsSubset):
     """The joints' periodic motion on a held body, trimmed by the cycle-mean reaction (module docstring)."""
 
     record_mode = "wind_tunnel"
@@ -37,16 +30,6 @@ class WindTunnel(FlightMode):
     n_integrands = 5   # power, regularisation, the body reaction's three components
     states = Layout([("joints", N_JOINTS), ("joint_rates", N_JOINTS)])
     points = Layout([("joint_acc", N_JOINTS), ("power_plus", N_JOINTS), ("power_minus", N_JOINTS)])
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self._free = FreeJoints(self.model, self.settings, self.seed)   # the same joints, with a body
-
-    def state_info(self) -> dict[str, np.ndarray]:
-        return select_blocks(self._free.state_info(), self._free.states, self.states.names)
-
-    def point_info(self) -> dict[str, np.ndarray]:
-        return select_blocks(self._free.point_info(), self._free.points, self.points.names)
 
     def state_guess(self, s: np.ndarray) -> np.ndarray:
         q, qd, _ = self.seed_motion(s)
