@@ -16,7 +16,8 @@ from robur_opt.models.drive_model import DRIVE_COORDINATES, MOTOR_LABELS
 from robur_opt.models.dynamics import N_BODY
 from robur_opt.models.power import power_series
 from robur_opt.ocp.beat import CollocatedBeat
-from robur_opt.ocp.modes.linkage_design import lengths_at_bounds
+from robur_opt.ocp.linkage_design import linkage_bounds, rod_condition_binding
+from robur_opt.ocp.mechanism_settings import LINKAGE_KEYS
 
 if TYPE_CHECKING:   # the mode imports this module
     from robur_opt.ocp.modes.mechanism import MechanismDrive
@@ -72,17 +73,29 @@ def binding_limits(mode: MechanismDrive, beat: CollocatedBeat, margins: dict[str
     """What holds the optimum: motor limits within 3 % of binding, a gear ratio at a bound of its range, and
     the configuration margins at the OCP's bounds."""
     binding = list(margins["binding_limits"])
-    for name, ratio, (low, high) in zip(("front", "rear"), beat.design["gear_ratios"], mode.gear_ratio_bounds()):
-        for bound, value in (("lower", low), ("upper", high)) if low < high else ():
-            if abs(ratio - value) <= 1e-3 * value:
-                binding.append(f"{name} gear ratio at its {bound} bound {value:g}")
+    binding += at_bounds([f"{name} gear ratio" for name in ("front", "rear")], beat.design["gear_ratios"],
+                         mode.gear_ratio_bounds(), lambda value: f"{value:g}")
     if margins["min_motor_jacobian"] <= mode.mechanism.min_motor_jacobian + 0.01:
         binding.append("parallel-singularity margin (1 + J_phi)")
     if margins["max_lever_sine"] >= mode.mechanism.max_lever_sine - 0.005:
         binding.append("lever sine")
     if mode.free_linkage:
-        binding.extend(lengths_at_bounds(mode.mechanism, beat.design["linkage_lengths"]))
+        lengths = beat.design["linkage_lengths"]
+        labels = [f"{name} {key.removesuffix('_m')}" for name in ("front", "rear") for key in LINKAGE_KEYS]
+        binding += at_bounds(labels, lengths, linkage_bounds(mode.mechanism), lambda value: f"{value * 1000:g} mm")
+        binding += rod_condition_binding(lengths)
     return binding
+
+
+def at_bounds(labels: list[str], values: Any, bounds: Any, describe: Any) -> list[str]:
+    """``"<label> at its lower|upper bound <describe(bound)>"`` for each value within 0.1 % of a bound of its
+    (lower, upper) range (a fixed value, equal bounds, is never reported)."""
+    reached = []
+    for label, value, (low, high) in zip(labels, np.asarray(values, float), np.asarray(bounds, float)):
+        for side, bound in (("lower", low), ("upper", high)) if low < high else ():
+            if abs(value - bound) <= 1e-3 * bound:
+                reached.append(f"{label} at its {side} bound {describe(bound)}")
+    return reached
 
 
 def mechanism_record(mode: MechanismDrive, beat: CollocatedBeat, dense: dict[str, np.ndarray],

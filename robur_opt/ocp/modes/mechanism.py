@@ -13,7 +13,7 @@ output power ``o+ - o- = tau_u udot`` and of its electrical power ``e+ - e- = P_
 * Design variables: the gear ratio ``n`` of each mechanism's gearheads (front, rear) within the motor's
   ``gear_ratio_range`` (``MechanismSettings.gear_ratio_bounds``; equal bounds fix it), in the parameter
   vector after period, morphology and pitch (:data:`GEAR_RATIOS`); with ``linkage_bounds`` also the linkage
-  lengths (:data:`LINKAGE`, :mod:`robur_opt.ocp.modes.linkage_design`: the rod condition and the closure's
+  lengths (:data:`LINKAGE`, :mod:`robur_opt.ocp.linkage_design`: the rod condition and the closure's
   real square root are then constraints too).
 * Path constraints: the motors' current ``|i| <= i_max`` and rotor speed ``|n udot| <= speed_max``, electrical
   power ``e+ <= P_max`` (a bound), the distance to the parallel singularity ``1 + J_phi >= margin``, the
@@ -51,6 +51,7 @@ from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.flight_settings import FlightOCPSettings, Seed
 from robur_opt.ocp.layout import Layout
+from robur_opt.ocp.linkage_design import constrain_rod_condition, linkage_guess, linkage_variable
 from robur_opt.ocp.mechanism_report import mechanism_record, verification_limits
 from robur_opt.ocp.mechanism_settings import MechanismSettings
 from robur_opt.ocp.modes.base import (
@@ -63,7 +64,6 @@ from robur_opt.ocp.modes.base import (
     stack_rows,
 )
 from robur_opt.ocp.modes.crank_guess import fit_crank_guess
-from robur_opt.ocp.modes.linkage_design import constrain_rod_condition, linkage_guess, linkage_variable
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 N_DRIVE = 4           # drive coordinates (alpha_f, phi_f, alpha_r, phi_r)

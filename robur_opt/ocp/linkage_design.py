@@ -52,19 +52,8 @@ def constrain_rod_condition(problem: TranscribedProblem, lengths: Any) -> None:
                       0.0, np.inf, 0.01)
 
 
-def lengths_at_bounds(mechanism: MechanismSettings, lengths: Any) -> list[str]:
-    """Which lengths lie at a bound of their range (within 0.1 %), and whether the rod condition binds."""
-    if not mechanism.free_linkage:
-        return []
-    values, bounds, binding = np.asarray(lengths, float), linkage_bounds(mechanism), []
-    for k, (value, (low, high)) in enumerate(zip(values, bounds)):
-        name = f"{MECHANISMS[k // 3]} {LINKAGE_KEYS[k % 3].removesuffix('_m')}"
-        for side, bound in (("lower", low), ("upper", high)) if low < high else ():
-            if abs(value - bound) <= 1e-3 * bound:
-                binding.append(f"{name} at its {side} bound {bound * 1000:g} mm")
-    for k, name in enumerate(MECHANISMS):
-        b, L = values[3 * k + 1], values[3 * k + 2]
-        if L <= ROD_MARGIN * ROD_CONDITION_FACTOR * b * (1 + 1e-3):
-            binding.append(f"{name} rod condition L > sqrt(2) b")
-    return binding
-
+def rod_condition_binding(lengths: Any) -> list[str]:
+    """The mechanisms whose chosen lengths hold the rod condition at its margin (within 0.1 %)."""
+    values = np.asarray(lengths, float)
+    return [f"{name} rod condition L > sqrt(2) b" for k, name in enumerate(MECHANISMS)
+            if values[3 * k + 2] <= ROD_MARGIN * ROD_CONDITION_FACTOR * values[3 * k + 1] * (1 + 1e-3)]
