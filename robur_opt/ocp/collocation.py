@@ -219,7 +219,7 @@ def transcribe(problem: TranscribedProblem, collocation: Collocation, model: Poi
         for r in range(d):
             s = (k + collocation.tau[r]) * width
             x, u = grid.state_guess(np.array([s]))[0], grid.point_guess(np.array([s]))[0]
-            value = model.function(x, u, 0.0, np.concatenate([problem.w_guess[problem_index(problem, name)]
+            value = model.function(x, u, 0.0, np.concatenate([problem.w_guess[problem.position(name)]
                                                                for name in params]))[2]
             integral_guess[:, k] += W[r] * width * np.asarray(value).ravel()
     Ik = ca.reshape(problem.variable("I", n_int * N, -np.inf, np.inf, integral_guess, np.tile(integral_scale, N)),
@@ -228,7 +228,7 @@ def transcribe(problem: TranscribedProblem, collocation: Collocation, model: Poi
     sx0, sxc, suc, sI = ca.SX.sym("x0", nx), ca.SX.sym("xc", nx, d), ca.SX.sym("uc", nu, d), ca.SX.sym("I", n_int)
     timing = ca.SX.sym("timing", 2)   # (start, width) of the interval: inputs, so one Function serves every N
     s0, h = timing[0], timing[1]
-    p_scale = np.concatenate([problem.w_scale[problem_index(problem, name)] for name in params])
+    p_scale = np.concatenate([problem.w_scale[problem.position(name)] for name in params])
     sp = ca.SX.sym("p", len(p_scale))
     # the scales are an input of the interval functions (one Function and library for every seed and speed)
     layout = ScaleLayout.of(model, len(p_scale))
@@ -315,7 +315,3 @@ def transcribe(problem: TranscribedProblem, collocation: Collocation, model: Poi
                           np.tile(state_info["scale"], N - 1))
     return {"X0": X0, "Xc": Xc, "Uc": Uc, "X_end": x_end[-1], "means": ca.sum2(Ik), "interval": function}
 
-
-def problem_index(problem: TranscribedProblem, name: str) -> int:
-    """Position of block ``name`` in the problem's lists."""
-    return list(problem.blocks).index(name)

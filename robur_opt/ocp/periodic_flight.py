@@ -45,10 +45,6 @@ class PeriodicFlightOCP:
         """The problem of ``mode`` (with its model, settings and seed) transcribed by ``transcription``."""
         return cls(mode.model, mode.settings, transcription, mode.seed, mode)
 
-    def sizes(self) -> tuple[int, int, int]:
-        """Numbers of states, point variables and integrands."""
-        return self.mode.sizes()
-
     def compile_policy(self, requested: str) -> str:
         """The compile policy a solve of this problem uses for ``requested`` (``auto`` resolved)."""
         return self.mode.compile_policy(requested)

@@ -106,9 +106,13 @@ class TranscribedProblem:
             store.append(np.broadcast_to(array.ravel(order="F") if array.ndim > 1 else array, (size,)).copy())
         return self.physical(name)
 
+    def position(self, name: str) -> int:
+        """Where block ``name`` lies in the per-block lists (``symbols``, ``w_guess``, ``w_scale``, ...)."""
+        return list(self.blocks).index(name)
+
     def physical(self, name: str) -> ca.SX:
         """The physical expression ``scale * symbol`` of variable block ``name`` (what :meth:`variable` returned)."""
-        k = list(self.blocks).index(name)
+        k = self.position(name)
         return self.symbols[k] * ca.DM(self.w_scale[k])
 
     def indices(self, name: str) -> np.ndarray:
