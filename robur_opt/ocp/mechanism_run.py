@@ -25,8 +25,9 @@ from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.mechanism_settings import CRANK_MODES, MechanismSettings
 from robur_opt.ocp.modes.mechanism import MechanismDrive
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
-from robur_opt.ocp.run import seed_record, solve_ocp, solve_wingbeat
-from robur_opt.ocp.solution import OCPSolution, write_solution
+from robur_opt.ocp.run import NOT_YET_VERIFIED, seed_record, solve_wingbeat, verify_record
+from robur_opt.ocp.side_by_side import solve_side_by_side
+from robur_opt.ocp.solution import OCPSolution, is_verified, write_solution
 from robur_opt.ocp.solver import IpoptSettings
 from robur_opt.setpoints import resample_periodic
 
@@ -89,23 +90,34 @@ def solve_mechanism_wingbeat(
         LOG.warning("the free-joint reference did not converge (%s): starting the mechanism from the seed",
                     free_record["status"])
         reference_seed, reference = seed, None
-    attempts = []
-    combinations = list(itertools.product(front_modes, rear_modes))
-    for number, (front, rear) in enumerate(combinations, 1):
+    combinations, ocps = [], []
+    for front, rear in itertools.product(front_modes, rear_modes):
         options = dataclasses.replace(mechanism, front_crank=front, rear_crank=rear)
         try:
             mode = MechanismDrive(model, settings, reference_seed, options, reference)
-            ocp = PeriodicFlightOCP.of(mode, transcription)
         except ValueError as error:
             LOG.warning("crank modes front %s, rear %s skipped: %s", front, rear, error)
             continue
-        solution, record = solve_ocp(ocp, ipopt)
-        attempts.append((solution, record))
-        progress(f"crank modes front {front}, rear {rear} ({number} of {len(combinations)}): {_outcome(record)}")
-    if not attempts:
+        combinations.append((front, rear))
+        ocps.append(PeriodicFlightOCP.of(mode, transcription))
+    if not ocps:
         raise UserInputError("no crank-mode combination could start from the reference wingbeat")
-    good = [a for a in attempts if a[1]["converged"] and a[1]["verification"]["passed"]]
-    solution, record = min(good or attempts, key=lambda a: a[1]["mean_power_W"] if a[1]["converged"] else np.inf)
+    finished = iter(range(1, len(ocps) + 1))
+
+    def done(index: int, solution: OCPSolution) -> None:
+        front, rear = combinations[index]
+        progress(f"crank modes front {front}, rear {rear} ({next(finished)} of {len(ocps)} done): "
+                 f"{_outcome(solution.record)}")
+
+    solved = solve_side_by_side(ocps, ipopt, done)
+    # re-simulated in order of power until one verifies: the kept answer is the best converged and verified one
+    ranked = sorted(solved, key=lambda a: a.record["mean_power_W"] if a.record["converged"] else np.inf)
+    solution = ranked[0]
+    for candidate in ranked:
+        if candidate.record["converged"] and is_verified(verify_record(candidate)):
+            solution = candidate
+            break
+    record = solution.record
     mass = solution.total_mass_kg
     # through the gearheads the mechanism answer chose (the comparison isolates what the wingbeat changes)
     chosen = dataclasses.replace(mechanism, drive=solution.mode.chosen_drive(solution.beat))   # its lengths too
@@ -122,11 +134,13 @@ def solve_mechanism_wingbeat(
             record["specific_power_W_per_kg"] / free_record["specific_power_W_per_kg"],
         "combinations": [{"front": r["mechanism_in_the_loop"]["crank_modes"]["front"],
                           "rear": r["mechanism_in_the_loop"]["crank_modes"]["rear"], "status": r["status"],
-                          "verified": r["verification"]["passed"],
-                          "why_not_verified": r["verification"].get("failed_checks") if r["converged"] else None,
+                          "verified": _verified(r),
+                          "why_not_verified": r["verification"].get("failed_checks") if _verified(r) is False
+                          else None,
                           "gear_ratios": {k: v["gear_ratio"] for k, v in r["drive"].items()},
                           "specific_power_W_per_kg": r["specific_power_W_per_kg"],
-                          "iterations": r["iterations"], "solve_time_s": r["solve_time_s"]} for _, r in attempts],
+                          "iterations": r["iterations"], "solve_time_s": r["solve_time_s"]}
+                         for r in (a.record for a in solved)],
     }
     if out is not None:   # written only now: an interrupt before this point changes no file
         _, seed_series = seed_record(model, seed, settings.speed_m_s)
@@ -137,8 +151,16 @@ def solve_mechanism_wingbeat(
 
 
 
+def _verified(record: dict[str, Any]) -> bool | None:
+    """Whether a combination's answer verified: None when it was not re-simulated (it did not converge, or a
+    combination of lower power verified first)."""
+    if not record["converged"] or record["verification"].get("message") == NOT_YET_VERIFIED:
+        return None
+    return bool(record["verification"]["passed"])
+
+
 def _outcome(record: dict[str, Any]) -> str:
     """One solve's outcome for a progress line."""
-    verdict = "verified" if record["verification"].get("passed") else "not verified"
+    verdict = {True: "verified", False: "not verified", None: "not yet verified"}[_verified(record)]
     return (f"{record['status']}, {verdict}, {record['specific_power_W_per_kg']:.3f} W/kg, "
             f"{record['iterations']} iterations, {record['solve_time_s']:.1f} s")

@@ -52,14 +52,17 @@ def solve_wingbeat(
 
 def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
               warm_start: dict[str, np.ndarray] | None = None, out: Path | None = None,
-              verify_solution: bool = True) -> tuple[OCPSolution, dict[str, Any]]:
-    """Build, solve, decode, verify and record any periodic flight problem (free joints or mechanism)."""
+              verify_solution: bool = True, built: tuple[Any, Any, float] | None = None
+              ) -> tuple[OCPSolution, dict[str, Any]]:
+    """Build, solve, decode, verify and record any periodic flight problem (free joints or mechanism).
+
+    ``built``: ``(problem, objective)`` of ``ocp.build()`` and its time [s], when the caller built it already."""
     ipopt = ipopt or IpoptSettings()
     ipopt = dataclasses.replace(ipopt, compile=ocp.compile_policy(ipopt.compile))
     model, settings, seed = ocp.model, ocp.settings, ocp.seed
     build_start = time.perf_counter()
-    problem, objective = ocp.build()
-    problem_build_time = time.perf_counter() - build_start
+    problem, objective = ocp.build() if built is None else built[:2]
+    problem_build_time = time.perf_counter() - build_start if built is None else built[2]
     if warm_start is not None and "problem" in warm_start:
         difference = first_difference(warm_start_identity(ocp), warm_start["problem"])
         if difference:
