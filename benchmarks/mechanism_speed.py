@@ -6,7 +6,8 @@ shared between combinations.
     python benchmarks/mechanism_speed.py [--N 25] [--modes revolving oscillating] [--compile auto|never|always]
 
 ``auto`` (the default) runs the mechanism in CasADi's virtual machine unless its compiled library is in the
-cache (``always`` builds it: about 8 minutes of gcc and 3.7 GB, once).
+cache (``always`` builds it: about 3 minutes of gcc and 2.2 GB, once).  The combinations run side by side, one
+process per core (``ROBUR_OPT_WORKERS=1`` runs them one after the other).
 """
 
 from __future__ import annotations

@@ -12,33 +12,25 @@ import concurrent.futures
 import multiprocessing
 import os
 import signal
-import threading
-import time
 from typing import Any
 
 import numpy as np
 
 from robur_opt.errors import UserInputError
 from robur_opt.ga.problem import Evaluation, Problem, ProblemFactory
+from robur_opt.worker_process import exit_with_parent
 
 _WORKER_PROBLEMS: dict[int, Problem] = {}
-PARENT_CHECK_INTERVAL_S = 1.0
 
 
 def _exit_with_parent(parent_pid: int) -> None:
-    """Pool-worker initializer: a daemon thread ends the worker once its parent has died (a ``kill -9`` of
-    the parent leaves no orphaned workers behind; they notice within ``PARENT_CHECK_INTERVAL_S``).  Ctrl-C
+    """Pool-worker initializer: the worker ends once its parent has died (:func:`exit_with_parent`).  Ctrl-C
     reaches the whole process group: workers ignore it and the parent alone decides (it exits 130).  A
     worker's OCP solves run their interval functions on one thread unless ``$ROBUR_OPT_THREADS`` says."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     # the pool already spreads the work over the cores: an OCP in a worker maps its intervals on one thread
     os.environ.setdefault("ROBUR_OPT_THREADS", "1")
-
-    def watch() -> None:
-        while os.getppid() == parent_pid:
-            time.sleep(PARENT_CHECK_INTERVAL_S)
-        os._exit(1)
-    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+    exit_with_parent(parent_pid)
 
 
 def _worker_problem(factory: ProblemFactory) -> Problem:

@@ -14,8 +14,10 @@ Where ``fork`` is not available, or for one problem or one core, the solves run 
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
+import signal
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -28,6 +30,7 @@ from robur_opt.ocp.run import solve_ocp
 from robur_opt.ocp.solution import OCPSolution
 from robur_opt.ocp.solver import IpoptSettings
 from robur_opt.ocp.structured_nlp import INTERVAL_THREADS_VARIABLE
+from robur_opt.worker_process import exit_with_parent
 
 WORKERS_VARIABLE = "ROBUR_OPT_WORKERS"
 """Environment variable: at most this many solves side by side (default: the cores this process may use)."""
@@ -45,8 +48,9 @@ _JOBS: list[_Job] = []   # read by the forked workers (set before they start)
 
 def side_by_side_workers(problems: int) -> int:
     """How many of ``problems`` solves run at a time: ``$ROBUR_OPT_WORKERS`` when set, else the cores this
-    process may use; one where ``fork`` is not available."""
-    if "fork" not in multiprocessing.get_all_start_methods():
+    process may use; one where ``fork`` is not available, and inside a worker process of another pool (a
+    study's or a GA's: that pool already shares the cores)."""
+    if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.parent_process() is not None:
         return 1
     if WORKERS_VARIABLE in os.environ:
         try:
@@ -101,24 +105,40 @@ def solve_side_by_side(ocps: Sequence[PeriodicFlightOCP], ipopt: IpoptSettings |
     _JOBS = [_Job(ocp, ipopt, built if index == 0 else None) for index, ocp in enumerate(ocps)]
     try:
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
-                                 initializer=_one_thread_each) as pool:
+                                 initializer=_start_worker, initargs=(os.getpid(),)) as pool:
             futures = {pool.submit(_solve_job, index): index for index in range(len(ocps))}
-            for future in as_completed(futures):
-                index = futures[future]
-                result, beat, mean_power, regularisation, dense, record = future.result()
-                solution = OCPSolution(ocps[index].mode, result, beat, mean_power, regularisation, dense, record)
-                solutions[index] = solution
-                if on_done is not None:
-                    on_done(index, solution)
+            try:
+                for future in as_completed(futures):
+                    index = futures[future]
+                    result, beat, mean_power, regularisation, dense, record = future.result()
+                    solutions[index] = OCPSolution(ocps[index].mode, result, beat, mean_power, regularisation, dense,
+                                                   record)
+                    if on_done is not None:
+                        on_done(index, solutions[index])
+            except BaseException:   # an interrupt, or one solve's error: the others stop, none is a result
+                _interrupt(pool)
+                raise
     finally:
         _JOBS = []
     return solutions
 
 
-def _one_thread_each() -> None:
-    """A worker maps its interval functions on one thread (the processes share the cores), unless the user
-    said otherwise."""
+def _start_worker(parent_pid: int) -> None:
+    """A worker maps its interval functions on one thread (the processes share the cores) unless the user
+    said otherwise, and ends once its parent died.  Ctrl-C stops its solve at the next iteration (the
+    solver's own handler, see :mod:`robur_opt.ocp.solver`) and is ignored between solves."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.environ.setdefault(INTERVAL_THREADS_VARIABLE, "1")
+    exit_with_parent(parent_pid)
+
+
+def _interrupt(pool: ProcessPoolExecutor) -> None:
+    """Ask every worker of ``pool`` to stop its solve (SIGINT, as Ctrl-C would; a ``kill -INT`` of this
+    process alone does not reach them) and drop the solves not yet started."""
+    for process in list(getattr(pool, "_processes", {}).values()):
+        with contextlib.suppress(ProcessLookupError, OSError):
+            os.kill(process.pid, signal.SIGINT)
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _solve_job(index: int) -> tuple[Any, ...]:

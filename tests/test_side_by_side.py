@@ -1,0 +1,50 @@
+"""Independent solves side by side in forked processes give the answers they give one after the other."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robur_opt.errors import UserInputError
+from robur_opt.models.dynamics import default_flight_model
+from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
+from robur_opt.ocp.run import NOT_YET_VERIFIED, verify_record
+from robur_opt.ocp.seed import default_seed
+from robur_opt.ocp.side_by_side import WORKERS_VARIABLE, side_by_side_workers, solve_side_by_side
+from robur_opt.ocp.solver import IpoptSettings
+
+
+def _problems() -> list[PeriodicFlightOCP]:
+    model = default_flight_model()
+    return [PeriodicFlightOCP(model, FlightOCPSettings(speed), Collocation(6, 3, "radau"), default_seed(model, speed))
+            for speed in (10.0, 12.0)]
+
+
+def test_solves_side_by_side_are_the_solves_one_after_the_other_bit_for_bit():
+    ipopt = IpoptSettings(compile="never")
+    ended: list[int] = []
+    apart = solve_side_by_side(_problems(), ipopt, workers=1)
+    together = solve_side_by_side(_problems(), ipopt, on_done=lambda index, solution: ended.append(index), workers=2)
+    assert sorted(ended) == [0, 1]
+    for one, other in zip(apart, together):
+        assert one.record["converged"] and other.record["converged"]
+        assert np.array_equal(one.result.w, other.result.w)            # the same iterates, not just close
+        assert np.array_equal(one.result.lam_g, other.result.lam_g)
+        assert one.record["iterations"] == other.record["iterations"]
+        assert one.record["speed_m_s"] == other.record["speed_m_s"]
+        for key in ("t", "q", "tau", "power_abs_W"):
+            assert np.array_equal(one.dense[key], other.dense[key])
+        # solved, not yet re-simulated; the caller verifies the one it keeps, with the same outcome
+        assert other.record["verification"]["message"] == NOT_YET_VERIFIED
+        assert verify_record(other)["verification"] == verify_record(one)["verification"]
+
+
+def test_the_workers_setting_is_checked(monkeypatch):
+    monkeypatch.setenv(WORKERS_VARIABLE, "two")
+    with pytest.raises(UserInputError, match=WORKERS_VARIABLE):
+        side_by_side_workers(4)
+    monkeypatch.setenv(WORKERS_VARIABLE, "1")
+    assert side_by_side_workers(4) == 1
+    monkeypatch.setenv(WORKERS_VARIABLE, "8")
+    assert side_by_side_workers(3) == 3     # never more processes than problems
