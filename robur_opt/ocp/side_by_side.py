@@ -63,7 +63,8 @@ def side_by_side_workers(problems: int) -> int:
     return max(1, min(problems, limit))
 
 
-def solve_side_by_side(ocps: Sequence[PeriodicFlightOCP], ipopt: IpoptSettings | None = None,
+def solve_side_by_side(ocps: Sequence[PeriodicFlightOCP],
+                       ipopt: IpoptSettings | Sequence[IpoptSettings | None] | None = None,
                        on_done: Callable[[int, OCPSolution], None] | None = None,
                        workers: int | None = None) -> list[OCPSolution]:
     """Solve each of ``ocps`` (built, solved and decoded, not verified: see
@@ -74,8 +75,8 @@ def solve_side_by_side(ocps: Sequence[PeriodicFlightOCP], ipopt: IpoptSettings |
     ----------
     ocps : sequence of PeriodicFlightOCP
         Independent problems.
-    ipopt : IpoptSettings, optional
-        The solver settings of every solve.
+    ipopt : IpoptSettings or sequence of them, optional
+        The solver settings of every solve, or of each (None: the defaults).
     on_done : callable, optional
         Called with (index, solution) as each solve ends, in the order they end.
     workers : int, optional
@@ -86,23 +87,25 @@ def solve_side_by_side(ocps: Sequence[PeriodicFlightOCP], ipopt: IpoptSettings |
     list of OCPSolution
         In the order of ``ocps``, each with its record.
     """
-    ipopt = ipopt or IpoptSettings()
+    settings = [s or IpoptSettings() for s in (ipopt if isinstance(ipopt, Sequence) else [ipopt] * len(ocps))]
+    if len(settings) != len(ocps):
+        raise ValueError(f"{len(settings)} solver settings for {len(ocps)} problems")
     workers = side_by_side_workers(len(ocps)) if workers is None else max(1, min(workers, len(ocps)))
     solutions: list[OCPSolution | None] = [None] * len(ocps)
     if workers == 1:
         for index, ocp in enumerate(ocps):
-            solutions[index] = solve_ocp(ocp, ipopt, verify_solution=False)[0]
+            solutions[index] = solve_ocp(ocp, settings[index], verify_solution=False)[0]
             if on_done is not None:
                 on_done(index, solutions[index])
         return solutions
     global _JOBS
     first = ocps[0]
-    resolved = replace(ipopt, compile=first.compile_policy(ipopt.compile))
+    resolved = replace(settings[0], compile=first.compile_policy(settings[0].compile))
     start = time.perf_counter()
     problem, objective = first.build()
     built = (problem, objective, time.perf_counter() - start)
     problem.mapped_nlp(objective, resolved.compile)   # derives or compiles the interval functions here, once
-    _JOBS = [_Job(ocp, ipopt, built if index == 0 else None) for index, ocp in enumerate(ocps)]
+    _JOBS = [_Job(ocp, settings[index], built if index == 0 else None) for index, ocp in enumerate(ocps)]
     try:
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
                                  initializer=_start_worker, initargs=(os.getpid(),)) as pool:

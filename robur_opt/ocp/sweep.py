@@ -2,7 +2,9 @@
 answer, the better verified one kept.
 
 Neither start wins everywhere (docs/measurements.md): the seed's solve is usually a little better, but at
-low speed continuation was better by more.  Both are solved without
+low speed continuation was better by more.  The starts from the seeds are independent, so every speed's
+runs first, side by side (:mod:`robur_opt.ocp.side_by_side`); the continuations follow, speed by speed.  Both
+are solved without
 verification; the candidates are ranked (converged first, then the lower power) and re-simulated in that
 order until one verifies, so a sweep re-simulates once per speed when its best candidate holds.
 """
@@ -16,8 +18,9 @@ from typing import Any
 
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.ocp.collocation import Collocation
-from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
+from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
 from robur_opt.ocp.run import solve_wingbeat, verify_record
+from robur_opt.ocp.side_by_side import solve_side_by_side
 from robur_opt.ocp.solution import OCPSolution, is_verified
 from robur_opt.ocp.solver import IpoptSettings
 
@@ -74,18 +77,18 @@ def speed_sweep(model: FlightModel, speeds_m_s: Iterable[float], problem_at: Cal
     """
     points: list[SweepPoint] = []
     previous: OCPSolution | None = None
-    for speed in sorted(float(v) for v in speeds_m_s):
-        problem = problem_at(speed)
-
-        def attempt(warm: dict[str, Any] | None) -> OCPSolution:
-            return solve_wingbeat(model, problem.settings, problem.transcription, problem.seed, problem.ipopt,
-                                  warm, verify_solution=False)[0]
-
-        candidates = [(attempt(None), "seed")]
+    speeds = sorted(float(v) for v in speeds_m_s)
+    problems = [problem_at(speed) for speed in speeds]
+    # every speed's start from its own seed is independent of the others: solved side by side first
+    from_seed = solve_side_by_side([PeriodicFlightOCP(model, p.settings, p.transcription, p.seed) for p in problems],
+                                   [p.ipopt for p in problems])
+    for speed, problem, seeded in zip(speeds, problems, from_seed):
+        candidates = [(seeded, "seed")]
         if previous is not None and previous.record["converged"]:
             result = previous.result
-            candidates.append((attempt({"w": result.w, "lam_g": result.lam_g, "lam_x": result.lam_x,
-                                        "neighbour": True}), "continuation"))
+            warm = {"w": result.w, "lam_g": result.lam_g, "lam_x": result.lam_x, "neighbour": True}
+            candidates.append((solve_wingbeat(model, problem.settings, problem.transcription, problem.seed,
+                                              problem.ipopt, warm, verify_solution=False)[0], "continuation"))
         candidates.sort(key=lambda candidate: _rank(candidate[0]))
         kept = candidates[0]
         for solution, start in candidates:
