@@ -20,6 +20,7 @@ import logging
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+from robur_opt.forked_tasks import run_forked
 from robur_opt.models.dynamics import FlightModel, default_flight_model
 from robur_opt.models.motor import BrushlessMotor, CatalogueEntry, motor_catalogue
 from robur_opt.ocp.collocation import Collocation
@@ -59,7 +60,8 @@ def vehicle_with_motor(config: dict[str, Any], motor: BrushlessMotor, default: B
 def size_drive(speeds: list[float], catalogue: list[CatalogueEntry] | None = None,
                settings: SizingSettings | None = None, model: FlightModel | None = None,
                progress: Callable[[str], None] = LOG.info) -> list[dict[str, Any]]:
-    """The rows of ``size.csv`` (see the module docstring), speed by speed.
+    """The rows of ``size.csv`` (see the module docstring), speed by speed (the speeds side by side, see
+    :mod:`robur_opt.forked_tasks`).
 
     Parameters
     ----------
@@ -78,9 +80,12 @@ def size_drive(speeds: list[float], catalogue: list[CatalogueEntry] | None = Non
     model = model or default_flight_model()
     default = BrushlessMotor.from_config()
     vehicles: dict[str, FlightModel] = {}   # one flight model per entry, built when first needed
-    rows = []
-    for speed in speeds:
-        for entry in sorted(catalogue, key=lambda e: e.motor.mass_kg):
+    entries = sorted(catalogue, key=lambda e: e.motor.mass_kg)
+
+    def speed_rows(index: int) -> list[dict[str, Any]]:
+        """The entries tried at one speed, lightest first, until one flies."""
+        speed, rows = speeds[index], []
+        for entry in entries:
             if entry.name not in vehicles:
                 config = vehicle_with_motor(model.config, entry.motor, default)
                 vehicles[entry.name] = FlightModel(config) if config != model.config else model
@@ -91,7 +96,10 @@ def size_drive(speeds: list[float], catalogue: list[CatalogueEntry] | None = Non
             if row["feasible"]:
                 row["picked"] = True
                 break
-    return rows
+        return rows
+
+    # the speeds are independent: side by side, one process each (the progress lines come from them)
+    return [row for rows in run_forked(speed_rows, len(speeds)) for row in rows]
 
 
 def _try(model: FlightModel, speed: float, entry: CatalogueEntry, settings: SizingSettings) -> dict[str, Any]:

@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 
 from robur_opt.errors import UserInputError
+from robur_opt.forked_tasks import WORKERS_VARIABLE, forked_workers
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
 from robur_opt.ocp.run import NOT_YET_VERIFIED, verify_record
 from robur_opt.ocp.seed import default_seed
-from robur_opt.ocp.side_by_side import WORKERS_VARIABLE, side_by_side_workers, solve_side_by_side
+from robur_opt.ocp.side_by_side import solve_side_by_side
 from robur_opt.ocp.solver import IpoptSettings
 
 
@@ -43,8 +44,8 @@ def test_solves_side_by_side_are_the_solves_one_after_the_other_bit_for_bit():
 def test_the_workers_setting_is_checked(monkeypatch):
     monkeypatch.setenv(WORKERS_VARIABLE, "two")
     with pytest.raises(UserInputError, match=WORKERS_VARIABLE):
-        side_by_side_workers(4)
+        forked_workers(4)
     monkeypatch.setenv(WORKERS_VARIABLE, "1")
-    assert side_by_side_workers(4) == 1
+    assert forked_workers(4) == 1
     monkeypatch.setenv(WORKERS_VARIABLE, "8")
-    assert side_by_side_workers(3) == 3     # never more processes than problems
+    assert forked_workers(3) == 3     # never more processes than problems

@@ -43,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
     catalogue = motor_catalogue(args.catalogue)
     out = output_folder(args.out)
     modes = ("oscillating", "revolving") if args.crank == "auto" else (args.crank,)
-    rows = size_drive(speeds, catalogue, SizingSettings(intervals=args.N, crank_modes=modes), progress=print)
+    rows = size_drive(speeds, catalogue, SizingSettings(intervals=args.N, crank_modes=modes),
+                      progress=lambda line: print(line, flush=True))   # from the worker processes too
     figure, axis = plt.subplots(figsize=(7, 4.5))
     for entry in catalogue:
         points = [(r["speed_m_s"], r["electrical_specific_power_W_per_kg"], r["feasible"]) for r in rows

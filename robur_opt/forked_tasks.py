@@ -1,0 +1,107 @@
+"""Independent tasks side by side in forked worker processes, as many at a time as the machine has cores.
+
+A task is an index into work this process already holds (problems, models, settings): the workers are forked
+from it and inherit all of it, so nothing of CasADi is ever pickled; a task returns plain numbers (arrays,
+dicts), which come back.  Used where MUMPS's one-solve-per-process rule and the single-threaded compiled
+callbacks leave cores idle: a mechanism solve's crank-mode combinations, a sweep's starts from the seeds,
+``size``'s speeds.
+
+Workers ignore Ctrl-C between solves (a solve's own handler stops it at its next iteration, see
+:mod:`robur_opt.ocp.solver`), end once their parent died, and run their interval functions on one thread.
+On an interrupt or a task's error the other tasks are stopped and none is taken for a result.  Where
+``fork`` is not available, inside another pool's worker, or for one task or one core, the tasks run one
+after the other in this process.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import signal
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any, TypeVar
+
+from robur_opt.errors import UserInputError
+from robur_opt.ocp.structured_nlp import INTERVAL_THREADS_VARIABLE
+from robur_opt.worker_process import exit_with_parent
+
+WORKERS_VARIABLE = "ROBUR_OPT_WORKERS"
+"""Environment variable: at most this many tasks side by side (default: the cores this process may use)."""
+
+T = TypeVar("T")
+_TASK: list[Callable[[int], Any]] = []   # read by the forked workers (set before they start)
+
+
+def forked_workers(tasks: int) -> int:
+    """How many of ``tasks`` run at a time: ``$ROBUR_OPT_WORKERS`` when set, else the cores this process may
+    use; one where ``fork`` is not available, and inside a worker process of another pool (a study's or a
+    GA's: that pool already shares the cores)."""
+    if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.parent_process() is not None:
+        return 1
+    if WORKERS_VARIABLE in os.environ:
+        try:
+            limit = max(1, int(os.environ[WORKERS_VARIABLE]))
+        except ValueError:
+            raise UserInputError(f"${WORKERS_VARIABLE}={os.environ[WORKERS_VARIABLE]!r} must be a whole number "
+                                 "of processes") from None
+    else:
+        limit = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(tasks, limit))
+
+
+def run_forked(task: Callable[[int], T], count: int, on_done: Callable[[int, T], None] | None = None,
+               workers: int | None = None) -> list[T]:
+    """``[task(0), ..., task(count - 1)]``, computed side by side on ``workers`` forked processes
+    (:func:`forked_workers` when None); ``on_done(index, value)`` is called here as each ends, in the order
+    they end.  ``task`` runs in a worker and its value must pickle."""
+    workers = forked_workers(count) if workers is None else max(1, min(workers, count))
+    values: list[Any] = [None] * count
+    if workers == 1:
+        for index in range(count):
+            values[index] = task(index)
+            if on_done is not None:
+                on_done(index, values[index])
+        return values
+    if _TASK:
+        raise RuntimeError("run_forked is not re-entrant")
+    _TASK.append(task)
+    try:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                 initializer=_start_worker, initargs=(os.getpid(),)) as pool:
+            futures = {pool.submit(_run, index): index for index in range(count)}
+            try:
+                for future in as_completed(futures):
+                    index = futures[future]
+                    values[index] = future.result()
+                    if on_done is not None:
+                        on_done(index, values[index])
+            except BaseException:   # an interrupt, or one task's error: the others stop, none is a result
+                _interrupt(pool)
+                raise
+    finally:
+        _TASK.clear()
+    return values
+
+
+def _start_worker(parent_pid: int) -> None:
+    """A worker maps its interval functions on one thread (the processes share the cores) unless the user
+    said otherwise, ignores Ctrl-C between solves, and ends once its parent died."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    os.environ.setdefault(INTERVAL_THREADS_VARIABLE, "1")
+    exit_with_parent(parent_pid)
+
+
+def _run(index: int) -> Any:
+    """In a worker: the task of ``index``."""
+    return _TASK[0](index)
+
+
+def _interrupt(pool: ProcessPoolExecutor) -> None:
+    """Ask every worker of ``pool`` to stop its solve (SIGINT, as Ctrl-C would; a ``kill -INT`` of this
+    process alone does not reach them) and drop the tasks not yet started."""
+    for process in list(getattr(pool, "_processes", {}).values()):
+        with contextlib.suppress(ProcessLookupError, OSError):
+            os.kill(process.pid, signal.SIGINT)
+    pool.shutdown(wait=True, cancel_futures=True)
