@@ -18,6 +18,7 @@ from typing import Any, Callable
 import numpy as np
 
 from robur_opt.errors import UserInputError
+from robur_opt.forked_tasks import forked_workers
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.motor_drive import drive_wingbeat
 from robur_opt.models.wingbeat import gene_bounds
@@ -102,16 +103,19 @@ def solve_mechanism_wingbeat(
         ocps.append(PeriodicFlightOCP.of(mode, transcription))
     if not ocps:
         raise UserInputError("no crank-mode combination could start from the reference wingbeat")
-    finished = iter(range(1, len(ocps) + 1))
+    workers, finished = forked_workers(len(ocps)), []
 
     def done(index: int, solution: OCPSolution) -> None:
+        finished.append(solution)
         front, rear = combinations[index]
-        progress(f"crank modes front {front}, rear {rear} ({next(finished)} of {len(ocps)} done): "
+        progress(f"crank modes front {front}, rear {rear} ({len(finished)} of {len(ocps)} done): "
                  f"{_outcome(solution.record)}")
+        if 0 < len(ocps) - len(finished) < workers:   # a core is free while the last solves run: re-simulate
+            verify_record(_ranked(finished)[0])         # the best so far (kept if none of those beats it)
 
-    solved = solve_side_by_side(ocps, ipopt, done)
+    solved = solve_side_by_side(ocps, ipopt, done, workers)
     # re-simulated in order of power until one verifies: the kept answer is the best converged and verified one
-    ranked = sorted(solved, key=lambda a: a.record["mean_power_W"] if a.record["converged"] else np.inf)
+    ranked = _ranked(solved)
     solution = ranked[0]
     for candidate in ranked:
         if candidate.record["converged"] and is_verified(verify_record(candidate)):
@@ -149,6 +153,11 @@ def solve_mechanism_wingbeat(
         write_solution(Path(out), solution, record, seed_series)
     return solution, record
 
+
+
+def _ranked(solutions: list[OCPSolution]) -> list[OCPSolution]:
+    """Converged first, in order of power."""
+    return sorted(solutions, key=lambda a: a.record["mean_power_W"] if a.record["converged"] else np.inf)
 
 
 def _verified(record: dict[str, Any]) -> bool | None:
