@@ -21,6 +21,7 @@ import os
 import signal
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
 from robur_opt.errors import UserInputError
@@ -31,6 +32,12 @@ WORKERS_VARIABLE = "ROBUR_OPT_WORKERS"
 """Environment variable: at most this many tasks side by side (default: the cores this process may use)."""
 
 T = TypeVar("T")
+
+
+class WorkerDied(OSError):
+    """A worker process ended without returning its task's value (killed, out of memory, crashed): an
+    environment fault, reported in one line like the others."""
+
 _TASK: list[Callable[[int], Any]] = []   # read by the forked workers (set before they start)
 
 
@@ -77,6 +84,10 @@ def run_forked(task: Callable[[int], T], count: int, on_done: Callable[[int, T],
                     values[index] = future.result()
                     if on_done is not None:
                         on_done(index, values[index])
+            except BrokenProcessPool as error:
+                _interrupt(pool)
+                raise WorkerDied(f"a worker process ended without its result (killed, or out of memory?): {error}; "
+                                 f"${WORKERS_VARIABLE}=1 runs the tasks one after the other in this process") from None
             except BaseException:   # an interrupt, or one task's error: the others stop, none is a result
                 _interrupt(pool)
                 raise

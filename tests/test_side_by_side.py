@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
 from robur_opt.errors import UserInputError
-from robur_opt.forked_tasks import WORKERS_VARIABLE, forked_workers
+from robur_opt.forked_tasks import WORKERS_VARIABLE, WorkerDied, forked_workers, run_forked
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
@@ -49,3 +51,13 @@ def test_the_workers_setting_is_checked(monkeypatch):
     assert forked_workers(4) == 1
     monkeypatch.setenv(WORKERS_VARIABLE, "8")
     assert forked_workers(3) == 3     # never more processes than problems
+
+
+def test_a_worker_that_dies_is_one_error_naming_the_way_out_not_a_result():
+    def task(index: int) -> int:
+        if index == 1:
+            os._exit(9)   # as a kill -9 or the out-of-memory killer would end it
+        return index * index
+    with pytest.raises(WorkerDied, match=WORKERS_VARIABLE):
+        run_forked(task, 3, workers=2)
+    assert run_forked(lambda index: index * index, 3, workers=2) == [0, 1, 4]   # a later fan-out works
