@@ -6,11 +6,12 @@ dicts), which come back.  Used where MUMPS's one-solve-per-process rule and the 
 callbacks leave cores idle: a mechanism solve's crank-mode combinations, a sweep's starts from the seeds,
 ``size``'s speeds.
 
-Workers ignore Ctrl-C between solves (a solve's own handler stops it at its next iteration, see
-:mod:`robur_opt.ocp.solver`), end once their parent died, and run their interval functions on one thread.
-On an interrupt or a task's error the other tasks are stopped and none is taken for a result.  Where
-``fork`` is not available, inside another pool's worker, or for one task or one core, the tasks run one
-after the other in this process.
+Workers start as every pool's do (:func:`robur_opt.worker_process.start_worker`: Ctrl-C ignored between
+solves, a solve's own handler stopping it at its next iteration; one interval thread; they end once their
+parent died).  On an interrupt or a task's error the other tasks are stopped and none is taken for a
+result.  Where ``fork`` is not available, inside another pool's worker, in a process that runs other threads
+(a notebook's kernel: a lock a thread holds at the fork would stay held in the worker), or for one task or
+one core, the tasks run one after the other in this process.
 """
 
 from __future__ import annotations
@@ -19,14 +20,14 @@ import contextlib
 import multiprocessing
 import os
 import signal
+import threading
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
 from robur_opt.errors import UserInputError
-from robur_opt.ocp.structured_nlp import INTERVAL_THREADS_VARIABLE
-from robur_opt.worker_process import exit_with_parent
+from robur_opt.worker_process import start_worker
 
 WORKERS_VARIABLE = "ROBUR_OPT_WORKERS"
 """Environment variable: at most this many tasks side by side (default: the cores this process may use)."""
@@ -38,15 +39,15 @@ class WorkerDied(OSError):
     """A worker process ended without returning its task's value (killed, out of memory, crashed): an
     environment fault, reported in one line like the others."""
 
+
 _TASK: list[Callable[[int], Any]] = []   # read by the forked workers (set before they start)
 
 
 def forked_workers(tasks: int) -> int:
     """How many of ``tasks`` run at a time: ``$ROBUR_OPT_WORKERS`` when set, else the cores this process may
-    use; one where ``fork`` is not available, and inside a worker process of another pool (a study's or a
-    GA's: that pool already shares the cores)."""
-    if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.parent_process() is not None:
-        return 1
+    use; one where ``fork`` is not available, inside a worker process of another pool (a study's or a GA's:
+    that pool already shares the cores), and where this process runs other threads (only a single-threaded
+    process is forked)."""
     if WORKERS_VARIABLE in os.environ:
         try:
             limit = max(1, int(os.environ[WORKERS_VARIABLE]))
@@ -55,15 +56,18 @@ def forked_workers(tasks: int) -> int:
                                  "of processes") from None
     else:
         limit = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if ("fork" not in multiprocessing.get_all_start_methods() or multiprocessing.parent_process() is not None
+            or threading.active_count() > 1):
+        return 1
     return max(1, min(tasks, limit))
 
 
 def run_forked(task: Callable[[int], T], count: int, on_done: Callable[[int, T], None] | None = None,
                workers: int | None = None) -> list[T]:
-    """``[task(0), ..., task(count - 1)]``, computed side by side on ``workers`` forked processes
-    (:func:`forked_workers` when None); ``on_done(index, value)`` is called here as each ends, in the order
-    they end.  ``task`` runs in a worker and its value must pickle."""
-    workers = forked_workers(count) if workers is None else max(1, min(workers, count))
+    """``[task(0), ..., task(count - 1)]``, computed side by side on at most ``workers`` forked processes
+    (and at most :func:`forked_workers`); ``on_done(index, value)`` is called here as each ends, in the
+    order they end.  ``task`` runs in a worker and its value must pickle."""
+    workers = min(forked_workers(count), workers or count)
     values: list[Any] = [None] * count
     if workers == 1:
         for index in range(count):
@@ -76,7 +80,7 @@ def run_forked(task: Callable[[int], T], count: int, on_done: Callable[[int, T],
     _TASK.append(task)
     try:
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
-                                 initializer=_start_worker, initargs=(os.getpid(),)) as pool:
+                                 initializer=start_worker, initargs=(os.getpid(),)) as pool:
             futures = {pool.submit(_run, index): index for index in range(count)}
             try:
                 for future in as_completed(futures):
@@ -94,14 +98,6 @@ def run_forked(task: Callable[[int], T], count: int, on_done: Callable[[int, T],
     finally:
         _TASK.clear()
     return values
-
-
-def _start_worker(parent_pid: int) -> None:
-    """A worker maps its interval functions on one thread (the processes share the cores) unless the user
-    said otherwise, ignores Ctrl-C between solves, and ends once its parent died."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    os.environ.setdefault(INTERVAL_THREADS_VARIABLE, "1")
-    exit_with_parent(parent_pid)
 
 
 def _run(index: int) -> Any:

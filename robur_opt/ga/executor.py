@@ -11,26 +11,15 @@ from __future__ import annotations
 import concurrent.futures
 import multiprocessing
 import os
-import signal
 from typing import Any
 
 import numpy as np
 
 from robur_opt.errors import UserInputError
 from robur_opt.ga.problem import Evaluation, Problem, ProblemFactory
-from robur_opt.worker_process import exit_with_parent
+from robur_opt.worker_process import start_worker
 
 _WORKER_PROBLEMS: dict[int, Problem] = {}
-
-
-def _exit_with_parent(parent_pid: int) -> None:
-    """Pool-worker initializer: the worker ends once its parent has died (:func:`exit_with_parent`).  Ctrl-C
-    reaches the whole process group: workers ignore it and the parent alone decides (it exits 130).  A
-    worker's OCP solves run their interval functions on one thread unless ``$ROBUR_OPT_THREADS`` says."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    # the pool already spreads the work over the cores: an OCP in a worker maps its intervals on one thread
-    os.environ.setdefault("ROBUR_OPT_THREADS", "1")
-    exit_with_parent(parent_pid)
 
 
 def _worker_problem(factory: ProblemFactory) -> Problem:
@@ -83,7 +72,7 @@ class ProcessPoolExecutor:
         self.workers = workers or os.cpu_count() or 1
         context = multiprocessing.get_context("spawn")  # CasADi and threads: never fork a live process
         self.pool = concurrent.futures.ProcessPoolExecutor(self.workers, mp_context=context,
-                                                           initializer=_exit_with_parent, initargs=(os.getpid(),))
+                                                           initializer=start_worker, initargs=(os.getpid(),))
 
     def set_factory(self, factory: ProblemFactory) -> None:
         """Evaluate another problem from now on (each worker builds it once, on first use)."""

@@ -29,8 +29,8 @@ def solve_side_by_side(ocps: Sequence[PeriodicFlightOCP],
                        on_done: Callable[[int, OCPSolution], None] | None = None,
                        workers: int | None = None) -> list[OCPSolution]:
     """Solve each of ``ocps`` (built, solved and decoded, not verified: see
-    :func:`robur_opt.ocp.run.verify_record`), side by side on ``workers`` processes
-    (:func:`robur_opt.forked_tasks.forked_workers` when None).
+    :func:`robur_opt.ocp.run.verify_record`), side by side on at most ``workers`` processes (and at most
+    :func:`robur_opt.forked_tasks.forked_workers`).
 
     Parameters
     ----------
@@ -41,7 +41,7 @@ def solve_side_by_side(ocps: Sequence[PeriodicFlightOCP],
     on_done : callable, optional
         Called with (index, solution) as each solve ends, in the order they end.
     workers : int, optional
-        Processes at a time.
+        At most this many processes at a time.
 
     Returns
     -------
@@ -51,7 +51,7 @@ def solve_side_by_side(ocps: Sequence[PeriodicFlightOCP],
     settings = [s or IpoptSettings() for s in (ipopt if isinstance(ipopt, Sequence) else [ipopt] * len(ocps))]
     if len(settings) != len(ocps):
         raise ValueError(f"{len(settings)} solver settings for {len(ocps)} problems")
-    workers = forked_workers(len(ocps)) if workers is None else max(1, min(workers, len(ocps)))
+    workers = min(forked_workers(len(ocps)), workers or len(ocps))
     built: list[tuple[Any, Any, float] | None] = [None] * len(ocps)
     if workers > 1:
         first = ocps[0]

@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 from robur_opt.errors import UserInputError
-from robur_opt.ga.executor import _exit_with_parent
 from robur_opt.io import FileSet
 from robur_opt.study.figures import power_figure, wingbeat_figure
 from robur_opt.study.settings import StudySettings, StudyTask
@@ -33,6 +32,7 @@ from robur_opt.study.table import (
     study_row,
 )
 from robur_opt.study.task import run_task
+from robur_opt.worker_process import start_worker
 
 EXECUTORS = ("process", "inprocess", "dask")
 
@@ -87,7 +87,7 @@ def run_study(settings: StudySettings, out: str | Path, executor: str = "process
             finished(task, _guarded_task(task, settings, folder(task), cores))
     elif executor == "process":
         context = multiprocessing.get_context("spawn")   # CasADi and threads: never fork a live process
-        pool = concurrent.futures.ProcessPoolExecutor(workers or cores, mp_context=context, initializer=_exit_with_parent,
+        pool = concurrent.futures.ProcessPoolExecutor(workers or cores, mp_context=context, initializer=start_worker,
                                                       initargs=(os.getpid(),))
         try:
             futures = {pool.submit(_guarded_task, task, settings, folder(task), 1): task for task in tasks}
