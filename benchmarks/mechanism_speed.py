@@ -26,6 +26,9 @@ BEFORE = {25: 464.4}
 """``robur-opt solve --speed 10 --mechanism --N 25`` wall time [s] measured on this machine on 2026-12-16 at
 commit 44f9e33 (fixed 10:1 gearing, every combination built from scratch): free joints, then four
 combinations of 16 s build and 65 s solve each."""
+ONE_AFTER_THE_OTHER = {("compiled", 25): 84.0, ("virtual machine", 25): 218.0}
+"""The same wall time [s] with the combinations solved one after the other (2026-12-17, commit 544b383, the
+same iterates): what solving them side by side is measured against (``ROBUR_OPT_WORKERS=1`` repeats it)."""
 
 
 def main() -> None:
@@ -55,6 +58,9 @@ def main() -> None:
     library = record["solver"]["interval_functions"]
     print(f"wall time N = {args.N} ({library}): {wall:.1f} s" + (f" (before: {before:.1f} s, ratio {before / wall:.2f}x)"
                                                     if before and args.modes == ["revolving", "oscillating"] else ""))
+    serial = ONE_AFTER_THE_OTHER.get((library, args.N))
+    if serial and args.modes == ["revolving", "oscillating"]:
+        print(f"one after the other: {serial:.1f} s, ratio {serial / wall:.2f}x; the target: 30 s")
 
 
 if __name__ == "__main__":
