@@ -158,6 +158,14 @@ class TranscribedProblem:
     def constraint_groups(self) -> list[tuple[str, int]]:
         return self.local_groups + self.g_groups
 
+    def interval_functions(self, compile: str = "never") -> list[ca.Function]:
+        """The interval Function, its Jacobian and its Lagrangian Hessian as IPOPT's calls run them: compiled
+        by ``compile`` (see :func:`compiled_interval_functions`; a library is generated, or the derivatives
+        derived for the virtual machine, the first time only)."""
+        block = self.local_blocks[0]
+        return compiled_interval_functions(block.function, lambda: [block.function, block.jacobian, block.hessian],
+                                           compile)
+
     def mapped_nlp(self, objective: Any, compile: str = "never") -> tuple[dict[str, Any], dict[str, ca.Function]]:
         """The NLP and its derivative functions as an MX graph that maps one interval Function, its Jacobian
         and its Lagrangian Hessian over the intervals: derived once, never copied N times (building takes
@@ -175,15 +183,14 @@ class TranscribedProblem:
         n_blocks = len(blocks)
         w_sx = ca.vertcat(*self.symbols)
         n = w_sx.shape[0]
-        interval, interval_jac, interval_hess = compiled_interval_functions(
-            f, lambda: [f, blocks[0].jacobian, blocks[0].hessian], compile)
+        interval, interval_jac, interval_hess = self.interval_functions(compile)
         self.compiled = interval is not f   # what ran: compiled C, or CasADi's virtual machine
         m, n_z = f.size1_out(0), f.size1_in(0)
         w = ca.MX.sym("w", n)
         z_index = np.column_stack([b.z_indices for b in blocks])
         local_index = np.vstack([z_index, np.tile(blocks[0].p_indices[:, None], (1, n_blocks))])
-        Z = ca.reshape(w[list(z_index.ravel(order="F"))], n_z, n_blocks)
-        P = w[list(blocks[0].p_indices)]
+        Z = ca.reshape(w[z_index.ravel(order="F").tolist()], n_z, n_blocks)
+        P = w[blocks[0].p_indices.tolist()]
         S0 = ca.DM([list(b.timing) for b in blocks]).T
         SC = ca.DM(blocks[0].scales)   # one column: broadcast to every interval by map
         self.threads = threads = interval_threads(self.compiled)
@@ -210,9 +217,11 @@ class TranscribedProblem:
                     cols.append(gc)
             keys = np.concatenate(cols) * shape[0] + np.concatenate(rows)   # column-major order = CCS order
             unique = np.unique(keys)
-            summation = ca.DM.triplet(list(np.searchsorted(unique, keys)), list(range(len(keys))),
+            # (Python ints: CasADi converts a list of numpy integers one by one, 20x slower at these sizes)
+            summation = ca.DM.triplet(np.searchsorted(unique, keys).tolist(), list(range(len(keys))),
                                       ca.DM.ones(len(keys)), len(unique), len(keys))
-            pattern = ca.Sparsity.triplet(shape[0], shape[1], list(unique % shape[0]), list(unique // shape[0]))
+            pattern = ca.Sparsity.triplet(shape[0], shape[1], (unique % shape[0]).tolist(),
+                                          (unique // shape[0]).tolist())
             result = ca.MX.zeros(pattern)
             result.nz[:] = ca.mtimes(summation, values)   # sums the entries intervals share (parameters)
             return result
