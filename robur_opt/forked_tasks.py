@@ -109,6 +109,6 @@ def _interrupt(pool: ProcessPoolExecutor) -> None:
     """Ask every worker of ``pool`` to stop its solve (SIGINT, as Ctrl-C would; a ``kill -INT`` of this
     process alone does not reach them) and drop the tasks not yet started."""
     for process in list(getattr(pool, "_processes", {}).values()):
-        with contextlib.suppress(ProcessLookupError, OSError):
+        with contextlib.suppress(OSError):   # gone already
             os.kill(process.pid, signal.SIGINT)
     pool.shutdown(wait=True, cancel_futures=True)

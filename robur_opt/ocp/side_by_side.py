@@ -59,7 +59,7 @@ def solve_side_by_side(ocps: Sequence[PeriodicFlightOCP],
         problem, objective = first.build()
         built[0] = (problem, objective, time.perf_counter() - start)
         # derives or compiles the interval functions here, once, for every worker
-        problem.mapped_nlp(objective, first.compile_policy(settings[0].compile))
+        problem.interval_functions(first.compile_policy(settings[0].compile))
 
     def solve(index: int) -> tuple[Any, ...]:
         solution, record = solve_ocp(ocps[index], settings[index], verify_solution=False, built=built[index])
