@@ -14,10 +14,12 @@ the next iteration by an ``iteration_callback`` that asks IPOPT to stop; the sol
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import functools
 import logging
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -39,6 +41,31 @@ if not any(name in os.environ for name in BLAS_THREADS_VARIABLES):
     # takes effect) on one thread: as fast at half the CPU, and the answer no longer depends on the machine's
     # core count (docs/measurements.md).  A user's setting is kept.
     os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
+MALLOC_VARIABLES = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")
+MALLOC_KEEP_BYTES = (512 * 2**20, 2**30)
+"""glibc's ``M_MMAP_THRESHOLD`` and ``M_TRIM_THRESHOLD`` while robur-opt solves: MUMPS allocates its work
+arrays (ten times its estimate, tens of MB here) afresh at every factorisation; above glibc's default
+thresholds each one is a new ``mmap`` whose pages the kernel faults in and zeroes, about a tenth of a
+compiled solve.  Kept in the heap, the same memory is reused: free flight at N = 50 solves 13 % faster with
+the same iterates bit for bit (docs/measurements.md).  Freed memory up to the second figure is kept rather
+than returned to the system."""
+
+
+@functools.lru_cache(maxsize=1)
+def keep_freed_memory() -> bool:
+    """Set :data:`MALLOC_KEEP_BYTES` with glibc's ``mallopt`` (once; not where the user set either
+    ``MALLOC_*`` variable, nor outside glibc); True when they took effect."""
+    if any(name in os.environ for name in MALLOC_VARIABLES) or not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:   # another C library (musl): leave its allocator alone
+        return False
+    m_trim_threshold, m_mmap_threshold = -1, -3
+    mmap_bytes, trim_bytes = MALLOC_KEEP_BYTES
+    return bool(libc.mallopt(m_mmap_threshold, mmap_bytes)) and bool(libc.mallopt(m_trim_threshold, trim_bytes))
 
 
 def blas_threads() -> str:
@@ -183,6 +210,7 @@ def solve_transcribed(
     """Solve; ``warm_start`` may hold ``w``, ``lam_g``, ``lam_x`` of a previous solution (physical units), and
     ``neighbour`` (true when that solution is of another problem: see :data:`WARM_START_NEIGHBOUR`)."""
     settings = settings or IpoptSettings()
+    keep_freed_memory()
     build_start = time.perf_counter()
     w_scale = np.concatenate(problem.w_scale)
     lbg, ubg = problem.scaled_bounds()
@@ -196,6 +224,8 @@ def solve_transcribed(
         "ipopt.linear_solver": linear_solver, "ipopt.tol": settings.tol, "ipopt.max_iter": settings.max_iter,
         "ipopt.mu_strategy": settings.mu_strategy, "ipopt.print_level": settings.print_level,
         "ipopt.max_cpu_time": settings.max_cpu_time, "ipopt.sb": "yes", "print_time": False, "record_time": True,
+        "no_nlp_grad": True,   # the NLP's g may run a compiled library CasADi cannot differentiate; IPOPT's
+                               # derivatives are the functions given here, and lam_x is IPOPT's own
         **derivatives,
     }
     if linear_solver == "mumps":

@@ -173,8 +173,10 @@ class TranscribedProblem:
         Functions.
 
         ``compile`` (``never`` | ``cached`` | ``always``): run the three interval functions as compiled C
-        (see :func:`compiled_interval_functions`).  The NLP's own ``g`` keeps the SX interval Function, which
-        CasADi can differentiate; IPOPT's calls go through the given ``jac_g``/``hess_lag``/``grad_f``.
+        (see :func:`compiled_interval_functions`).  The NLP's own ``g`` runs the interval Function as IPOPT's
+        other calls do (compiled, it is 10x faster than the virtual machine); CasADi cannot differentiate a
+        compiled library, so the solver gets the derivative functions returned here and is told not to build
+        its own Lagrangian gradient (``no_nlp_grad``).
         """
         blocks = self.local_blocks
         f = blocks[0].function
@@ -195,7 +197,6 @@ class TranscribedProblem:
         SC = ca.DM(blocks[0].scales)   # one column: broadcast to every interval by map
         self.threads = threads = interval_threads(self.compiled)
         g_local = ca.vec(_mapped(interval, n_blocks, threads)(Z, S0, P, SC))
-        g_local_exact = ca.vec(f.map(n_blocks)(Z, S0, P, SC))   # differentiable, for CasADi's own use
         g_scale = np.concatenate(self.g_scale) if self.g else np.zeros(0)
         global_g = ca.vertcat(*self.g) / ca.DM(g_scale) if self.g else ca.SX(0, 1)
         if ca.depends_on(ca.jacobian(global_g, w_sx), w_sx) or ca.depends_on(ca.jacobian(objective, w_sx), w_sx):
@@ -234,7 +235,7 @@ class TranscribedProblem:
         H = scatter(interval_hess.sparsity_out(0), hessians.nz[:], (n, n), True)
         f_value, f_gradient = ca.Function("objective", [w_sx], [objective, ca.gradient(objective, w_sx)])(w)
         p_empty = ca.MX.sym("p", 0)
-        nlp = {"x": w, "f": f_value, "g": ca.vertcat(g_local_exact, g_global)}
+        nlp = {"x": w, "f": f_value, "g": g}
         derivatives = {
             "grad_f": ca.Function("grad_f", [w, p_empty], [f_value, f_gradient]),
             "jac_g": ca.Function("jac_g", [w, p_empty], [g, ca.vertcat(J_local, j_global)]),
