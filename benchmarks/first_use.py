@@ -1,7 +1,8 @@
 """What a new user waits for: ``robur-opt solve --speed 10`` end to end, with an empty cache (first use:
-the compiled libraries built, the airfoil fit and the interval derivatives made) and again with the cache
-it filled, beside the solve's own IPOPT time; the issue's aims are at most 2x the IPOPT time cold and at
-most 5 s in all when cached.
+the airfoil fit and the interval derivatives made, the compiled library started in the background while
+this run uses CasADi's virtual machine) and again with the cache it filled (after the background build
+ended: its time is printed), beside the solve's own IPOPT time; the issue's aims are at most 2x the IPOPT
+time cold and at most 5 s in all when cached.
 
     python benchmarks/first_use.py [--speed 10] [--N 25] [--runs 1]
 
@@ -19,6 +20,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from robur_opt import background_build
 
 
 def run_solve(cache: Path, out: Path, speed: float, intervals: int) -> dict[str, float]:
@@ -45,6 +48,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         cache, rows = Path(scratch) / "cache", []
         rows.append(("cold (empty cache)", run_solve(cache, Path(scratch) / "cold", args.speed, args.N)))
+        start = time.perf_counter()
+        for library in cache.glob("*.so.building"):
+            background_build.wait_for(library.with_name(library.name[: -len(background_build.LOCK_SUFFIX)]))
+        print(f"the background build ended {time.perf_counter() - start:.1f} s after the cold run")
         for k in range(args.runs):
             rows.append((f"cached, run {k + 1}", run_solve(cache, Path(scratch) / f"warm{k}", args.speed, args.N)))
     print(f"{'':>20s} {'wall [s]':>9s} {'build [s]':>10s} {'IPOPT [s]':>10s} {'wall/IPOPT':>11s}  interval functions")

@@ -33,18 +33,20 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
+from robur_opt import background_build
 from robur_opt.errors import UserInputError
 
 LOG = logging.getLogger(__name__)
 OPTIMISATION_FLAGS = tuple(os.environ.get("ROBUR_OPT_CFLAGS", "-O2").split())
 COMPILE_FLAGS = OPTIMISATION_FLAGS + ("-fPIC", "-shared")
-COMPILE_POLICIES = ("never", "cached", "auto", "always")
+COMPILE_POLICIES = ("never", "cached", "auto", "background", "always")
 """``never``: CasADi's virtual machine; ``cached``: a compiled library if one is in the cache, else the
-virtual machine; ``always``: compile on a cache miss (and wait for it); ``auto`` (a solve's default):
-``always`` for a problem kind whose compilation is affordable (under half a minute, once per kind: the interval
-functions take the scales and the wind tunnel's speed as inputs, so one library serves every seed and
-speed), ``cached`` for one whose compilation is not (the mechanism in the loop: minutes and GBs); the
-problem decides
+virtual machine; ``background``: on a cache miss, compile in a detached process for the next runs
+(:mod:`robur_opt.background_build`) and run the virtual machine now; ``always``: compile on a cache miss
+and wait for it; ``auto`` (a solve's default): ``background`` for a problem kind whose compilation is
+affordable (under half a minute, once per kind: the interval functions take the scales and the wind
+tunnel's speed as inputs, so one library serves every seed and speed), ``cached`` for one whose compilation
+is not (the mechanism in the loop: minutes and GBs); the problem decides
 (:meth:`robur_opt.ocp.periodic_flight.PeriodicFlightOCP.compile_policy`); here ``auto`` means ``always``."""
 
 
@@ -100,7 +102,7 @@ def _load(names: Sequence[str], library: Path) -> list[ca.Function] | None:
         return None
 
 
-def _build(sources: Sequence[Path], library: Path, flags: Sequence[str], label: str,
+def build_library(sources: Sequence[Path], library: Path, flags: Sequence[str], label: str,
            libraries: Sequence[str] = ()) -> bool:
     """Compile each of ``sources`` to an object (as many at a time as the machine has cores: gcc's time grows
     faster than a file's size, so one file per function, the biggest first), then link them with
@@ -239,7 +241,7 @@ def compiled_source(name: str, source: str, flags: Sequence[str], libraries: Seq
     with tempfile.TemporaryDirectory() as scratch:
         source_path = Path(scratch) / f"{name}.c"
         source_path.write_text(source)
-        if not _build([source_path], library, (*flags, "-fPIC", "-shared"), name, libraries):
+        if not build_library([source_path], library, (*flags, "-fPIC", "-shared"), name, libraries):
             return None
     return library
 
@@ -281,14 +283,24 @@ def compiled_group(name: str, functions: Sequence[ca.Function] | Callable[[], Se
         derived = list(derive())
         if [function.name() for function in derived] != list(names):
             raise ValueError(f"compiled_group: derived {[f.name() for f in derived]}, named {list(names)}")
-        library.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory() as scratch:
+
+        def write_sources(folder: Path) -> list[Path]:
             sources = []
             for function in derived:   # one file each: compiled side by side, then linked into one library
                 generator = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
                 generator.add(function)
-                sources.append(Path(generator.generate(scratch + os.sep)))
-            if not _build(sources, library, flags, name):
+                sources.append(Path(generator.generate(str(folder) + os.sep)))
+            return sources
+
+        if policy == "background":
+            if background_build.start(library, write_sources, flags, name):
+                print(f"robur-opt: compiling {name} in the background for the next runs (once, cached in "
+                      f"{library.parent}); this run uses CasADi's virtual machine", file=sys.stderr, flush=True)
+            return derived
+        library.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory() as scratch:
+            if not build_library(write_sources(Path(scratch)), library, flags, name):
                 return derived
+        background_build.failure_path(library).unlink(missing_ok=True)
     loaded = _load(list(names), library)
     return list(derive()) if loaded is None else loaded

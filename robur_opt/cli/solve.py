@@ -50,8 +50,10 @@ def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--verbose", action="store_true", help="print IPOPT's iterations")
     parser.add_argument("--compile", choices=COMPILE_POLICIES, default="auto",
                         help="interval functions as compiled C: never | cached (if in the cache) | auto (default: "
-                             "compile once per problem kind on first use, solve --mechanism included; the times "
-                             "are in docs/measurements.md) | always (compile on a miss)")
+                             "background for free joints, sinusoids and the wind tunnel; solve --mechanism compiles "
+                             "its problem on first use and waits; the times are in docs/measurements.md) | "
+                             "background (on a miss, compile for the next runs while this one uses the virtual "
+                             "machine) | always (compile on a miss and wait)")
 
 
 def make_settings(args: argparse.Namespace, speed: float, folding: bool) -> tuple[FlightOCPSettings, Collocation, IpoptSettings]:

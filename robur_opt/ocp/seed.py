@@ -104,7 +104,10 @@ def seed_from_archive(model: FlightModel, folder: Path, pick: str, speed: float,
 
 
 def default_seed(model: FlightModel, speed: float) -> Seed:
-    """The default sinusoid of the vehicle config, with its simulated specific power."""
+    """The default sinusoid of the vehicle config, with its simulated specific power (one flight, in CasADi's
+    virtual machine: 0.3 s, where the compiled population kernel takes 0.08 s but 2.2 s of gcc on first use;
+    the same power to 1e-13)."""
     genes = default_genes(model.config)
-    result, _ = FlightSimulator(model, duration_s=model.config["flight"]["duration_s"]).run(genes[None, :], speed)
+    result, _ = FlightSimulator(model, duration_s=model.config["flight"]["duration_s"], vectorised=False,
+                                compile_to_c=False).run(genes[None, :], speed)
     return Seed(genes, trim_pitch(model, genes, speed), "default sinusoid", float(result.specific_power_W_per_kg[0]))

@@ -87,7 +87,7 @@ class FlightMode(ABC):
     """One kind of periodic wingbeat problem (see the module docstring).  Class attributes:
 
     ``record_mode`` (``solution.json``'s ``mode``), ``objective_description``, ``compiles_on_first_use``
-    (whether ``compile="auto"`` compiles it on a cache miss), ``joints_are_states`` (the joint angles are
+    (whether ``compile="auto"`` compiles it on a cache miss, in the background: ``background``), ``joints_are_states`` (the joint angles are
     collocated states, not derived), ``body_is_free`` (the body moves: verification re-simulates it; else
     the wind tunnel's cycle means are checked), ``n_integrands``."""
 
@@ -255,4 +255,4 @@ class FlightMode(ABC):
         """The compile policy a solve of this mode uses for ``requested`` (``auto`` resolved)."""
         if requested != "auto":
             return requested
-        return "always" if self.compiles_on_first_use else "cached"
+        return "background" if self.compiles_on_first_use else "cached"

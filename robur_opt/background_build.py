@@ -1,0 +1,168 @@
+"""A compiled library built behind the command that first needs it.
+
+On a cache miss under the ``background`` compile policy (:data:`robur_opt.codegen.COMPILE_POLICIES`, the
+default for the free-joint, sinusoid and wind-tunnel problems), the command generates the C here, starts
+gcc in a detached process at the lowest priority and goes on in CasADi's virtual machine: a new user's first
+solve waits for no compiler (gcc takes about half a minute for free flight, several times that solve), and
+the next solve, or a later one in the same process, finds the library in the cache.
+
+The builder is one process per library: a lock file beside the library (``NAME.so.building``, holding the
+builder's process id and its scratch folder) keeps a second command from starting another; a lock whose
+process is gone (killed, the machine rebooted) is taken over, its scratch folder removed.  The builder writes
+the library like any other (:func:`robur_opt.codegen.build_library`: a temporary name renamed into place,
+digest first), removes its scratch folder and its lock, and on failure leaves ``NAME.so.failed`` with the
+compiler's message, so later commands do not retry in the background (``compile='always'`` does, in the
+foreground).  It ends on its own even when the command that started it has ended or was interrupted.
+
+    python -m robur_opt.background_build SCRATCH LIBRARY LABEL FLAG...   (what the command starts)
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Sequence
+
+LOG = logging.getLogger(__name__)
+
+LOCK_SUFFIX = ".building"
+FAILED_SUFFIX = ".failed"
+UNWRITTEN_LOCK_S = 60.0
+"""A lock with no process id in it yet is another command's in the middle of starting its builder; after
+this long it is a crashed one's."""
+
+
+def lock_path(library: Path) -> Path:
+    """The lock a builder of ``library`` holds while it runs."""
+    return library.with_name(library.name + LOCK_SUFFIX)
+
+
+def failure_path(library: Path) -> Path:
+    """Where a failed background build of ``library`` leaves the compiler's message."""
+    return library.with_name(library.name + FAILED_SUFFIX)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:   # someone else's process: alive
+        return True
+    return True
+
+
+def building(library: Path) -> bool:
+    """True while a live builder holds the lock of ``library``."""
+    lock = lock_path(library)
+    try:
+        content = lock.read_text()
+        age = time.time() - lock.stat().st_mtime
+    except OSError:
+        return False
+    try:
+        pid = int(json.loads(content)["pid"])
+    except (ValueError, KeyError, TypeError):
+        return age < UNWRITTEN_LOCK_S
+    return _alive(pid)
+
+
+def _take_over(lock: Path) -> None:
+    """Remove a dead builder's lock and its scratch folder (only a folder of the cache's own naming)."""
+    try:
+        scratch = Path(json.loads(lock.read_text())["scratch"])
+        if scratch.parent == lock.parent and scratch.name.startswith(".build-"):
+            shutil.rmtree(scratch, ignore_errors=True)
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    lock.unlink(missing_ok=True)
+
+
+def _claim(lock: Path) -> bool:
+    """Create ``lock`` (empty) if no live builder holds it; True when this process now holds it."""
+    for _ in range(2):
+        try:
+            os.close(os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644))
+            return True
+        except FileExistsError:
+            if building(lock.with_name(lock.name[: -len(LOCK_SUFFIX)])):
+                return False
+            _take_over(lock)
+    return False
+
+
+def wait_for(library: Path, timeout_s: float = 600.0, poll_s: float = 0.5) -> bool:
+    """Wait until no builder holds the lock of ``library`` (or ``timeout_s`` passed); True when the build
+    ended within the time (benchmarks and tests wait for it; commands never do)."""
+    deadline = time.monotonic() + timeout_s
+    while building(library):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(poll_s)
+    return True
+
+
+def start(library: Path, write_sources: Callable[[Path], Sequence[Path]], flags: Sequence[str], label: str
+          ) -> bool:
+    """Build ``library`` behind the caller: ``write_sources(folder)`` writes the C files into a scratch folder
+    of the cache, and a detached, lowest-priority process compiles and links them.  False (nothing started)
+    when another live process is building it, or when an earlier background build failed."""
+    if failure_path(library).exists():
+        LOG.info("an earlier background compilation of %s failed (%s): not retried in the background; "
+                 "compile='always' retries in the foreground", label, failure_path(library))
+        return False
+    library.parent.mkdir(parents=True, exist_ok=True)
+    lock = lock_path(library)
+    if not _claim(lock):
+        LOG.info("%s is being compiled by another process: this run uses CasADi's virtual machine", label)
+        return False
+    scratch = Path(tempfile.mkdtemp(prefix=".build-", dir=library.parent))
+    try:
+        write_sources(scratch)
+        log = open(scratch / "build.log", "w")
+        process = subprocess.Popen([sys.executable, "-m", "robur_opt.background_build", str(scratch), str(library),
+                                    label, *flags], stdin=subprocess.DEVNULL, stdout=log, stderr=log,
+                                   start_new_session=True, cwd=scratch)
+        log.close()
+    except BaseException:
+        shutil.rmtree(scratch, ignore_errors=True)
+        lock.unlink(missing_ok=True)
+        raise
+    temporary = lock.with_name(f".{lock.name}.{os.getpid()}.tmp")
+    temporary.write_text(json.dumps({"pid": process.pid, "scratch": str(scratch)}))
+    os.replace(temporary, lock)
+    return True
+
+
+def main(argv: Sequence[str]) -> int:
+    """The builder: compile and link the C files of ``SCRATCH`` into ``LIBRARY``, then clean up."""
+    from robur_opt import codegen
+
+    scratch, library, label, flags = Path(argv[0]), Path(argv[1]), argv[2], list(argv[3:])
+    try:
+        os.nice(19)
+    except OSError:
+        pass
+    built = False
+    try:
+        built = codegen.build_library(sorted(scratch.glob("*.c")), library, flags, label)
+    finally:
+        if not built:
+            message = (scratch / "build.log").read_text()[-2000:] if (scratch / "build.log").exists() else ""
+            failure_path(library).write_text(message or "the compiler failed\n")
+        shutil.rmtree(scratch, ignore_errors=True)
+        lock_path(library).unlink(missing_ok=True)
+    return 0 if built else 1
+
+
+if __name__ == "__main__":
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,101 @@
+"""The background compile policy: a cache miss starts one detached builder and runs the virtual machine now;
+the library appears, digest-checked, for the next run; a live builder's lock stops a second one; a dead
+builder's lock is taken over; a failed build is not retried in the background."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from robur_opt import background_build, codegen
+
+needs_compiler = pytest.mark.skipif(not codegen.compilation_enabled(), reason="no C compiler")
+
+PROBE = """
+import sys
+import casadi as ca
+from robur_opt import codegen
+x = ca.SX.sym("x", 2)
+f = ca.Function("robur_background_probe", [x], [ca.vertcat(x[0] * x[1], ca.exp(x[1]))])
+out = codegen.compiled_group("robur_background_probe", [f], "background-probe", sys.argv[1])[0]
+print("vm" if out is f else "compiled", repr(float(out([0.3, 2.0])[0])), repr(float(out([0.3, 2.0])[1])))
+"""
+
+
+def _probe(cache, policy: str) -> subprocess.CompletedProcess:
+    environment = {**os.environ, "ROBUR_OPT_CACHE": str(cache)}
+    environment.pop("ROBUR_OPT_NO_COMPILE", None)
+    result = subprocess.run([sys.executable, "-c", PROBE, policy], capture_output=True, text=True, env=environment,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr
+    return result
+
+
+def _library(cache):
+    return cache / codegen.group_library("robur_background_probe", "background-probe", codegen.COMPILE_FLAGS).name
+
+
+@needs_compiler
+def test_a_miss_runs_the_virtual_machine_and_leaves_the_library_for_the_next_run(tmp_path):
+    cache = tmp_path / "cache"
+    first = _probe(cache, "background")
+    expected = f"{0.3 * 2.0!r} {float(np.exp(2.0))!r}"
+    assert first.stdout.split() == ["vm", *expected.split()]
+    assert "in the background" in first.stderr
+    library = _library(cache)
+    assert background_build.wait_for(library, timeout_s=120)
+    assert codegen.library_intact(library)
+    assert not background_build.lock_path(library).exists()
+    assert not list(cache.glob(".build-*")), "the builder removes its scratch folder"
+    second = _probe(cache, "background")
+    assert second.stdout.split() == ["compiled", *expected.split()]
+    assert "in the background" not in second.stderr
+
+
+@needs_compiler
+def test_a_live_builder_stops_a_second_one_and_a_dead_ones_lock_is_taken_over(tmp_path):
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    library = _library(cache)
+    lock = background_build.lock_path(library)
+    lock.write_text(json.dumps({"pid": os.getpid(), "scratch": str(cache / ".build-x")}))   # this process: alive
+    result = _probe(cache, "background")
+    assert result.stdout.startswith("vm") and "in the background" not in result.stderr
+    assert not library.exists() and lock.exists()
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    scratch = cache / ".build-dead"
+    scratch.mkdir()
+    lock.write_text(json.dumps({"pid": dead.pid, "scratch": str(scratch)}))
+    result = _probe(cache, "background")
+    assert "in the background" in result.stderr
+    assert not scratch.exists(), "the dead builder's scratch folder is removed"
+    assert background_build.wait_for(library, timeout_s=120) and codegen.library_intact(library)
+
+
+@needs_compiler
+def test_a_failed_build_is_recorded_and_not_retried_in_the_background(tmp_path, monkeypatch):
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("ROBUR_OPT_CACHE", str(cache))
+    x = ca.SX.sym("x")
+    f = ca.Function("robur_background_broken", [x], [x * 2])
+    library = codegen.group_library("robur_background_broken", "broken", codegen.COMPILE_FLAGS)
+
+    def broken_sources(folder):
+        (folder / "broken.c").write_text("this is not C\n")
+        return [folder / "broken.c"]
+
+    assert background_build.start(library, broken_sources, codegen.COMPILE_FLAGS, "robur_background_broken")
+    assert background_build.wait_for(library, timeout_s=120)
+    assert not library.exists() and background_build.failure_path(library).exists()
+    assert not background_build.start(library, broken_sources, codegen.COMPILE_FLAGS, "robur_background_broken")
+    assert codegen.compiled_group("robur_background_broken", [f], "broken", "background")[0] is f
+    compiled = codegen.compiled_group("robur_background_broken", [f], "broken", "always")[0]   # the foreground
+    assert compiled is not f and float(compiled(3.0)) == 6.0                                  # retries, and clears
+    assert not background_build.failure_path(library).exists()                                 # the failure
