@@ -86,14 +86,16 @@ def _take_over(lock: Path) -> None:
     lock.unlink(missing_ok=True)
 
 
-def _claim(lock: Path) -> bool:
-    """Create ``lock`` (empty) if no live builder holds it; True when this process now holds it."""
+def _claim(library: Path) -> bool:
+    """Create the lock of ``library`` (empty) if no live builder holds it; True when this process now holds
+    it."""
+    lock = lock_path(library)
     for _ in range(2):
         try:
             os.close(os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644))
             return True
         except FileExistsError:
-            if building(lock.with_name(lock.name[: -len(LOCK_SUFFIX)])):
+            if building(library):
                 return False
             _take_over(lock)
     return False
@@ -120,18 +122,17 @@ def start(library: Path, write_sources: Callable[[Path], Sequence[Path]], flags:
                  "compile='always' retries in the foreground", label, failure_path(library))
         return False
     library.parent.mkdir(parents=True, exist_ok=True)
-    lock = lock_path(library)
-    if not _claim(lock):
+    if not _claim(library):
         LOG.info("%s is being compiled by another process: this run uses CasADi's virtual machine", label)
         return False
+    lock = lock_path(library)
     scratch = Path(tempfile.mkdtemp(prefix=".build-", dir=library.parent))
     try:
         write_sources(scratch)
-        log = open(scratch / "build.log", "w")
-        process = subprocess.Popen([sys.executable, "-m", "robur_opt.background_build", str(scratch), str(library),
-                                    label, *flags], stdin=subprocess.DEVNULL, stdout=log, stderr=log,
-                                   start_new_session=True, cwd=scratch)
-        log.close()
+        with open(scratch / "build.log", "w") as log:
+            process = subprocess.Popen([sys.executable, "-m", "robur_opt.background_build", str(scratch),
+                                        str(library), label, *flags], stdin=subprocess.DEVNULL, stdout=log,
+                                       stderr=log, start_new_session=True, cwd=scratch)
     except BaseException:
         shutil.rmtree(scratch, ignore_errors=True)
         lock.unlink(missing_ok=True)

@@ -77,8 +77,8 @@ def blas_threads() -> str:
 class IpoptSettings:
     """IPOPT options exposed to users (``extra`` is passed through as ``ipopt.<key>``), and ``compile``: how
     the interval functions run (:data:`robur_opt.codegen.COMPILE_POLICIES`; ``auto``, the default, compiles
-    the free-joint, sinusoid and wind-tunnel problems once each on first use and runs the mechanism in the
-    loop in CasADi's virtual machine unless its library is cached)."""
+    the free-joint, sinusoid and wind-tunnel problems once each, in the background from their first use,
+    and runs the mechanism in the loop in CasADi's virtual machine unless its library is cached)."""
 
     linear_solver: str = "mumps"
     tol: float = 1e-6
