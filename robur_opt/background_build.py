@@ -1,10 +1,11 @@
 """A compiled library built behind the command that first needs it.
 
 On a cache miss under the ``background`` compile policy (:data:`robur_opt.codegen.COMPILE_POLICIES`, the
-default for the free-joint, sinusoid and wind-tunnel problems), the command generates the C here, starts
-gcc in a detached process at the lowest priority and goes on in CasADi's virtual machine: a new user's first
-solve waits for no compiler (gcc takes about half a minute for free flight, several times that solve), and
-the next solve, or a later one in the same process, finds the library in the cache.
+default for the free-joint, sinusoid and wind-tunnel problems), the command saves the Functions (CasADi's
+own serialisation: 0.3 s for free flight, where generating their C takes 0.8 s) and starts a detached
+process at the lowest priority that generates the C and runs gcc, and goes on in CasADi's virtual machine:
+a new user's first solve waits for no compiler (gcc takes about half a minute for free flight, several
+times that solve), and the next solve, or a later one in the same process, finds the library in the cache.
 
 The builder is one process per library: a lock file beside the library (``NAME.so.building``, holding the
 builder's process id and its scratch folder) keeps a second command from starting another; a lock whose
@@ -14,7 +15,8 @@ digest first), removes its scratch folder and its lock, and on failure leaves ``
 compiler's message, so later commands do not retry in the background (``compile='always'`` does, in the
 foreground).  It ends on its own even when the command that started it has ended or was interrupted.
 
-    python -m robur_opt.background_build SCRATCH LIBRARY LABEL FLAG...   (what the command starts)
+    python -m robur_opt.background_build SCRATCH LIBRARY LABEL FLAG...   (what the command starts: SCRATCH
+                                                                        holds the saved Functions)
 """
 
 from __future__ import annotations
@@ -27,9 +29,10 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Sequence
+
+import casadi as ca
 
 LOG = logging.getLogger(__name__)
 
@@ -112,11 +115,11 @@ def wait_for(library: Path, timeout_s: float = 600.0, poll_s: float = 0.5) -> bo
     return True
 
 
-def start(library: Path, write_sources: Callable[[Path], Sequence[Path]], flags: Sequence[str], label: str
-          ) -> bool:
-    """Build ``library`` behind the caller: ``write_sources(folder)`` writes the C files into a scratch folder
-    of the cache, and a detached, lowest-priority process compiles and links them.  False (nothing started)
-    when another live process is building it, or when an earlier background build failed."""
+def start(library: Path, functions: Sequence[ca.Function], flags: Sequence[str], label: str) -> bool:
+    """Build ``library`` of ``functions`` behind the caller: they are saved into a scratch folder of the
+    cache, and a detached, lowest-priority process generates their C (one file each), compiles and links it.
+    False (nothing started) when another live process is building it, or when an earlier background build
+    failed."""
     if failure_path(library).exists():
         LOG.info("an earlier background compilation of %s failed (%s): not retried in the background; "
                  "compile='always' retries in the foreground", label, failure_path(library))
@@ -128,7 +131,8 @@ def start(library: Path, write_sources: Callable[[Path], Sequence[Path]], flags:
     lock = lock_path(library)
     scratch = Path(tempfile.mkdtemp(prefix=".build-", dir=library.parent))
     try:
-        write_sources(scratch)
+        for k, function in enumerate(functions):   # numbered: the library's order
+            function.save(str(scratch / f"{k:03d}_{function.name()}.casadi"))
         with open(scratch / "build.log", "w") as log:
             process = subprocess.Popen([sys.executable, "-m", "robur_opt.background_build", str(scratch),
                                         str(library), label, *flags], stdin=subprocess.DEVNULL, stdout=log,
@@ -144,7 +148,8 @@ def start(library: Path, write_sources: Callable[[Path], Sequence[Path]], flags:
 
 
 def main(argv: Sequence[str]) -> int:
-    """The builder: compile and link the C files of ``SCRATCH`` into ``LIBRARY``, then clean up."""
+    """The builder: generate the C of the Functions saved in ``SCRATCH``, compile and link it into
+    ``LIBRARY``, then clean up."""
     from robur_opt import codegen
 
     scratch, library, label, flags = Path(argv[0]), Path(argv[1]), argv[2], list(argv[3:])
@@ -154,7 +159,8 @@ def main(argv: Sequence[str]) -> int:
         pass
     built = False
     try:
-        built = codegen.build_library(sorted(scratch.glob("*.c")), library, flags, label)
+        functions = [ca.Function.load(str(path)) for path in sorted(scratch.glob("*.casadi"))]
+        built = codegen.build_library(codegen.write_sources(functions, scratch), library, flags, label)
     finally:
         if not built:
             message = (scratch / "build.log").read_text()[-2000:] if (scratch / "build.log").exists() else ""

@@ -246,6 +246,17 @@ def compiled_source(name: str, source: str, flags: Sequence[str], libraries: Seq
     return library
 
 
+def write_sources(functions: Sequence[ca.Function], folder: Path) -> list[Path]:
+    """The C of each of ``functions`` in a file of its own in ``folder`` (compiled side by side, then linked
+    into one library)."""
+    sources = []
+    for function in functions:
+        generator = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
+        generator.add(function)
+        sources.append(Path(generator.generate(str(folder) + os.sep)))
+    return sources
+
+
 def group_library(name: str, key: str, flags: Sequence[str]) -> Path:
     """The cache path of the library :func:`compiled_group` keeps for ``key``."""
     digest = hashlib.sha256((key + " ".join(flags) + ca.__version__).encode()).hexdigest()[:20]
@@ -283,23 +294,14 @@ def compiled_group(name: str, functions: Sequence[ca.Function] | Callable[[], Se
         derived = list(derive())
         if [function.name() for function in derived] != list(names):
             raise ValueError(f"compiled_group: derived {[f.name() for f in derived]}, named {list(names)}")
-
-        def write_sources(folder: Path) -> list[Path]:
-            sources = []
-            for function in derived:   # one file each: compiled side by side, then linked into one library
-                generator = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
-                generator.add(function)
-                sources.append(Path(generator.generate(str(folder) + os.sep)))
-            return sources
-
         if policy == "background":
-            if background_build.start(library, write_sources, flags, name):
+            if background_build.start(library, derived, flags, name):
                 print(f"robur-opt: compiling {name} in the background for the next runs (once, cached in "
                       f"{library.parent}); this run uses CasADi's virtual machine", file=sys.stderr, flush=True)
             return derived
         library.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory() as scratch:
-            if not build_library(write_sources(Path(scratch)), library, flags, name):
+            if not build_library(write_sources(derived, Path(scratch)), library, flags, name):
                 return derived
         background_build.failure_path(library).unlink(missing_ok=True)
     loaded = _load(list(names), library)

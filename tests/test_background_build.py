@@ -87,14 +87,12 @@ def test_a_failed_build_is_recorded_and_not_retried_in_the_background(tmp_path, 
     f = ca.Function("robur_background_broken", [x], [x * 2])
     library = codegen.group_library("robur_background_broken", "broken", codegen.COMPILE_FLAGS)
 
-    def broken_sources(folder):
-        (folder / "broken.c").write_text("this is not C\n")
-        return [folder / "broken.c"]
-
-    assert background_build.start(library, broken_sources, codegen.COMPILE_FLAGS, "robur_background_broken")
+    broken_flags = (*codegen.COMPILE_FLAGS, "-fno-such-flag-for-robur")   # gcc refuses it
+    assert background_build.start(library, [f], broken_flags, "robur_background_broken")
     assert background_build.wait_for(library, timeout_s=120)
     assert not library.exists() and background_build.failure_path(library).exists()
-    assert not background_build.start(library, broken_sources, codegen.COMPILE_FLAGS, "robur_background_broken")
+    assert "no-such-flag" in background_build.failure_path(library).read_text()
+    assert not background_build.start(library, [f], broken_flags, "robur_background_broken")
     assert codegen.compiled_group("robur_background_broken", [f], "broken", "background")[0] is f
     compiled = codegen.compiled_group("robur_background_broken", [f], "broken", "always")[0]   # the foreground
     assert compiled is not f and float(compiled(3.0)) == 6.0                                  # retries, and clears
