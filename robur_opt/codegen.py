@@ -103,7 +103,7 @@ def _load(names: Sequence[str], library: Path) -> list[ca.Function] | None:
 
 
 def build_library(sources: Sequence[Path], library: Path, flags: Sequence[str], label: str,
-           libraries: Sequence[str] = ()) -> bool:
+                  libraries: Sequence[str] = ()) -> bool:
     """Compile each of ``sources`` to an object (as many at a time as the machine has cores: gcc's time grows
     faster than a file's size, so one file per function, the biggest first), then link them with
     ``libraries`` into ``library`` atomically, its digest recorded first; False (logged) if the compiler

@@ -45,12 +45,12 @@ if not any(name in os.environ for name in BLAS_THREADS_VARIABLES):
 
 MALLOC_VARIABLES = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")
 MALLOC_KEEP_BYTES = (512 * 2**20, 2**30)
-"""glibc's ``M_MMAP_THRESHOLD`` and ``M_TRIM_THRESHOLD`` while robur-opt solves: MUMPS allocates its work
-arrays (ten times its estimate, tens of MB here) afresh at every factorisation; above glibc's default
-thresholds each one is a new ``mmap`` whose pages the kernel faults in and zeroes, about a tenth of a
-compiled solve.  Kept in the heap, the same memory is reused: free flight at N = 50 solves 13 % faster with
-the same iterates bit for bit (docs/measurements.md).  Freed memory up to the second figure is kept rather
-than returned to the system."""
+"""glibc's ``M_MMAP_THRESHOLD`` and ``M_TRIM_THRESHOLD``, set for the whole process at its first solve:
+MUMPS allocates its work arrays (ten times its estimate, tens of MB here) afresh at every factorisation;
+above glibc's default thresholds each one is a new ``mmap`` whose pages the kernel faults in and zeroes,
+about a tenth of a compiled solve.  Kept in the heap, the same memory is reused: free flight at N = 50 solves
+13 % faster with the same iterates bit for bit (docs/measurements.md).  Freed memory up to the second figure
+is kept rather than returned to the system."""
 
 
 @functools.lru_cache(maxsize=1)

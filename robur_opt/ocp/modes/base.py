@@ -87,9 +87,9 @@ class FlightMode(ABC):
     """One kind of periodic wingbeat problem (see the module docstring).  Class attributes:
 
     ``record_mode`` (``solution.json``'s ``mode``), ``objective_description``, ``compiles_on_first_use``
-    (whether ``compile="auto"`` compiles it on a cache miss, in the background: ``background``), ``joints_are_states`` (the joint angles are
-    collocated states, not derived), ``body_is_free`` (the body moves: verification re-simulates it; else
-    the wind tunnel's cycle means are checked), ``n_integrands``."""
+    (whether ``compile="auto"`` compiles it on a cache miss, in the background: ``background``),
+    ``joints_are_states`` (the joint angles are collocated states, not derived), ``body_is_free`` (the body
+    moves: verification re-simulates it; else the wind tunnel's cycle means are checked), ``n_integrands``."""
 
     record_mode = "free_flight"
     objective_description = ("mean of 2 sum_j |tau_j qdot_j| (both wings), split p+ - p- = tau qdot; "
