@@ -33,7 +33,7 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
-from robur_opt import background_build
+from robur_opt import background_build, lane_maps
 from robur_opt.errors import UserInputError
 
 LOG = logging.getLogger(__name__)
@@ -248,12 +248,14 @@ def compiled_source(name: str, source: str, flags: Sequence[str], libraries: Seq
 
 def write_sources(functions: Sequence[ca.Function], folder: Path) -> list[Path]:
     """The C of each of ``functions`` in a file of its own in ``folder`` (compiled side by side, then linked
-    into one library)."""
+    into one library), the maps of points named for :mod:`robur_opt.lane_maps` rewritten as lane code."""
     sources = []
     for function in functions:
         generator = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
         generator.add(function)
-        sources.append(Path(generator.generate(str(folder) + os.sep)))
+        source = Path(generator.generate(str(folder) + os.sep))
+        lane_maps.rewrite_source(source, function)   # point maps evaluated in SIMD lanes, if it calls any
+        sources.append(source)
     return sources
 
 
@@ -264,8 +266,8 @@ def group_library(name: str, key: str, flags: Sequence[str]) -> Path:
 
 
 def compiled_group(name: str, functions: Sequence[ca.Function] | Callable[[], Sequence[ca.Function]], key: str,
-                   policy: str, flags: Sequence[str] = COMPILE_FLAGS,
-                   names: Sequence[str] | None = None) -> list[ca.Function]:
+                   policy: str, flags: Sequence[str] = COMPILE_FLAGS, names: Sequence[str] | None = None,
+                   to_compile: Callable[[list[ca.Function]], list[ca.Function]] | None = None) -> list[ca.Function]:
     """``functions`` compiled into one library named ``name`` (cached under the hash of ``key``, which must
     determine the functions, e.g. the serialisation of the Function they derive from), by ``policy`` (see
     :data:`COMPILE_POLICIES`).  Returns the compiled Functions, or the inputs themselves when the policy,
@@ -273,7 +275,8 @@ def compiled_group(name: str, functions: Sequence[ca.Function] | Callable[[], Se
 
     ``functions`` may be a callable that derives them, with their ``names``: it is called only when they are
     needed (to generate the library, or to run in the virtual machine), so a cached library costs no
-    derivation."""
+    derivation.  ``to_compile(derived)``: the Functions the library is generated from, when they differ from
+    those the virtual machine runs (same names and values, another structure: lane maps)."""
     if policy not in COMPILE_POLICIES:
         raise UserInputError(f"compile={policy!r} must be one of {', '.join(COMPILE_POLICIES)}")
     if callable(functions):
@@ -294,14 +297,15 @@ def compiled_group(name: str, functions: Sequence[ca.Function] | Callable[[], Se
         derived = list(derive())
         if [function.name() for function in derived] != list(names):
             raise ValueError(f"compiled_group: derived {[f.name() for f in derived]}, named {list(names)}")
+        generated = list(to_compile(derived)) if to_compile is not None else derived
         if policy == "background":
-            if background_build.start(library, derived, flags, name):
+            if background_build.start(library, generated, flags, name):
                 print(f"robur-opt: compiling {name} in the background for the next runs (once, cached in "
                       f"{library.parent}); this run uses CasADi's virtual machine", file=sys.stderr, flush=True)
             return derived
         library.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory() as scratch:
-            if not build_library(write_sources(derived, Path(scratch)), library, flags, name):
+            if not build_library(write_sources(generated, Path(scratch)), library, flags, name):
                 return derived
         background_build.failure_path(library).unlink(missing_ok=True)
     loaded = _load(list(names), library)

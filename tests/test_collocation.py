@@ -84,11 +84,18 @@ def test_compiled_interval_functions_solve_the_same_problem(tmp_path, monkeypatc
     monkeypatch.setenv("ROBUR_OPT_CACHE", str(tmp_path))
     monkeypatch.delenv("ROBUR_OPT_NO_COMPILE", raising=False)
     reference, start_vm, _ = solve_oscillator(Collocation(12, 3, "radau"), compile="never")
-    objective, start_c, _ = solve_oscillator(Collocation(12, 3, "radau"), compile="always")
+    objective, start_c, problem = solve_oscillator(Collocation(12, 3, "radau"), compile="always")
     libraries = list(tmp_path.glob("collocation_interval_*.so"))
     assert len(libraries) == 1
     assert objective == pytest.approx(reference, rel=1e-10)
     np.testing.assert_allclose(start_c, start_vm, atol=1e-9)
+    # the compiled Hessian (its points in SIMD lanes) is the virtual machine's, bit for bit
+    compiled, machine = problem.interval_functions("cached")[2], problem.interval_functions("never")[2]
+    assert compiled is not machine
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        arguments = [rng.normal(size=machine.size1_in(i)) for i in range(machine.n_in())]
+        np.testing.assert_array_equal(np.asarray(compiled(*arguments)), np.asarray(machine(*arguments)))
     stamp = libraries[0].stat().st_mtime_ns
     solve_oscillator(Collocation(30, 3, "radau"), compile="cached")   # another N: the same library serves it
     assert [p.stat().st_mtime_ns for p in tmp_path.glob("collocation_interval_*.so")] == [stamp]

@@ -26,7 +26,9 @@ from typing import TYPE_CHECKING, Any, Callable
 import casadi as ca
 import numpy as np
 
+from robur_opt import lane_maps
 from robur_opt.codegen import cache_folder, compiled_group
+from robur_opt.lane_maps import call_in_lanes
 
 if TYPE_CHECKING:
     from robur_opt.ocp.collocation import Collocation, PointModel
@@ -38,7 +40,7 @@ INTERVAL_COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_OCP_CFLAGS", "-Og").spl
 """gcc flags for the interval functions: -Og, as fast a library as -O1 (the same iterates, bit for bit) for
 two thirds of gcc's time, the best trade of those measured (docs/measurements.md);
 ``$ROBUR_OPT_OCP_CFLAGS`` overrides it."""
-INTERVAL_DERIVATIVES_VERSION = "point-jacobian-hessian-3-scale-inputs"
+INTERVAL_DERIVATIVES_VERSION = "point-jacobian-hessian-4-lane-maps"
 """Part of the cache key of compiled interval functions: change it when the way the Jacobian or Hessian is
 built from the interval Function changes."""
 
@@ -125,10 +127,12 @@ class IntervalFunctions:
     and stored there."""
 
     def __init__(self, function: ca.Function,
-                 derive_derivatives: Callable[[], tuple[ca.Function, ca.Function]], key: str | None = None) -> None:
+                 derive_derivatives: Callable[[], tuple[ca.Function, ca.Function]], key: str | None = None,
+                 in_lanes: Callable[[ca.Function], ca.Function] | None = None) -> None:
         self.function = function
         self._derive = derive_derivatives
         self._key = key
+        self._in_lanes = in_lanes
         self._derivatives: tuple[ca.Function, ca.Function] | None = None
 
     def _cache_path(self) -> Path | None:
@@ -197,6 +201,15 @@ class IntervalFunctions:
         """``(z, timing, p, lam, scales) ->`` the upper triangle of the interval Lagrangian's Hessian."""
         return self._pair()[1]
 
+    @property
+    def hessian_to_compile(self) -> ca.Function:
+        """The Hessian a compiled library is generated from: :attr:`hessian` with its point Hessians called
+        through lane maps (:func:`interval_hessian_in_lanes`), unless lanes are off
+        (:func:`robur_opt.lane_maps.enabled`) or no ``in_lanes`` was given."""
+        if self._in_lanes is None or not lane_maps.enabled():
+            return self.hessian
+        return self._in_lanes(self.hessian)
+
 
 def interval_functions(derive: Callable[[str], IntervalFunctions], model: "PointModel", collocation: "Collocation",
                        arrays: tuple[np.ndarray, ...]) -> IntervalFunctions:
@@ -221,15 +234,19 @@ def interval_functions(derive: Callable[[str], IntervalFunctions], model: "Point
 
 
 def compiled_interval_functions(interval: ca.Function, derive: Callable[[], list[ca.Function]],
-                                policy: str) -> list[ca.Function]:
+                                policy: str, to_compile: Callable[[list[ca.Function]], list[ca.Function]] | None = None
+                                ) -> list[ca.Function]:
     """The interval Function, its Jacobian and its Lagrangian Hessian (``derive()``, named
     ``<interval>_jac`` and ``<interval>_hess``, called only when the library must be generated or the
     policy runs the virtual machine) as one compiled library, cached under the interval Function's
     serialisation (which determines the other two), by ``policy`` (``never`` | ``cached`` | ``always``, see
-    :data:`robur_opt.codegen.COMPILE_POLICIES`)."""
-    key = f"{INTERVAL_DERIVATIVES_VERSION}:{interval.serialize()}"
+    :data:`robur_opt.codegen.COMPILE_POLICIES`).  ``to_compile(derived)``: the same three as the library is
+    generated from (the Hessian with its points in lane maps: :attr:`IntervalFunctions.hessian_to_compile`)."""
+    lanes = lane_maps.enabled()
+    key = f"{INTERVAL_DERIVATIVES_VERSION}:lanes={lane_maps.cache_key()}:{interval.serialize()}"
     names = [interval.name(), f"{interval.name()}_jac", f"{interval.name()}_hess"]
-    return compiled_group(interval.name(), derive, key, policy, INTERVAL_COMPILE_FLAGS, names)
+    flags = INTERVAL_COMPILE_FLAGS + (lane_maps.compile_flags() if lanes else ())
+    return compiled_group(interval.name(), derive, key, policy, flags, names, to_compile)
 
 
 def _point_terms(model: PointModel, layout: ScaleLayout) -> tuple[tuple[ca.SX, ...], ca.SX]:
@@ -268,31 +285,63 @@ def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, lay
     (gcc's time grows faster than linearly with a function's size).  Same inputs and meaning as the
     Hessian :meth:`TranscribedProblem.mapped_nlp` derives directly (checked equal in the tests).
     """
-    nx, nu, n_path, n_int, d = model.nx, model.nu, model.n_path, model.n_integrands, collocation.degree
-    n_p, n_z = layout.n_params, interval.z.size
-    _, _, W = collocation.coefficients
+    nx, n_path, n_int = model.nx, model.n_path, model.n_integrands
     (xs, us, ps, sigma, weight, sc), terms = _point_terms(model, layout)
     mu_rate, mu_path, mu_integral = ca.SX.sym("mu_rate", nx), ca.SX.sym("mu_path", n_path), ca.SX.sym("mu_I", n_int)
     lagrangian = ca.dot(ca.vertcat(mu_rate, mu_path, mu_integral), terms)
     point_hessian = ca.Function("collocation_point_hess",
                                 [xs, us, ps, sigma, weight, mu_rate, mu_path, mu_integral, sc],
                                 [ca.cse(ca.triu(ca.hessian(lagrangian, ca.vertcat(xs, us, ps))[0]))])
+    check_hessian = _check_point_hessian(model, layout) if model.n_check else None
+    return _assembled_hessian(point_hessian, check_hessian, model, collocation, layout, interval, lanes=False)
+
+
+def interval_hessian_in_lanes(hessian: ca.Function, model: PointModel, collocation: Collocation,
+                              layout: ScaleLayout, interval: IntervalLayout) -> ca.Function:
+    """The same Hessian as ``hessian`` (:func:`interval_lagrangian_hessian`'s) with its point Hessians
+    called through maps of :data:`robur_opt.lane_maps.LANES` points (:func:`robur_opt.lane_maps.call_in_lanes`),
+    which a compiled library evaluates in SIMD lanes: what is compiled.  The virtual machine runs
+    ``hessian`` itself (a map evaluates its padding lane too)."""
+    point_hessian = hessian.find_function("collocation_point_hess")
+    check_hessian = hessian.find_function("collocation_check_hess") if model.n_check else None
+    return _assembled_hessian(point_hessian, check_hessian, model, collocation, layout, interval, lanes=True)
+
+
+def _assembled_hessian(point_hessian: ca.Function, check_hessian: ca.Function | None, model: PointModel,
+                       collocation: Collocation, layout: ScaleLayout, interval: IntervalLayout,
+                       lanes: bool) -> ca.Function:
+    """The interval Hessian from its point Hessians (see :func:`interval_lagrangian_hessian`), each point's
+    called on its own or, with ``lanes``, the points' calls grouped into lane maps; the sums are the same,
+    in the same order."""
+    nx, nu, d = model.nx, model.nu, collocation.degree
+    n_p, n_z = layout.n_params, interval.z.size
+    _, _, W = collocation.coefficients
     z, timing, p = ca.MX.sym("z", n_z), ca.MX.sym("timing", 2), ca.MX.sym("p", n_p)
     lam = ca.MX.sym("lam", interval.rows.size)
     scales = ca.MX.sym("scales", layout.size)
     n_zp, n_y = n_z + n_p, nx + nu + n_p
-    hessian = ca.MX(n_zp, n_zp)
+    calls, selections = [], []
     for r in range(d):
         x_index, u_index, rows = interval.point_state(r), interval.point_variables(r), interval.point_rows(r)
         index = np.concatenate([x_index, u_index, n_z + np.arange(n_p)])   # increasing: triu maps to triu
-        selection = ca.DM.triplet(list(index), list(range(n_y)), ca.DM.ones(n_y), n_zp, n_y)
-        H_r = point_hessian(z[list(x_index)], z[list(u_index)], p, timing[0] + collocation.tau[r] * timing[1],
-                            W[r] * timing[1], lam[rows["collocation"]], lam[rows["path"]],
-                            lam[rows["interval integrals"]], scales)
+        selections.append(ca.DM.triplet(list(index), list(range(n_y)), ca.DM.ones(n_y), n_zp, n_y))
+        calls.append([z[list(x_index)], z[list(u_index)], p, timing[0] + collocation.tau[r] * timing[1],
+                      W[r] * timing[1], lam[rows["collocation"]], lam[rows["path"]], lam[rows["interval integrals"]],
+                      scales])
+    hessian = ca.MX(n_zp, n_zp)
+    for selection, H_r in zip(selections, _point_calls(point_hessian, calls, lanes)):
         hessian = hessian + ca.mtimes([selection, H_r, selection.T])
-    if model.n_check:
-        hessian = hessian + _check_hessian(model, collocation, layout, interval, z, timing, p, lam, scales)
+    if check_hessian is not None:
+        hessian = hessian + _check_hessian(check_hessian, model, collocation, layout, interval, z, timing, p, lam,
+                                           scales, lanes)
     return ca.Function("collocation_interval_hess", [z, timing, p, lam, scales], [hessian])
+
+
+def _point_calls(point: ca.Function, calls: list[list[Any]], lanes: bool) -> list[ca.MX]:
+    """The first output of ``point`` at each of ``calls``: one call each, or through lane maps."""
+    if lanes:
+        return [outputs[0] for outputs in call_in_lanes(point, calls)]
+    return [point(*call) for call in calls]
 
 
 def interval_constraint_jacobian(model: PointModel, collocation: Collocation, layout: ScaleLayout,
@@ -352,20 +401,24 @@ def _check_maps(collocation: Collocation, nx: int, n_z: int, n_p: int, z: ca.MX,
     return maps
 
 
-def _check_hessian(model: PointModel, collocation: Collocation, layout: ScaleLayout, interval: IntervalLayout,
-                   z: ca.MX, timing: ca.MX, p: ca.MX, lam: ca.MX, scales: ca.MX) -> ca.MX:
+def _check_point_hessian(model: PointModel, layout: ScaleLayout) -> ca.Function:
+    """The Hessian of a check point's Lagrangian in ``(x, dx/ds, p)``."""
+    (xs, ds, ps, sigma, sc), values = _check_terms(model, layout)
+    mu = ca.SX.sym("mu", model.n_check)
+    return ca.Function("collocation_check_hess", [xs, ds, ps, sigma, mu, sc],
+                       [ca.cse(ca.hessian(ca.dot(mu, values), ca.vertcat(xs, ds, ps))[0])])
+
+
+def _check_hessian(check_hessian: ca.Function, model: PointModel, collocation: Collocation, layout: ScaleLayout,
+                   interval: IntervalLayout, z: ca.MX, timing: ca.MX, p: ca.MX, lam: ca.MX, scales: ca.MX,
+                   lanes: bool) -> ca.MX:
     """Hessian (upper triangle, in (z, p)) of the between-point checks' Lagrangian: each check is a function
     of the interpolated state ``x = sum_j L_j X_j``, its slope ``sum_j L_j' X_j / h`` and the parameters,
     all linear in the interval's start and collocation states, so its Hessian is ``M^T H_y M``."""
-    nx, n_check, n_p = model.nx, model.n_check, layout.n_params
-    (xs, ds, ps, sigma, sc), values = _check_terms(model, layout)
-    mu = ca.SX.sym("mu", n_check)
-    y = ca.vertcat(xs, ds, ps)
-    check_hessian = ca.Function("collocation_check_hess", [xs, ds, ps, sigma, mu, sc],
-                                [ca.cse(ca.hessian(ca.dot(mu, values), y)[0])])
-    n_zp = z.shape[0] + n_p
-    total = ca.MX(n_zp, n_zp)
-    for e, (mid, M, x_mid, d_mid) in enumerate(_check_maps(collocation, nx, z.shape[0], n_p, z, timing, p)):
-        H_y = check_hessian(x_mid, d_mid, p, timing[0] + mid * timing[1], lam[interval.check_rows(e)], scales)
+    maps = _check_maps(collocation, model.nx, z.shape[0], layout.n_params, z, timing, p)
+    calls = [[x_mid, d_mid, p, timing[0] + mid * timing[1], lam[interval.check_rows(e)], scales]
+             for e, (mid, _, x_mid, d_mid) in enumerate(maps)]
+    total = ca.MX(z.shape[0] + layout.n_params, z.shape[0] + layout.n_params)
+    for (_, M, _, _), H_y in zip(maps, _point_calls(check_hessian, calls, lanes)):
         total = total + ca.triu(ca.mtimes([M.T, H_y, M]))
     return total

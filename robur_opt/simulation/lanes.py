@@ -48,17 +48,31 @@ WHOLE_VECTOR = {ca.OP_NEG, ca.OP_SQ, ca.OP_TWICE, ca.OP_INV, ca.OP_ASSIGN, ca.OP
 """Operations written on whole vectors (GCC vector extensions): one instruction, no loop to vectorise."""
 
 
+LANES_TYPE = """#ifndef ROBUR_OPT_LANES_T
+#define ROBUR_OPT_LANES_T
+typedef double lanes_t __attribute__((vector_size(LANES * sizeof(double))));
+#endif
+"""
+"""The lane vector type (defined once however many lane functions a source holds)."""
+
+
 class UnsupportedOperation(ValueError):
     """The Function holds an operation :func:`lane_source` does not write."""
 
 
-def lane_source(function: ca.Function, name: str, lanes: int, vector_math: bool = False) -> str:
+def lane_source(function: ca.Function, name: str, lanes: int, vector_math: bool = False,
+                part_lines: int | None = None) -> str:
     """C source of ``static void name(const double* const* in, double* const* out)`` evaluating ``function``
     on ``LANES`` individuals at once (the including source defines ``LANES`` and includes ``math.h``);
     input and output ``i`` hold ``LANES`` values per nonzero, lane-minor (``in[i][nz * LANES + lane]``).
     ``function`` must be an SX Function of elementwise operations.  ``vector_math`` (four lanes only):
     sin, cos, tanh, atan2, exp and log by libmvec's AVX2 variants (declared in :data:`VECTOR_MATH_HEADER`;
-    link with ``-lmvec``), about four times faster than four libm calls and within 4 ulp of them."""
+    link with ``-lmvec``), about four times faster than four libm calls and within 4 ulp of them.
+
+    ``part_lines``: write the straight line as functions of at most that many operations each, sharing one
+    work array, called in turn (gcc's time grows faster than linearly with a function's length: a point
+    Hessian of 190,000 operations took 377 s at -O1 in one function and 46 s in parts of 1,000); the
+    operations and their order are the same."""
     if vector_math and lanes % 4:
         raise ValueError("vector_math needs a multiple of four lanes (AVX2)")
     if not function.is_a("SXFunction"):
@@ -94,14 +108,32 @@ def lane_source(function: ca.Function, name: str, lanes: int, vector_math: bool 
         else:
             raise UnsupportedOperation(f"{function.name()}: operation {op} is not elementwise")
         body.append(f"  for (l = 0; l < LANES; ++l) {line}")
-    body_text = "\n".join(body)
-    return f"""typedef double lanes_t __attribute__((vector_size(LANES * sizeof(double))));
-static void {name}(const double* const* in, double* const* out) {{
-  lanes_t w[{max(function.sz_w(), 1)}];
+    size = max(function.sz_w(), 1)
+    if part_lines is None:
+        body_text = "\n".join(body)
+        return f"""{LANES_TYPE}static void {name}(const double* const* in, double* const* out) {{
+  lanes_t w[{size}];
   int l;
 {body_text}
 }}
 """
+    parts = [body[start:start + part_lines] for start in range(0, len(body), part_lines)] or [[]]
+    source = [LANES_TYPE]
+    for index, lines in enumerate(parts):
+        text = "\n".join(lines)
+        source.append(f"""static void {name}_part{index}(const double* const* in, double* const* out, lanes_t* restrict w) {{
+  int l;
+  (void) in; (void) out; (void) l;
+{text}
+}}
+""")
+    calls = "\n".join(f"  {name}_part{index}(in, out, w);" for index in range(len(parts)))
+    source.append(f"""static void {name}(const double* const* in, double* const* out) {{
+  lanes_t w[{size}];
+{calls}
+}}
+""")
+    return "".join(source)
 
 
 def _literal(value: float) -> str:

@@ -1,0 +1,176 @@
+"""Calls of one SX Function at several points, evaluated in SIMD lanes inside a compiled library.
+
+An interval's Lagrangian Hessian sums the Hessians of one *point* Function at its collocation points (three
+at degree 3) and, in the mechanism, of one check Function at its four check points: the same straight line
+of operations on different values.  :func:`call_in_lanes` writes those calls as one CasADi map over
+:data:`LANES` points (the last point repeated to fill the lanes), named ``<point>_lanes``; CasADi's virtual
+machine and its C code evaluate that map point after point.  :func:`rewrite_source` then replaces, in the C
+CasADi generated, the map's body by a call of :func:`robur_opt.simulation.lanes.lane_source`'s code, which
+runs the point Function on all the lanes at once (four doubles per AVX2 instruction), written in parts that
+gcc compiles in reasonable time, and removes the scalar point Function's body that nothing calls any more.
+
+The lane code performs CasADi's own operations in CasADi's order, without fused multiply-adds: each lane
+computes bit for bit what the scalar code computes (tested), so the library gives the same Hessian as the
+virtual machine's point-by-point evaluation, only faster.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import logging
+import os
+import re
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import casadi as ca
+
+from robur_opt.simulation.lanes import UnsupportedOperation, lane_source
+
+LOG = logging.getLogger(__name__)
+
+LANES = 4
+"""Points evaluated at once: four doubles, one AVX2 register (two SSE2 registers without AVX2)."""
+SUFFIX = "_lanes"
+"""The name of the map of a point Function ``F`` is ``F_lanes``: what :func:`rewrite_source` looks for."""
+PART_LINES = 1000
+"""Operations per C function of the lane code (gcc's time grows faster than linearly with a function's
+length; docs/ocp.md)."""
+OPTIMISATION = "O1"
+"""gcc's optimisation level for the lane code (``#pragma GCC optimize``, whatever the library's own flags):
+the free-flight interval Hessian ran 2.1x faster than CasADi's scalar C at -O1 (1.4x at -Og, 2.5x at
+-O2), for 63 s of gcc (57 s at -Og, 89 s at -O2; docs/ocp.md)."""
+WORK_BYTES_LIMIT = 384 * 1024
+"""The largest work array (``sz_w`` values of :data:`LANES` doubles) of a point Function written as lane
+code; a larger one keeps CasADi's scalar map.  The lane code keeps its work array in memory, four times the
+scalar code's: the free-flight point Hessian's (7,402 values, 237 kB) fits this machine's 512 kB L2 cache
+and ran 2.1x faster than the scalar C; the mechanism's check-point Hessian's (26,941 values, 862 kB) did not,
+and the mechanism's whole interval Hessian ran only 1.2x faster, for 1.6x the memory of gcc
+(docs/ocp.md)."""
+CFLAGS = ("-ffp-contract=off",)
+"""Flags the lane code needs besides the library's own: no contraction into fused multiply-adds (each lane
+must round as the scalar code does); :func:`compile_flags` adds ``-mavx2`` where the processor has it."""
+
+
+def enabled() -> bool:
+    """Whether compiled libraries evaluate point maps in lanes (``ROBUR_OPT_POINT_LANES=0`` turns it off, and
+    with it back to CasADi's scalar C)."""
+    return os.environ.get("ROBUR_OPT_POINT_LANES", "1") != "0"
+
+
+def cache_key() -> str:
+    """What a compiled library's cache key takes from here: ``off``, or the digest of the code that writes
+    the lane code (this module's and :mod:`robur_opt.simulation.lanes`'), so that changing it rebuilds."""
+    if not enabled():
+        return "off"
+    from robur_opt.simulation import lanes
+
+    return hashlib.sha256((inspect.getsource(sys.modules[__name__]) + inspect.getsource(lanes)).encode()).hexdigest()
+
+
+def compile_flags() -> tuple[str, ...]:
+    """:data:`CFLAGS`, with ``-mavx2`` where this processor runs AVX2 code (it changes no value: there is no
+    fused multiply-add without ``-mfma``)."""
+    from robur_opt.simulation.vectorised import has_avx2
+
+    return CFLAGS + (("-mavx2",) if has_avx2() else ())
+
+
+def call_in_lanes(point: ca.Function, calls: Sequence[Sequence[Any]]) -> list[list[ca.MX]]:
+    """The outputs of ``point`` at each of ``calls`` (each a list of its inputs), through maps of
+    :data:`LANES` points named ``<point>_lanes`` (the last group padded with copies of its last call)."""
+    lanes_map = point.map(f"{point.name()}{SUFFIX}", "serial", LANES, [], [])
+    results: list[list[ca.MX]] = []
+    for start in range(0, len(calls), LANES):
+        group = list(calls[start:start + LANES])
+        padded = group + [group[-1]] * (LANES - len(group))
+        arguments = [ca.horzcat(*[call[i] for call in padded]) for i in range(point.n_in())]
+        outputs = lanes_map.call(arguments)
+        blocks = [ca.horzsplit(output, point.size2_out(k)) for k, output in enumerate(outputs)]
+        results.extend([blocks[k][lane] for k in range(point.n_out())] for lane in range(len(group)))
+    return results
+
+
+_DEFINITION = r"/\* {name}:\(.*\*/\nstatic int (casadi_f\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, " \
+              r"casadi_int\* iw, casadi_real\* w, int mem\) \{{\n"
+
+
+def _body_span(source: str, name: str) -> tuple[int, int, str] | None:
+    """Where the body of generated function ``name`` lies in ``source`` (after its opening brace, up to
+    and including its closing brace at the start of a line), with its C name; None if absent."""
+    match = re.search(_DEFINITION.format(name=re.escape(name)), source)
+    if match is None:
+        return None
+    end = source.find("\n}\n", match.end() - 1)
+    return (match.end(), end + 3, match.group(1)) if end >= 0 else None
+
+
+def _wrapper(point: ca.Function, kernel: str) -> str:
+    """The map's new body: CasADi's map lays the lanes out one after the other (input ``i`` of lane ``l``
+    at ``l * nnz_i``), the lane code wants them interleaved (``nz * LANES + l``)."""
+    lines = ["  casadi_int i, l;", "  (void) iw; (void) w; (void) mem;"]
+    inputs, outputs = [], []
+    for i in range(point.n_in()):
+        n = point.nnz_in(i)
+        lines.append(f"  double in{i}[{max(n, 1) * LANES}];")
+        inputs.append(f"in{i}")
+        if n:
+            lines.append(f"  for (l = 0; l < {LANES}; ++l) for (i = 0; i < {n}; ++i) "
+                         f"in{i}[i * {LANES} + l] = arg[{i}] ? arg[{i}][l * {n} + i] : 0.;")
+    for k in range(point.n_out()):
+        lines.append(f"  double out{k}[{max(point.nnz_out(k), 1) * LANES}];")
+        outputs.append(f"out{k}")
+    lines.append(f"  const double* in[{max(len(inputs), 1)}] = {{{', '.join(inputs) or '0'}}};")
+    lines.append(f"  double* out[{max(len(outputs), 1)}] = {{{', '.join(outputs) or '0'}}};")
+    lines.append(f"  {kernel}(in, out);")
+    for k in range(point.n_out()):
+        n = point.nnz_out(k)
+        if n:
+            lines.append(f"  if (res[{k}]) for (l = 0; l < {LANES}; ++l) for (i = 0; i < {n}; ++i) "
+                         f"res[{k}][l * {n} + i] = out{k}[i * {LANES} + l];")
+    lines.append("  return 0;")
+    return "\n".join(lines) + "\n}\n"
+
+
+def rewrite_source(path: Path, function: ca.Function) -> list[str]:
+    """Rewrite, in the C file ``path`` CasADi generated for ``function``, the body of every map
+    ``<point>_lanes`` it calls (of an SX Function) as the point Function's lane code; returns the points
+    rewritten.  A point whose operations the lane code does not write keeps CasADi's scalar map."""
+    source = path.read_text()
+    rewritten = []
+    for called in function.find_functions():
+        if not called.name().endswith(SUFFIX):
+            continue
+        point_name = called.name()[:-len(SUFFIX)]
+        try:
+            point = function.find_function(point_name)
+        except RuntimeError:
+            continue
+        span = _body_span(source, called.name())
+        if span is None or not point.is_a("SXFunction"):
+            continue
+        if point.sz_w() * LANES * 8 > WORK_BYTES_LIMIT:
+            LOG.info("%s stays scalar: its lane work array would take %d kB", point_name, point.sz_w() * LANES // 128)
+            continue
+        kernel = f"{point_name}_lane_kernel"
+        try:
+            code = lane_source(point, kernel, LANES, part_lines=PART_LINES)
+        except UnsupportedOperation as error:
+            LOG.info("%s stays scalar: %s", point_name, error)
+            continue
+        start, end, _ = span
+        source = source[:start] + _wrapper(point, kernel) + source[end:]
+        definition = source.rfind("/* ", 0, start)
+        source = (source[:definition] + f"#ifndef LANES\n#define LANES {LANES}\n#endif\n#pragma GCC push_options\n"
+                  f"#pragma GCC optimize (\"{OPTIMISATION}\")\n" + code + "#pragma GCC pop_options\n"
+                  + source[definition:])
+        scalar = _body_span(source, point_name)
+        if scalar is not None and source.count(f"{scalar[2]}(") == 2:   # its definition and the old map's call
+            source = source[:scalar[0]] + "  (void) arg; (void) res; (void) iw; (void) w; (void) mem;\n" \
+                "  return 1;\n}\n" + source[scalar[1]:]
+        rewritten.append(point_name)
+    if rewritten:
+        path.write_text(source)
+    return rewritten

@@ -1,0 +1,72 @@
+"""Calls of one point Function grouped into lane maps and compiled as SIMD lane code: the values CasADi's
+virtual machine gives point by point, bit for bit."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from robur_opt import codegen, lane_maps
+from robur_opt.ocp.interval_derivatives import IntervalFunctions
+
+
+def _point() -> ca.Function:
+    """A point Hessian and gradient with the operations a flight model uses (and an empty input)."""
+    x, u, empty, s = ca.SX.sym("x", 3), ca.SX.sym("u", 2), ca.SX.sym("empty", 0), ca.SX.sym("s")
+    value = (ca.sin(x[0]) * u[0] + x[1] * x[2] * u[1] + ca.fmax(x[0], u[1]) ** 2
+             + ca.if_else(x[2] > 0.3, ca.exp(x[1]), ca.atan2(x[0], x[2])) * s + ca.fabs(u[0]) * x[1] ** 3
+             + ca.sqrt(1 + x[0] ** 2) / (2 + ca.cos(u[1])) + ca.tanh(s * x[2]))
+    y = ca.vertcat(x, u)
+    return ca.Function("probe_point_hess", [x, u, empty, s],
+                       [ca.cse(ca.triu(ca.hessian(value, y)[0])), ca.gradient(value, y)])
+
+
+def _sums(point: ca.Function, points: int, lanes: bool) -> ca.Function:
+    X, U, E, S = ca.MX.sym("X", 3, points), ca.MX.sym("U", 2, points), ca.MX.sym("E", 0, 1), ca.MX.sym("S", points)
+    calls = [[X[:, r], U[:, r], E, S[r]] for r in range(points)]
+    outputs = lane_maps.call_in_lanes(point, calls) if lanes else [point.call(call) for call in calls]
+    hessian = sum((r + 1) * out[0] for r, out in enumerate(outputs))
+    gradient = sum((r + 1) * out[1] for r, out in enumerate(outputs))
+    return ca.Function("probe_interval", [X, U, E, S], [hessian, gradient])
+
+
+@pytest.mark.skipif(not codegen.compilation_enabled(), reason="no C compiler")
+@pytest.mark.parametrize("points", [3, 5])
+def test_lane_maps_compile_to_the_point_by_point_values_bit_for_bit(tmp_path, points):
+    """Three points (one map, a padding lane) and five (two maps): the compiled lane code, the map in the
+    virtual machine and the point-by-point Function agree to the last bit."""
+    point = _point()
+    in_lanes, point_by_point = _sums(point, points, True), _sums(point, points, False)
+    sources = codegen.write_sources([in_lanes], tmp_path)
+    text = sources[0].read_text()
+    assert "probe_point_hess_lane_kernel(in, out);" in text   # the map's body calls the lane code
+    assert text.count("probe_point_hess_lane_kernel_part0(") == 2   # written in parts
+    library = tmp_path / "probe.so"
+    assert codegen.build_library(sources, library, ("-Og", "-fPIC", "-shared", *lane_maps.compile_flags()), "probe")
+    compiled = ca.external("probe_interval", str(library))
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        arguments = [rng.normal(size=(3, points)), rng.normal(size=(2, points)), np.zeros((0, 1)),
+                     rng.normal(size=points)]
+        expected = [np.asarray(v) for v in point_by_point(*arguments)]
+        for function in (compiled, in_lanes):
+            for value, reference in zip(function(*arguments), expected):
+                np.testing.assert_array_equal(np.asarray(value), reference)
+
+
+def test_a_point_with_a_large_work_array_keeps_the_scalar_map(tmp_path, monkeypatch):
+    """Above :data:`lane_maps.WORK_BYTES_LIMIT` the lane code would not fit the cache: CasADi's map stays."""
+    monkeypatch.setattr(lane_maps, "WORK_BYTES_LIMIT", 8 * lane_maps.LANES * (_point().sz_w() - 1))
+    source = codegen.write_sources([_sums(_point(), 3, True)], tmp_path)[0].read_text()
+    assert "lane_kernel" not in source and "probe_point_hess_lanes" in source
+
+
+def test_lanes_off_compiles_the_hessian_the_virtual_machine_runs(monkeypatch):
+    """``ROBUR_OPT_POINT_LANES=0``: the library is generated from the Hessian itself, not its lane form."""
+    x = ca.SX.sym("x")
+    plain = ca.Function("h", [x], [x * x])
+    functions = IntervalFunctions(plain, lambda: (plain, plain), in_lanes=lambda hessian: ca.Function("l", [x], [x]))
+    assert functions.hessian_to_compile.name() == "l"
+    monkeypatch.setenv("ROBUR_OPT_POINT_LANES", "0")
+    assert functions.hessian_to_compile is plain
