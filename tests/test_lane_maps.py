@@ -63,10 +63,32 @@ def test_a_point_with_a_large_work_array_keeps_the_scalar_map(tmp_path, monkeypa
 
 
 def test_lanes_off_compiles_the_hessian_the_virtual_machine_runs(monkeypatch):
-    """``ROBUR_OPT_POINT_LANES=0``: the library is generated from the Hessian itself, not its lane form."""
+    """``ROBUR_OPT_POINT_LANES=0``: the library is generated from the derivatives themselves, not their lane
+    form."""
     x = ca.SX.sym("x")
     plain = ca.Function("h", [x], [x * x])
-    functions = IntervalFunctions(plain, lambda: (plain, plain), in_lanes=lambda hessian: ca.Function("l", [x], [x]))
-    assert functions.hessian_to_compile.name() == "l"
+    lanes = ca.Function("l", [x], [x])
+    functions = IntervalFunctions(plain, lambda: (plain, plain), in_lanes=lambda jacobian, hessian: (lanes, lanes))
+    assert functions.derivatives_to_compile == (lanes, lanes)
     monkeypatch.setenv("ROBUR_OPT_POINT_LANES", "0")
-    assert functions.hessian_to_compile is plain
+    assert functions.derivatives_to_compile == (plain, plain)
+
+
+def test_the_flight_derivatives_in_lane_maps_are_the_derivatives_bit_for_bit():
+    """The free-flight interval Jacobian and Hessian as compiled (their points in lane maps), run by the
+    virtual machine, give the values of the point-by-point Functions at a random point, to the last bit."""
+    from robur_opt.models.dynamics import default_flight_model
+    from robur_opt.ocp.collocation import Collocation
+    from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
+    from robur_opt.ocp.seed import default_seed
+
+    model = default_flight_model()
+    ocp = PeriodicFlightOCP(model, FlightOCPSettings(10.0), Collocation(4, 3, "radau"), default_seed(model, 10.0))
+    block = ocp.build()[0].local_blocks[0]
+    rng = np.random.default_rng(7)
+    for plain, in_lanes in zip((block.jacobian, block.hessian), block.derivatives.derivatives_to_compile):
+        assert any(f.name().endswith(lane_maps.SUFFIX) for f in in_lanes.find_functions())
+        arguments = [rng.normal(size=block.z_indices.size) * 0.1 + 1.0, np.array(block.timing)]
+        arguments += [rng.normal(size=plain.size1_in(i)) * 0.1 + 1.0 for i in range(2, plain.n_in() - 1)]
+        arguments.append(block.scales)
+        np.testing.assert_array_equal(np.asarray(in_lanes(*arguments)), np.asarray(plain(*arguments)))

@@ -30,6 +30,7 @@ from robur_opt.ocp.interval_derivatives import (
     interval_constraint_jacobian,
     interval_functions,
     interval_hessian_in_lanes,
+    interval_jacobian_in_lanes,
     interval_lagrangian_hessian,
 )
 from robur_opt.ocp.layout import IntervalLayout, Layout
@@ -280,8 +281,10 @@ def transcribe(problem: TranscribedProblem, collocation: Collocation, model: Poi
                                           [ca.jacobian(equations(False), ca.vertcat(z, sp))])
             return (interval_constraint_jacobian(model, collocation, layout, local, linear_jacobian),
                     interval_lagrangian_hessian(model, collocation, layout, local))
-        return IntervalFunctions(function, derivatives, key, lambda hessian: interval_hessian_in_lanes(
-            hessian, model, collocation, layout, local))
+        def in_lanes(jacobian: ca.Function, hessian: ca.Function) -> tuple[ca.Function, ca.Function]:
+            return (interval_jacobian_in_lanes(jacobian, model, collocation, layout, local),
+                    interval_hessian_in_lanes(hessian, model, collocation, layout, local))
+        return IntervalFunctions(function, derivatives, key, in_lanes)
 
     functions = interval_functions(derive, model, collocation, (held,))
     function = functions.function

@@ -128,7 +128,8 @@ class IntervalFunctions:
 
     def __init__(self, function: ca.Function,
                  derive_derivatives: Callable[[], tuple[ca.Function, ca.Function]], key: str | None = None,
-                 in_lanes: Callable[[ca.Function], ca.Function] | None = None) -> None:
+                 in_lanes: Callable[[ca.Function, ca.Function], tuple[ca.Function, ca.Function]] | None = None
+                 ) -> None:
         self.function = function
         self._derive = derive_derivatives
         self._key = key
@@ -202,13 +203,14 @@ class IntervalFunctions:
         return self._pair()[1]
 
     @property
-    def hessian_to_compile(self) -> ca.Function:
-        """The Hessian a compiled library is generated from: :attr:`hessian` with its point Hessians called
-        through lane maps (:func:`interval_hessian_in_lanes`), unless lanes are off
+    def derivatives_to_compile(self) -> tuple[ca.Function, ca.Function]:
+        """The Jacobian and Hessian a compiled library is generated from: :attr:`jacobian` and
+        :attr:`hessian` with their point functions called through lane maps (``in_lanes``:
+        :func:`interval_jacobian_in_lanes`, :func:`interval_hessian_in_lanes`), unless lanes are off
         (:func:`robur_opt.lane_maps.enabled`) or no ``in_lanes`` was given."""
         if self._in_lanes is None or not lane_maps.enabled():
-            return self.hessian
-        return self._in_lanes(self.hessian)
+            return self.jacobian, self.hessian
+        return self._in_lanes(self.jacobian, self.hessian)
 
 
 def interval_functions(derive: Callable[[str], IntervalFunctions], model: "PointModel", collocation: "Collocation",
@@ -241,7 +243,8 @@ def compiled_interval_functions(interval: ca.Function, derive: Callable[[], list
     policy runs the virtual machine) as one compiled library, cached under the interval Function's
     serialisation (which determines the other two), by ``policy`` (``never`` | ``cached`` | ``always``, see
     :data:`robur_opt.codegen.COMPILE_POLICIES`).  ``to_compile(derived)``: the same three as the library is
-    generated from (the Hessian with its points in lane maps: :attr:`IntervalFunctions.hessian_to_compile`)."""
+    generated from (the derivatives with their points in lane maps:
+    :attr:`IntervalFunctions.derivatives_to_compile`)."""
     lanes = lane_maps.enabled()
     key = f"{INTERVAL_DERIVATIVES_VERSION}:lanes={lane_maps.cache_key()}:{interval.serialize()}"
     names = [interval.name(), f"{interval.name()}_jac", f"{interval.name()}_hess"]
@@ -350,34 +353,58 @@ def interval_constraint_jacobian(model: PointModel, collocation: Collocation, la
     the linear part (``linear_jacobian``, a function of the interval's width and the scales) plus, at each collocation
     point, the Jacobian of its model terms in ``(x_r, u_r, P)`` and, at each check point, the check's
     Jacobian mapped through the interpolation.  Checked equal to CasADi's Jacobian of the whole interval."""
-    nx, nu, d = model.nx, model.nu, collocation.degree
-    n_p, n_check, n_z = layout.n_params, model.n_check, interval.z.size
-    _, _, W = collocation.coefficients
     (xs, us, ps, sigma, weight, sc), terms = _point_terms(model, layout)
     point_jacobian = ca.Function("collocation_point_jac", [xs, us, ps, sigma, weight, sc],
                                  [ca.cse(ca.jacobian(terms, ca.vertcat(xs, us, ps)))])
-    m, n_zp, n_y, n_terms = linear_jacobian.size1_out(0), n_z + n_p, nx + nu + n_p, terms.shape[0]
+    check_jacobian = None
+    if model.n_check:
+        (cx, cds, cps, check_sigma, csc), values = _check_terms(model, layout)
+        check_jacobian = ca.Function("collocation_check_jac", [cx, cds, cps, check_sigma, csc],
+                                     [ca.cse(ca.jacobian(values, ca.vertcat(cx, cds, cps)))])
+    return _assembled_jacobian(point_jacobian, check_jacobian, linear_jacobian, model, collocation, layout, interval,
+                               lanes=False)
+
+
+def interval_jacobian_in_lanes(jacobian: ca.Function, model: PointModel, collocation: Collocation,
+                               layout: ScaleLayout, interval: IntervalLayout) -> ca.Function:
+    """``jacobian`` (:func:`interval_constraint_jacobian`'s) with its point Jacobians called through lane
+    maps, as :func:`interval_hessian_in_lanes` does for the Hessian."""
+    check_jacobian = jacobian.find_function("collocation_check_jac") if model.n_check else None
+    return _assembled_jacobian(jacobian.find_function("collocation_point_jac"), check_jacobian,
+                               jacobian.find_function("collocation_linear_jac"), model, collocation, layout, interval,
+                               lanes=True)
+
+
+def _assembled_jacobian(point_jacobian: ca.Function, check_jacobian: ca.Function | None,
+                        linear_jacobian: ca.Function, model: PointModel, collocation: Collocation,
+                        layout: ScaleLayout, interval: IntervalLayout, lanes: bool) -> ca.Function:
+    """The interval Jacobian from its point Jacobians (see :func:`interval_constraint_jacobian`), called one
+    by one or in lane maps; the same sums in the same order."""
+    nx, nu, d = model.nx, model.nu, collocation.degree
+    n_p, n_check, n_z = layout.n_params, model.n_check, interval.z.size
+    _, _, W = collocation.coefficients
+    m, n_zp, n_y, n_terms = linear_jacobian.size1_out(0), n_z + n_p, nx + nu + n_p, point_jacobian.size1_out(0)
     z, timing, p = ca.MX.sym("z", n_z), ca.MX.sym("timing", 2), ca.MX.sym("p", n_p)
     scales = ca.MX.sym("scales", layout.size)
     jacobian = linear_jacobian(timing, scales)
+    calls, placements = [], []
     for r in range(d):
         x_index, u_index, point_rows = interval.point_state(r), interval.point_variables(r), interval.point_rows(r)
         columns = ca.DM.triplet(list(range(n_y)), list(np.concatenate([x_index, u_index, n_z + np.arange(n_p)])),
                                 ca.DM.ones(n_y), n_y, n_zp)
         rows = np.concatenate([np.arange(b.start, b.stop) for b in point_rows.values()])   # the terms' order
-        placement = ca.DM.triplet(list(rows), list(range(n_terms)), ca.DM.ones(n_terms), m, n_terms)
-        J_r = point_jacobian(z[list(x_index)], z[list(u_index)], p, timing[0] + collocation.tau[r] * timing[1],
-                             W[r] * timing[1], scales)
+        placements.append((ca.DM.triplet(list(rows), list(range(n_terms)), ca.DM.ones(n_terms), m, n_terms), columns))
+        calls.append([z[list(x_index)], z[list(u_index)], p, timing[0] + collocation.tau[r] * timing[1],
+                      W[r] * timing[1], scales])
+    for (placement, columns), J_r in zip(placements, _point_calls(point_jacobian, calls, lanes)):
         jacobian = jacobian + ca.mtimes([placement, J_r, columns])
-    if n_check:
-        (cx, cds, cps, check_sigma, csc), values = _check_terms(model, layout)
-        check_jacobian = ca.Function("collocation_check_jac", [cx, cds, cps, check_sigma, csc],
-                                     [ca.cse(ca.jacobian(values, ca.vertcat(cx, cds, cps)))])
-        for e, (mid, M, x_mid, d_mid) in enumerate(_check_maps(collocation, nx, n_z, n_p, z, timing, p)):
+    if check_jacobian is not None:
+        maps = _check_maps(collocation, nx, n_z, n_p, z, timing, p)
+        calls = [[x_mid, d_mid, p, timing[0] + mid * timing[1], scales] for mid, _, x_mid, d_mid in maps]
+        for e, ((_, M, _, _), J_e) in enumerate(zip(maps, _point_calls(check_jacobian, calls, lanes))):
             check_rows = interval.check_rows(e)
             placement = ca.DM.triplet(list(range(check_rows.start, check_rows.stop)), list(range(n_check)),
                                       ca.DM.ones(n_check), m, n_check)
-            J_e = check_jacobian(x_mid, d_mid, p, timing[0] + mid * timing[1], scales)
             jacobian = jacobian + ca.mtimes([placement, J_e, M])
     return ca.Function("collocation_interval_jac", [z, timing, p, scales], [jacobian])
 

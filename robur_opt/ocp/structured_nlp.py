@@ -164,7 +164,7 @@ class TranscribedProblem:
         derived for the virtual machine, the first time only)."""
         block = self.local_blocks[0]
         return compiled_interval_functions(block.function, lambda: [block.function, block.jacobian, block.hessian],
-                                           compile, lambda derived: [*derived[:2], block.derivatives.hessian_to_compile])
+                                           compile, lambda derived: [derived[0], *block.derivatives.derivatives_to_compile])
 
     def mapped_nlp(self, objective: Any, compile: str = "never") -> tuple[dict[str, Any], dict[str, ca.Function]]:
         """The NLP and its derivative functions as an MX graph that maps one interval Function, its Jacobian
