@@ -254,8 +254,8 @@ def write_sources(functions: Sequence[ca.Function], folder: Path) -> list[Path]:
         generator = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
         generator.add(function)
         source = Path(generator.generate(str(folder) + os.sep))
-        lane_maps.rewrite_source(source, function)   # point maps evaluated in SIMD lanes, if it calls any
         sources.append(source)
+        sources.extend(lane_maps.rewrite_source(source, function))   # its point maps' lane code, if any
     return sources
 
 

@@ -6,8 +6,9 @@ of operations on different values.  :func:`call_in_lanes` writes those calls as 
 :data:`LANES` points (the last point repeated to fill the lanes), named ``<point>_lanes``; CasADi's virtual
 machine and its C code evaluate that map point after point.  :func:`rewrite_source` then replaces, in the C
 CasADi generated, the map's body by a call of :func:`robur_opt.simulation.lanes.lane_source`'s code, which
-runs the point Function on all the lanes at once (four doubles per AVX2 instruction), written in parts that
-gcc compiles in reasonable time, and removes the scalar point Function's body that nothing calls any more.
+runs the point Function on all the lanes at once (four doubles per AVX2 instruction), written in a file of
+its own and in parts that gcc compiles in reasonable time, and removes the scalar point Function's body that
+nothing calls any more.
 
 The lane code performs CasADi's own operations in CasADi's order, without fused multiply-adds: each lane
 computes bit for bit what the scalar code computes (tested), so the library gives the same Hessian as the
@@ -49,6 +50,8 @@ scalar code's: the free-flight point Hessian's (7,402 values, 237 kB) fits this 
 and ran 2.1x faster than the scalar C; the mechanism's check-point Hessian's (26,941 values, 862 kB) did not,
 and the mechanism's whole interval Hessian ran only 1.2x faster, for 1.6x the memory of gcc
 (docs/ocp.md)."""
+VISIBILITY = '__attribute__((visibility("hidden")))'
+"""The lane code's entry point is shared by two files of one library, not exported from it."""
 CFLAGS = ("-ffp-contract=off",)
 """Flags the lane code needs besides the library's own: no contraction into fused multiply-adds (each lane
 must round as the scalar code does); :func:`compile_flags` adds ``-mavx2`` where the processor has it."""
@@ -134,12 +137,14 @@ def _wrapper(point: ca.Function, kernel: str) -> str:
     return "\n".join(lines) + "\n}\n"
 
 
-def rewrite_source(path: Path, function: ca.Function) -> list[str]:
+def rewrite_source(path: Path, function: ca.Function) -> list[Path]:
     """Rewrite, in the C file ``path`` CasADi generated for ``function``, the body of every map
-    ``<point>_lanes`` it calls (of an SX Function) as the point Function's lane code; returns the points
-    rewritten.  A point whose operations the lane code does not write keeps CasADi's scalar map."""
+    ``<point>_lanes`` it calls (of an SX Function) as a call of the point Function's lane code, written in a
+    C file of its own beside ``path`` (compiled side by side with the others: gcc's time and memory grow
+    with a file's size); returns those files.  A point whose operations the lane code does not write, or
+    whose work array would exceed :data:`WORK_BYTES_LIMIT`, keeps CasADi's scalar map."""
     source = path.read_text()
-    rewritten = []
+    written = []
     for called in function.find_functions():
         if not called.name().endswith(SUFFIX):
             continue
@@ -154,23 +159,29 @@ def rewrite_source(path: Path, function: ca.Function) -> list[str]:
         if point.sz_w() * LANES * 8 > WORK_BYTES_LIMIT:
             LOG.info("%s stays scalar: its lane work array would take %d kB", point_name, point.sz_w() * LANES // 128)
             continue
-        kernel = f"{point_name}_lane_kernel"
+        kernel = f"{function.name()}__{point_name}_lane_kernel"
         try:
             code = lane_source(point, kernel, LANES, part_lines=PART_LINES)
         except UnsupportedOperation as error:
             LOG.info("%s stays scalar: %s", point_name, error)
             continue
+        signature = f"void {kernel}(const double* const* in, double* const* out)"
+        entry = f"static {signature} {{"
+        if entry not in code:
+            raise RuntimeError(f"lane_source wrote no {entry}")
+        lane_file = path.with_name(f"{path.stem}__{point_name}_lanes.c")
+        lane_file.write_text(f"/* {point_name} on {LANES} points at once, for {function.name()} */\n"
+                             f"#include <math.h>\n#define LANES {LANES}\n#pragma GCC optimize (\"{OPTIMISATION}\")\n"
+                             + code.replace(entry, f"{VISIBILITY} {signature} {{"))
+        written.append(lane_file)
         start, end, _ = span
         source = source[:start] + _wrapper(point, kernel) + source[end:]
         definition = source.rfind("/* ", 0, start)
-        source = (source[:definition] + f"#ifndef LANES\n#define LANES {LANES}\n#endif\n#pragma GCC push_options\n"
-                  f"#pragma GCC optimize (\"{OPTIMISATION}\")\n" + code + "#pragma GCC pop_options\n"
-                  + source[definition:])
+        source = source[:definition] + f"{VISIBILITY} {signature};\n" + source[definition:]
         scalar = _body_span(source, point_name)
         if scalar is not None and source.count(f"{scalar[2]}(") == 2:   # its definition and the old map's call
             source = source[:scalar[0]] + "  (void) arg; (void) res; (void) iw; (void) w; (void) mem;\n" \
                 "  return 1;\n}\n" + source[scalar[1]:]
-        rewritten.append(point_name)
-    if rewritten:
+    if written:
         path.write_text(source)
-    return rewritten
+    return written

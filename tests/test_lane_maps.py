@@ -39,9 +39,9 @@ def test_lane_maps_compile_to_the_point_by_point_values_bit_for_bit(tmp_path, po
     point = _point()
     in_lanes, point_by_point = _sums(point, points, True), _sums(point, points, False)
     sources = codegen.write_sources([in_lanes], tmp_path)
-    text = sources[0].read_text()
-    assert "probe_point_hess_lane_kernel(in, out);" in text   # the map's body calls the lane code
-    assert text.count("probe_point_hess_lane_kernel_part0(") == 2   # written in parts
+    assert [source.name for source in sources] == ["probe_interval.c", "probe_interval__probe_point_hess_lanes.c"]
+    assert "probe_interval__probe_point_hess_lane_kernel(in, out);" in sources[0].read_text()   # the map's body
+    assert sources[1].read_text().count("probe_interval__probe_point_hess_lane_kernel_part0(") == 2   # in parts
     library = tmp_path / "probe.so"
     assert codegen.build_library(sources, library, ("-Og", "-fPIC", "-shared", *lane_maps.compile_flags()), "probe")
     compiled = ca.external("probe_interval", str(library))
@@ -58,7 +58,9 @@ def test_lane_maps_compile_to_the_point_by_point_values_bit_for_bit(tmp_path, po
 def test_a_point_with_a_large_work_array_keeps_the_scalar_map(tmp_path, monkeypatch):
     """Above :data:`lane_maps.WORK_BYTES_LIMIT` the lane code would not fit the cache: CasADi's map stays."""
     monkeypatch.setattr(lane_maps, "WORK_BYTES_LIMIT", 8 * lane_maps.LANES * (_point().sz_w() - 1))
-    source = codegen.write_sources([_sums(_point(), 3, True)], tmp_path)[0].read_text()
+    sources = codegen.write_sources([_sums(_point(), 3, True)], tmp_path)
+    assert len(sources) == 1
+    source = sources[0].read_text()
     assert "lane_kernel" not in source and "probe_point_hess_lanes" in source
 
 

@@ -281,6 +281,7 @@ def transcribe(problem: TranscribedProblem, collocation: Collocation, model: Poi
                                           [ca.jacobian(equations(False), ca.vertcat(z, sp))])
             return (interval_constraint_jacobian(model, collocation, layout, local, linear_jacobian),
                     interval_lagrangian_hessian(model, collocation, layout, local))
+
         def in_lanes(jacobian: ca.Function, hessian: ca.Function) -> tuple[ca.Function, ca.Function]:
             return (interval_jacobian_in_lanes(jacobian, model, collocation, layout, local),
                     interval_hessian_in_lanes(hessian, model, collocation, layout, local))

@@ -40,9 +40,11 @@ INTERVAL_COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_OCP_CFLAGS", "-Og").spl
 """gcc flags for the interval functions: -Og, as fast a library as -O1 (the same iterates, bit for bit) for
 two thirds of gcc's time, the best trade of those measured (docs/measurements.md);
 ``$ROBUR_OPT_OCP_CFLAGS`` overrides it."""
-INTERVAL_DERIVATIVES_VERSION = "point-jacobian-hessian-4-lane-maps"
-"""Part of the cache key of compiled interval functions: change it when the way the Jacobian or Hessian is
-built from the interval Function changes."""
+INTERVAL_DERIVATIVES_VERSION = "point-jacobian-hessian-5-lane-maps"
+"""Part of the cache key of compiled interval functions, with the digest of the code that builds them
+(this module and the transcription: :func:`_derivation_source`) and of the code that writes the lane code
+(:func:`robur_opt.lane_maps.cache_key`): a library is rebuilt whenever the way its Functions are built
+changes."""
 
 
 
@@ -246,7 +248,8 @@ def compiled_interval_functions(interval: ca.Function, derive: Callable[[], list
     generated from (the derivatives with their points in lane maps:
     :attr:`IntervalFunctions.derivatives_to_compile`)."""
     lanes = lane_maps.enabled()
-    key = f"{INTERVAL_DERIVATIVES_VERSION}:lanes={lane_maps.cache_key()}:{interval.serialize()}"
+    key = (f"{INTERVAL_DERIVATIVES_VERSION}:{_derivation_source()}:lanes={lane_maps.cache_key()}:"
+           f"{interval.serialize()}")
     names = [interval.name(), f"{interval.name()}_jac", f"{interval.name()}_hess"]
     flags = INTERVAL_COMPILE_FLAGS + (lane_maps.compile_flags() if lanes else ())
     return compiled_group(interval.name(), derive, key, policy, flags, names, to_compile)

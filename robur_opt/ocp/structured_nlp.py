@@ -163,8 +163,9 @@ class TranscribedProblem:
         by ``compile`` (see :func:`compiled_interval_functions`; a library is generated, or the derivatives
         derived for the virtual machine, the first time only)."""
         block = self.local_blocks[0]
-        return compiled_interval_functions(block.function, lambda: [block.function, block.jacobian, block.hessian],
-                                           compile, lambda derived: [derived[0], *block.derivatives.derivatives_to_compile])
+        return compiled_interval_functions(
+            block.function, lambda: [block.function, block.jacobian, block.hessian], compile,
+            lambda derived: [derived[0], *block.derivatives.derivatives_to_compile])
 
     def mapped_nlp(self, objective: Any, compile: str = "never") -> tuple[dict[str, Any], dict[str, ca.Function]]:
         """The NLP and its derivative functions as an MX graph that maps one interval Function, its Jacobian
