@@ -4,7 +4,7 @@ On a cache miss under the ``background`` compile policy (:data:`robur_opt.codege
 default for the free-joint, sinusoid and wind-tunnel problems), the command saves the Functions (CasADi's
 own serialisation: 0.3 s for free flight, where generating their C takes 0.8 s) and starts a detached
 process at the lowest priority that generates the C and runs gcc, and goes on in CasADi's virtual machine:
-a new user's first solve waits for no compiler (gcc takes about half a minute for free flight, several
+a new user's first solve waits for no compiler (gcc takes about a minute for free flight, several
 times that solve), and the next solve, or a later one in the same process, finds the library in the cache.
 
 The builder is one process per library: a lock file beside the library (``NAME.so.building``, holding the

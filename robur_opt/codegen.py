@@ -44,7 +44,7 @@ COMPILE_POLICIES = ("never", "cached", "auto", "background", "always")
 virtual machine; ``background``: on a cache miss, compile in a detached process for the next runs
 (:mod:`robur_opt.background_build`) and run the virtual machine now; ``always``: compile on a cache miss
 and wait for it; ``auto`` (a solve's default): ``background`` for a problem kind whose compilation is
-affordable (under half a minute, once per kind: the interval functions take the scales and the wind
+affordable (about a minute, once per kind: the interval functions take the scales and the wind
 tunnel's speed as inputs, so one library serves every seed and speed), ``cached`` for one whose compilation
 is not (the mechanism in the loop: minutes and GBs); the problem decides
 (:meth:`robur_opt.ocp.periodic_flight.PeriodicFlightOCP.compile_policy`); here ``auto`` means ``always``."""
