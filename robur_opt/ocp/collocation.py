@@ -24,15 +24,13 @@ import casadi as ca
 import numpy as np
 
 from robur_opt.errors import UserInputError
-from robur_opt.ocp.interval_derivatives import (
-    IntervalFunctions,
-    ScaleLayout,
+from robur_opt.ocp.interval_assembly import (
     interval_constraint_jacobian,
-    interval_functions,
     interval_hessian_in_lanes,
     interval_jacobian_in_lanes,
     interval_lagrangian_hessian,
 )
+from robur_opt.ocp.interval_derivatives import IntervalFunctions, ScaleLayout, interval_functions
 from robur_opt.ocp.layout import IntervalLayout, Layout
 from robur_opt.ocp.structured_nlp import LocalBlock, TranscribedProblem
 
