@@ -17,6 +17,7 @@ virtual machine's point-by-point evaluation, only faster.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import inspect
 import logging
@@ -45,7 +46,8 @@ the free-flight interval Hessian ran 2.1x faster than CasADi's scalar C at -O1 (
 -O2), for 63 s of gcc (57 s at -Og, 89 s at -O2; docs/ocp.md)."""
 WORK_BYTES_LIMIT = 384 * 1024
 """The largest work array (``sz_w`` values of :data:`LANES` doubles) of a point Function written as lane
-code; a larger one keeps CasADi's scalar map.  The lane code keeps its work array in memory, four times the
+code; one with a larger one is called one point at a time, as the virtual machine calls it (no map, so no
+padding lane either).  The lane code keeps its work array in memory, four times the
 scalar code's: the free-flight point Hessian's (7,402 values, 237 kB) fits this machine's 512 kB L2 cache
 and ran 2.1x faster than the scalar C; the mechanism's check-point Hessian's (26,941 values, 862 kB) did not,
 and the mechanism's whole interval Hessian ran only 1.2x faster, for 1.6x the memory of gcc
@@ -66,8 +68,11 @@ def enabled() -> bool:
 def cache_key() -> str:
     """What a compiled library's cache key takes from here: ``off``, or the digest of the code that writes
     the lane code (this module's and :mod:`robur_opt.simulation.lanes`'), so that changing it rebuilds."""
-    if not enabled():
-        return "off"
+    return _lane_code_digest() if enabled() else "off"
+
+
+@functools.lru_cache(maxsize=1)
+def _lane_code_digest() -> str:
     from robur_opt.simulation import lanes
 
     return hashlib.sha256((inspect.getsource(sys.modules[__name__]) + inspect.getsource(lanes)).encode()).hexdigest()
@@ -83,7 +88,13 @@ def compile_flags() -> tuple[str, ...]:
 
 def call_in_lanes(point: ca.Function, calls: Sequence[Sequence[Any]]) -> list[list[ca.MX]]:
     """The outputs of ``point`` at each of ``calls`` (each a list of its inputs), through maps of
-    :data:`LANES` points named ``<point>_lanes`` (the last group padded with copies of its last call)."""
+    :data:`LANES` points named ``<point>_lanes`` (the last group padded with copies of its last call); one
+    call at a time where ``point`` is no SX Function or its lane work array would exceed
+    :data:`WORK_BYTES_LIMIT`."""
+    if not point.is_a("SXFunction") or point.sz_w() * LANES * 8 > WORK_BYTES_LIMIT:
+        LOG.info("%s is called point by point: no SX Function, or a lane work array of %d kB", point.name(),
+                 point.sz_w() * LANES // 128)
+        return [point.call(list(call)) for call in calls]
     lanes_map = point.map(f"{point.name()}{SUFFIX}", "serial", LANES, [], [])
     results: list[list[ca.MX]] = []
     for start in range(0, len(calls), LANES):
@@ -141,8 +152,8 @@ def rewrite_source(path: Path, function: ca.Function) -> list[Path]:
     """Rewrite, in the C file ``path`` CasADi generated for ``function``, the body of every map
     ``<point>_lanes`` it calls (of an SX Function) as a call of the point Function's lane code, written in a
     C file of its own beside ``path`` (compiled side by side with the others: gcc's time and memory grow
-    with a file's size); returns those files.  A point whose operations the lane code does not write, or
-    whose work array would exceed :data:`WORK_BYTES_LIMIT`, keeps CasADi's scalar map."""
+    with a file's size); returns those files.  A point whose operations the lane code does not write keeps
+    CasADi's scalar map."""
     source = path.read_text()
     written = []
     for called in function.find_functions():
@@ -155,9 +166,6 @@ def rewrite_source(path: Path, function: ca.Function) -> list[Path]:
             continue
         span = _body_span(source, called.name())
         if span is None or not point.is_a("SXFunction"):
-            continue
-        if point.sz_w() * LANES * 8 > WORK_BYTES_LIMIT:
-            LOG.info("%s stays scalar: its lane work array would take %d kB", point_name, point.sz_w() * LANES // 128)
             continue
         kernel = f"{function.name()}__{point_name}_lane_kernel"
         try:

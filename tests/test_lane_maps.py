@@ -55,13 +55,18 @@ def test_lane_maps_compile_to_the_point_by_point_values_bit_for_bit(tmp_path, po
                 np.testing.assert_array_equal(np.asarray(value), reference)
 
 
-def test_a_point_with_a_large_work_array_keeps_the_scalar_map(tmp_path, monkeypatch):
-    """Above :data:`lane_maps.WORK_BYTES_LIMIT` the lane code would not fit the cache: CasADi's map stays."""
+def test_a_point_with_a_large_work_array_is_called_point_by_point(tmp_path, monkeypatch):
+    """Above :data:`lane_maps.WORK_BYTES_LIMIT` the lane code would not fit the cache: the point is called
+    once per point, as the virtual machine calls it (no map, no padding lane), with the same values."""
     monkeypatch.setattr(lane_maps, "WORK_BYTES_LIMIT", 8 * lane_maps.LANES * (_point().sz_w() - 1))
-    sources = codegen.write_sources([_sums(_point(), 3, True)], tmp_path)
+    in_lanes = _sums(_point(), 3, True)
+    sources = codegen.write_sources([in_lanes], tmp_path)
     assert len(sources) == 1
     source = sources[0].read_text()
-    assert "lane_kernel" not in source and "probe_point_hess_lanes" in source
+    assert "lane_kernel" not in source and "probe_point_hess_lanes" not in source
+    arguments = [np.full((3, 3), 0.4), np.full((2, 3), 0.7), np.zeros((0, 1)), np.array([0.1, 0.2, 0.3])]
+    for value, reference in zip(in_lanes(*arguments), _sums(_point(), 3, False)(*arguments)):
+        np.testing.assert_array_equal(np.asarray(value), np.asarray(reference))
 
 
 def test_lanes_off_compiles_the_hessian_the_virtual_machine_runs(monkeypatch):
