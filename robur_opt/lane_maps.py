@@ -49,9 +49,10 @@ WORK_BYTES_LIMIT = 384 * 1024
 code; one with a larger one is called one point at a time, as the virtual machine calls it (no map, so no
 padding lane either).  The lane code keeps its work array in memory, four times the
 scalar code's: the free-flight point Hessian's (7,402 values, 237 kB) fits this machine's 512 kB L2 cache
-and ran 2.1x faster than the scalar C; the mechanism's check-point Hessian's (26,941 values, 862 kB) did not,
-and the mechanism's whole interval Hessian ran only 1.2x faster, for 1.6x the memory of gcc
-(docs/ocp.md)."""
+and ran 2.1x faster than the scalar C; the mechanism's check-point Hessian's, written as the full matrix
+(26,941 values, 862 kB), did not, and the mechanism's whole interval Hessian ran only 1.2x faster, for 1.6x
+the memory of gcc (docs/ocp.md).  Its upper triangle alone needs 5,343 values
+(:func:`robur_opt.ocp.interval_assembly._check_point_hessian`)."""
 VISIBILITY = '__attribute__((visibility("hidden")))'
 """The lane code's entry point is shared by two files of one library, not exported from it."""
 CFLAGS = ("-ffp-contract=off",)
@@ -86,12 +87,18 @@ def compile_flags() -> tuple[str, ...]:
     return CFLAGS + (("-mavx2",) if has_avx2() else ())
 
 
+def fits_in_lanes(point: ca.Function) -> bool:
+    """Whether ``point`` is written as lane code: an SX Function whose lane work array is within
+    :data:`WORK_BYTES_LIMIT`."""
+    return point.is_a("SXFunction") and point.sz_w() * LANES * 8 <= WORK_BYTES_LIMIT
+
+
 def call_in_lanes(point: ca.Function, calls: Sequence[Sequence[Any]]) -> list[list[ca.MX]]:
     """The outputs of ``point`` at each of ``calls`` (each a list of its inputs), through maps of
     :data:`LANES` points named ``<point>_lanes`` (the last group padded with copies of its last call); one
     call at a time where ``point`` is no SX Function or its lane work array would exceed
     :data:`WORK_BYTES_LIMIT`."""
-    if not point.is_a("SXFunction") or point.sz_w() * LANES * 8 > WORK_BYTES_LIMIT:
+    if not fits_in_lanes(point):
         LOG.info("%s is called point by point: no SX Function, or a lane work array of %d kB", point.name(),
                  point.sz_w() * LANES // 128)
         return [point.call(list(call)) for call in calls]

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from robur_opt import codegen, lane_maps
+from robur_opt.ocp.interval_assembly import symmetric_from_upper
 from robur_opt.ocp.interval_derivatives import IntervalFunctions
 
 
@@ -53,6 +54,23 @@ def test_lane_maps_compile_to_the_point_by_point_values_bit_for_bit(tmp_path, po
         for function in (compiled, in_lanes):
             for value, reference in zip(function(*arguments), expected):
                 np.testing.assert_array_equal(np.asarray(value), reference)
+
+
+def test_a_symmetric_hessian_is_rebuilt_from_its_upper_triangle_bit_for_bit():
+    """CasADi's Hessian is symmetric node for node, so its upper triangle (what the check points' Hessian
+    Function returns, for a smaller work array) rebuilds the full matrix with no rounding."""
+    point = _point()
+    x, u, empty, s = point.sx_in()
+    value = ca.dot(point.call([x, u, empty, s])[1], ca.vertcat(x, u)) * s   # a function with a dense Hessian
+    full = ca.Function("full", [x, u, s], [ca.hessian(value, ca.vertcat(x, u))[0]])
+    upper = ca.Function("upper", [x, u, s], [ca.triu(ca.hessian(value, ca.vertcat(x, u))[0])])
+    X, U, S = ca.MX.sym("X", 3), ca.MX.sym("U", 2), ca.MX.sym("S")
+    rebuilt = ca.Function("rebuilt", [X, U, S], [symmetric_from_upper(upper(X, U, S))])
+    assert rebuilt.sparsity_out(0) == full.sparsity_out(0)
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        arguments = [rng.normal(size=3), rng.normal(size=2), rng.normal()]
+        np.testing.assert_array_equal(np.asarray(rebuilt(*arguments)), np.asarray(full(*arguments)))
 
 
 def test_a_point_with_a_large_work_array_is_called_point_by_point(tmp_path, monkeypatch):

@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 
+from robur_opt import lane_maps
 from robur_opt.cli.main import main
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.models.motor import BrushlessMotor
@@ -26,10 +27,14 @@ def test_assembled_derivatives_with_between_point_checks_equal_the_interval_deri
     mode = MechanismDrive(MODEL, FlightOCPSettings(10.0), default_seed(MODEL, 10.0),
                           MechanismSettings(front_crank="oscillating", rear_crank="oscillating"))
     ocp = PeriodicFlightOCP.of(mode, Collocation(4, 3, "radau"))
-    values = interval_derivatives(ocp.build()[0])
+    problem = ocp.build()[0]
+    values = interval_derivatives(problem)
     for name in ("hessian", "jacobian"):
         expected = values[f"direct_{name}"]
         np.testing.assert_allclose(values[name], expected, rtol=1e-9, atol=1e-10 * np.max(np.abs(expected)))
+    # the check's Hessian is its upper triangle, small enough a work array for the compiled lane code
+    check_hessian = problem.local_blocks[0].hessian.find_function("collocation_check_hess")
+    assert check_hessian.sparsity_out(0).is_triu() and lane_maps.fits_in_lanes(check_hessian)
 
 
 @pytest.fixture(scope="module")

@@ -200,11 +200,23 @@ def _check_maps(collocation: Collocation, nx: int, n_z: int, n_p: int, z: ca.MX,
 
 
 def _check_point_hessian(model: PointModel, layout: ScaleLayout) -> ca.Function:
-    """The Hessian of a check point's Lagrangian in ``(x, dx/ds, p)``."""
+    """The upper triangle of the Hessian of a check point's Lagrangian in ``(x, dx/ds, p)``.
+
+    CasADi's Hessian is symmetric node for node (entry ``(j, i)`` is the expression of ``(i, j)``), so the
+    triangle holds every value, and :func:`symmetric_from_upper` rebuilds the matrix bit for bit.  Written as
+    the full matrix, column by column, the Function needed five times the work array (the mechanism's check:
+    26,941 values against 5,343), too large for SIMD lanes (:data:`robur_opt.lane_maps.WORK_BYTES_LIMIT`):
+    each column's entries below the diagonal reach into every other column's derivative at once."""
     (xs, ds, ps, sigma, sc), values = _check_terms(model, layout)
     mu = ca.SX.sym("mu", model.n_check)
     return ca.Function("collocation_check_hess", [xs, ds, ps, sigma, mu, sc],
-                       [ca.cse(ca.hessian(ca.dot(mu, values), ca.vertcat(xs, ds, ps))[0])])
+                       [ca.cse(ca.triu(ca.hessian(ca.dot(mu, values), ca.vertcat(xs, ds, ps))[0]))])
+
+
+def symmetric_from_upper(upper: ca.MX) -> ca.MX:
+    """The symmetric matrix whose upper triangle is ``upper``: the strict upper triangle transposed and added
+    on a disjoint pattern, so no entry is rounded."""
+    return upper + ca.triu(upper, False).T
 
 
 def _check_hessian(check_hessian: ca.Function, model: PointModel, collocation: Collocation, layout: ScaleLayout,
@@ -217,6 +229,6 @@ def _check_hessian(check_hessian: ca.Function, model: PointModel, collocation: C
     calls = [[x_mid, d_mid, p, timing[0] + mid * timing[1], lam[interval.check_rows(e)], scales]
              for e, (mid, _, x_mid, d_mid) in enumerate(maps)]
     total = ca.MX(z.shape[0] + layout.n_params, z.shape[0] + layout.n_params)
-    for (_, M, _, _), H_y in zip(maps, _point_calls(check_hessian, calls, lanes)):
-        total = total + ca.triu(ca.mtimes([M.T, H_y, M]))
+    for (_, M, _, _), U_y in zip(maps, _point_calls(check_hessian, calls, lanes)):
+        total = total + ca.triu(ca.mtimes([M.T, symmetric_from_upper(U_y), M]))
     return total
