@@ -12,6 +12,7 @@ from robur_opt import lane_maps
 from robur_opt.cli.main import main
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.models.motor import BrushlessMotor
+from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.mechanism_settings import MechanismSettings
 from robur_opt.ocp.modes.mechanism import MechanismDrive
@@ -84,6 +85,24 @@ def test_mechanism_cost_is_reported_against_the_free_joint_optimum(mechanism_sol
     assert record["mean_power_W"] >= net_driven_power
     assert cost["mechanism_electrical_specific_power_W_per_kg"] > cost["free_joint_mechanical_specific_power_W_per_kg"]
     assert cost["electrical_over_free_joint_mechanical"] > 1.0
+
+
+def test_joints_at_one_point_are_the_mapped_joints_bit_for_bit():
+    """A re-simulation's right-hand side asks for the joints one point at a time, through the compiled drive
+    kinematics called directly; they equal the mapped Function's (what the dense series use) to the last
+    bit, at points inside intervals and on their boundaries."""
+    mode = MechanismDrive(MODEL, FlightOCPSettings(10.0), default_seed(MODEL, 10.0),
+                          MechanismSettings(front_crank="oscillating", rear_crank="revolving"))
+    transcription = Collocation(4, 3, "radau")
+    nx, nu, _ = mode.sizes()
+    rng = np.random.default_rng(4)
+    beat = CollocatedBeat(transcription, 0.5, np.array([0.05, 0.6]), 0.0, 0.3 * rng.normal(size=(4, nx)),
+                          0.3 * rng.normal(size=(4, 3, nx)), np.zeros((4, 3, nu)))
+    s = np.concatenate([rng.uniform(0.0, 1.0, 7), [0.0, 0.25, 0.5, 1.0]])
+    together = mode.coordinates(beat, s)
+    for i, point in enumerate(s):
+        for one, many in zip(mode.coordinates(beat, np.array([point])), together):
+            np.testing.assert_array_equal(one[0], many[i])
 
 
 def test_mechanism_option_rejects_wind_tunnel(tmp_path, capsys):

@@ -5,6 +5,7 @@ solver result, only numbers and the transcription that gives the polynomials the
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -28,10 +29,17 @@ class CollocatedBeat:
     design: dict[str, np.ndarray] = field(default_factory=dict)
     sinusoid_genes: np.ndarray | None = None
 
+    @functools.cached_property
+    def _polynomials(self) -> tuple[np.ndarray, np.ndarray]:
+        """The states' and their s-derivatives' polynomial coefficients, made once (a re-simulation asks for
+        the states at every right-hand side)."""
+        return (self.transcription.polynomial(self.start, self.points),
+                self.transcription.polynomial(self.start, self.points, derivative=1))
+
     def states(self, s: np.ndarray) -> np.ndarray:
         """The states (n x nx) at normalised times ``s`` from the collocation polynomials."""
-        return self.transcription.interpolate(self.start, self.points, s)
+        return self.transcription.evaluate(self._polynomials[0], s)
 
     def state_rates(self, s: np.ndarray) -> np.ndarray:
         """The states' time derivatives (n x nx) [per second] at normalised times ``s``."""
-        return self.transcription.interpolate(self.start, self.points, s, derivative=1) / self.period_s
+        return self.transcription.evaluate(self._polynomials[1], s) / self.period_s

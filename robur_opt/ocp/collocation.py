@@ -121,8 +121,10 @@ class Collocation:
         """Interval index and local time of normalised times ``s``; a boundary belongs to the interval that
         ends there (derivatives jump at the boundaries)."""
         N = self.intervals
-        s = np.clip(np.atleast_1d(np.asarray(s, float)), 0.0, 1.0)
-        k = np.clip(np.ceil(s * N).astype(int) - 1, 0, N - 1)
+        # np.minimum(np.maximum(.)) is np.clip's result without its wrapper's cost (re-simulations call this
+        # for one point at every right-hand side)
+        s = np.minimum(np.maximum(np.atleast_1d(np.asarray(s, float)), 0.0), 1.0)
+        k = np.minimum(np.maximum(np.ceil(s * N).astype(int) - 1, 0), N - 1)
         return k, s * N - k
 
     def interpolate(self, start: np.ndarray, points: np.ndarray, s: np.ndarray, derivative: int = 0) -> np.ndarray:
@@ -130,7 +132,10 @@ class Collocation:
 
         ``start``: N x n (X_k0), ``points``: N x d x n (X_kr).
         """
-        coefficients = self.polynomial(start, points, derivative)
+        return self.evaluate(self.polynomial(start, points, derivative), s)
+
+    def evaluate(self, coefficients: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Polynomials of :meth:`polynomial`'s ``coefficients`` (N x (p+1) x n) at normalised times ``s``."""
         k, local = self.interval_of(s)
         powers = local[:, None] ** np.arange(coefficients.shape[1] - 1, -1, -1)[None, :]
         return np.einsum("sp,spn->sn", powers, coefficients[k])

@@ -35,12 +35,14 @@ periodicity and the power, the motor and linkage limits with the export's own ch
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
 
+from robur_opt.codegen import direct_call
 from robur_opt.errors import UserInputError
 from robur_opt.models.drive_model import drive_kinematics, motor_loads
 from robur_opt.models.dynamics import N_BODY, FlightModel
@@ -116,6 +118,10 @@ class MechanismDrive(FlightMode):
                                    ["c", "cd", "cdd", "tau", "gear_ratios", "linkage_lengths"],
                                    ["q", "qd", "qdd", "u", "ud", "udd", "tau_u", "current", "electrical_power",
                                     "motor_jacobian", "lever"])
+        # the joints alone, the same expressions: what a re-simulation asks for at every right-hand side
+        self._joint_motion = ca.Function("drive_joint_motion", [c, cd, cdd, lengths], [kin["q"], kin["qd"], kin["qdd"]],
+                                         ["c", "cd", "cdd", "linkage_lengths"], ["q", "qd", "qdd"])
+        self._joint_motion_maps: dict[int, ca.Function] = {}
 
     # -- sizes, bounds, scales -------------------------------------------------------------------
     def state_info(self) -> dict[str, np.ndarray]:
@@ -300,13 +306,24 @@ class MechanismDrive(FlightMode):
         x, xdot = beat.states(s), beat.state_rates(s)
         S = self.states
         c, cd, cdd = x[:, S["drive"]], x[:, S["drive_rates"]], xdot[:, S["drive_rates"]]
-        q, qd, qdd = (np.asarray(v).T for v in self._motion.map(len(s))(c.T, cd.T, cdd.T, np.zeros((2, len(s))),
-                                                                      self._gear_ratio_guess(),
-                                                                      self._lengths_of(beat))[:3])
+        n = len(s)
+        if n == 1:   # a re-simulation's right-hand side: one point at a time, called directly
+            q, qd, qdd = (v[None, :] for v in self._joint_motion_at_point(c[0], cd[0], cdd[0], self._lengths_of(beat)))
+        else:
+            if n not in self._joint_motion_maps:
+                self._joint_motion_maps[n] = self._joint_motion.map(n)
+            q, qd, qdd = (np.asarray(v).T for v in self._joint_motion_maps[n](c.T, cd.T, cdd.T, self._lengths_of(beat)))
         Q = np.hstack([x[:, S["body"]], q, x[:, S["wrist"]]])
         Qd = np.hstack([x[:, S["body_rates"]], qd, x[:, S["wrist_rates"]]])
         Qdd = np.hstack([xdot[:, S["body_rates"]], qdd, xdot[:, S["wrist_rates"]]])
         return Q, Qd, Qdd
+
+    @functools.cached_property
+    def _joint_motion_at_point(self) -> Callable[..., list[np.ndarray]]:
+        """The joints of one point's drive coordinates, compiled and called directly
+        (:func:`robur_opt.codegen.direct_call`: about 5 us a call against 140 us for the Function's, which
+        held a mechanism's re-simulation to 0.2 ms a right-hand side).  Not thread-safe."""
+        return direct_call(self._joint_motion)
 
     def motors(self, beat: CollocatedBeat, s: np.ndarray, tau: np.ndarray) -> dict[str, np.ndarray]:
         """Motor angles, speeds, accelerations, output torques, currents (driving reflection, as in the OCP)
