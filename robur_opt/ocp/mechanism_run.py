@@ -81,7 +81,8 @@ def solve_mechanism_wingbeat(
         if mode not in CRANK_MODES:
             raise UserInputError(f"crank mode {mode!r} must be one of {', '.join(CRANK_MODES)}")
     if free_joint is None:
-        free, free_record = solve_wingbeat(model, settings, transcription, seed, ipopt)
+        # re-simulated once a core is free (below): the combinations start from it either way
+        free, free_record = solve_wingbeat(model, settings, transcription, seed, ipopt, verify_solution=False)
         progress(f"free joints: {_outcome(free_record)}")
     else:
         free, free_record = free_joint
@@ -111,9 +112,11 @@ def solve_mechanism_wingbeat(
         progress(f"crank modes front {front}, rear {rear} ({len(finished)} of {len(ocps)} done): "
                  f"{_outcome(solution.record)}")
         if 0 < len(ocps) - len(finished) < workers:   # a core is free while the last solves run: re-simulate
+            verify_record(free)                         # the reference and
             verify_record(_ranked(finished)[0])         # the best so far (kept if none of those beats it)
 
     solved = solve_side_by_side(ocps, ipopt, done, workers)
+    verify_record(free)
     # re-simulated in order of power until one verifies: the kept answer is the best converged and verified one
     ranked = _ranked(solved)
     solution = ranked[0]
