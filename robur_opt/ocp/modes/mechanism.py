@@ -121,7 +121,6 @@ class MechanismDrive(FlightMode):
         # the joints alone, the same expressions: what a re-simulation asks for at every right-hand side
         self._joint_motion = ca.Function("drive_joint_motion", [c, cd, cdd, lengths], [kin["q"], kin["qd"], kin["qdd"]],
                                          ["c", "cd", "cdd", "linkage_lengths"], ["q", "qd", "qdd"])
-        self._joint_motion_maps: dict[int, ca.Function] = {}
 
     # -- sizes, bounds, scales -------------------------------------------------------------------
     def state_info(self) -> dict[str, np.ndarray]:
@@ -306,13 +305,11 @@ class MechanismDrive(FlightMode):
         x, xdot = beat.states(s), beat.state_rates(s)
         S = self.states
         c, cd, cdd = x[:, S["drive"]], x[:, S["drive_rates"]], xdot[:, S["drive_rates"]]
-        n = len(s)
-        if n == 1:   # a re-simulation's right-hand side: one point at a time, called directly
-            q, qd, qdd = (v[None, :] for v in self._joint_motion_at_point(c[0], cd[0], cdd[0], self._lengths_of(beat)))
+        lengths = self._lengths_of(beat)
+        if len(s) == 1:   # a re-simulation's right-hand side: one point at a time, called directly
+            q, qd, qdd = (v[None, :] for v in self._joint_motion_at_point(c[0], cd[0], cdd[0], lengths))
         else:
-            if n not in self._joint_motion_maps:
-                self._joint_motion_maps[n] = self._joint_motion.map(n)
-            q, qd, qdd = (np.asarray(v).T for v in self._joint_motion_maps[n](c.T, cd.T, cdd.T, self._lengths_of(beat)))
+            q, qd, qdd = (np.asarray(v).T for v in self._joint_motion.map(len(s))(c.T, cd.T, cdd.T, lengths))
         Q = np.hstack([x[:, S["body"]], q, x[:, S["wrist"]]])
         Qd = np.hstack([x[:, S["body_rates"]], qd, x[:, S["wrist_rates"]]])
         Qdd = np.hstack([xdot[:, S["body_rates"]], qdd, xdot[:, S["wrist_rates"]]])
