@@ -135,10 +135,12 @@ class AirfoilModel:
 
 
 def _numeric(model: AirfoilModel, alpha: np.ndarray, reynolds: float, aspect_ratio: float) -> tuple[np.ndarray, ...]:
+    """``(Cl, Cd, x_cp/c)`` of ``model`` at the angles ``alpha``, through one map of the scalar Function (a
+    row of angles handed to the Function itself cost five times as much, for the same values)."""
     a = ca.SX.sym("a")
     cl, cd, x_cp = model.coefficients(a, reynolds, aspect_ratio)
-    f = ca.Function("f", [a], [cl, cd, x_cp])
-    out = f(np.asarray(alpha, float).reshape(1, -1))
+    alpha = np.asarray(alpha, float).ravel()
+    out = ca.Function("f", [a], [cl, cd, x_cp]).map(alpha.size)(alpha.reshape(1, -1))
     return tuple(np.asarray(o).ravel() for o in out)
 
 
@@ -184,10 +186,9 @@ def s4083() -> AirfoilModel:
     grid = np.radians(np.linspace(-6.0, 20.0, 521))
 
     def residual(x: np.ndarray) -> np.ndarray:
-        model = model_from(x[:5], tuple(x[5:]))
-        cl, _, _ = _numeric(model, alpha_pts, re_ref, 1e12)
+        cl_all, cd_all, _ = _numeric(model_from(x[:5], tuple(x[5:])), np.concatenate([alpha_pts, grid]), re_ref, 1e12)
+        cl, cl_grid, cd_grid = cl_all[:alpha_pts.size], cl_all[alpha_pts.size:], cd_all[alpha_pts.size:]
         # each drag-polar point sits at the angle where the pre-stall branch of the model gives its Cl
-        cl_grid, cd_grid, _ = _numeric(model, grid, re_ref, 1e12)
         peak = int(np.argmax(cl_grid))
         alpha_drag = np.interp(np.minimum(cl_drag, cl_grid[peak]), cl_grid[: peak + 1], grid[: peak + 1])
         cd = np.interp(alpha_drag, grid, cd_grid)
