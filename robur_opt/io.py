@@ -221,6 +221,9 @@ class FileSet:
         path = Path(path)
         return self._add(path, _figure_writer(path, figure, savefig_kwargs), binary=True)
 
+    def write_bytes(self, path: str | Path, data: bytes) -> Path:
+        return self._add(path, lambda f: f.write(data), binary=True)
+
     def discard(self) -> None:
         for temporary, _ in self.staged:
             if os.path.exists(temporary):

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robur_opt import figure_renderer
 from robur_opt.cli.checks import finite_number, in_range, speed_list
 from robur_opt.cli.simulate import add_config_arguments, load_config_from_args
 from robur_opt.codegen import COMPILE_POLICIES
@@ -116,6 +117,7 @@ def register(subcommands: argparse._SubParsersAction) -> None:
 def run_solve(args: argparse.Namespace) -> int:
     """Solve and write; exit 5 when IPOPT did not converge, 6 when the solution failed verification."""
     in_range(args.speed, *OCP_SPEED_RANGE_M_S, "--speed", "m/s")
+    figure_renderer.start()   # matplotlib imported on the other core while this process solves
     folding = not args.no_folding
     settings, transcription, ipopt = make_settings(args, args.speed, folding)
     if args.mechanism and (args.wind_tunnel or args.sinusoidal or args.warm_start is not None):

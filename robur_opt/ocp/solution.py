@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from robur_opt.errors import UserInputError
+from robur_opt.figure_renderer import render_png
 from robur_opt.models.dynamics import N_BODY, FlightModel
 from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
@@ -266,11 +267,6 @@ def write_solution(folder: Path, solution: OCPSolution, record: dict[str, Any], 
     A failed answer (unconverged, or not verified) never replaces a verified one: if ``folder`` holds a
     verified solve, the failed attempt is written to ``folder/failed_attempt`` instead (logged).  Returns
     the paths written."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from robur_opt.io import FileSet
 
     folder = Path(folder)
@@ -282,10 +278,33 @@ def write_solution(folder: Path, solution: OCPSolution, record: dict[str, Any], 
         folder = folder / FAILED_ATTEMPT_FOLDER
     folder.mkdir(parents=True, exist_ok=True)
     r = solution.result
-    tr = solution.dense
+    series = ("t", "q", "tau", "qdot")
+    title = (f"{'CONVERGED' if r.converged else 'NOT CONVERGED (' + r.status + ')'}: "
+             f"V = {solution.speed_m_s:g} m/s, f = {solution.frequency_hz:.2f} Hz, "
+             f"{solution.specific_power_W_per_kg:.2f} W/kg")
+    png = render_png(wingbeat_figure, ({k: solution.dense[k] for k in series}, solution.period_s,
+                                       None if seed_dense is None else {k: seed_dense[k] for k in series}, title),
+                     dpi=90)
+    with FileSet() as files:
+        files.write_json(folder / "solution.json", record)
+        files.write_npz(folder / "trajectory.npz", **solution.dense)
+        files.write_npz(folder / "ocp_solution.npz", w=r.w, lam_g=r.lam_g, lam_x=r.lam_x, converged=r.converged)
+        files.write_bytes(folder / "wingbeat.png", png)
+    return [folder / name for name in SOLUTION_FILES]
+
+
+def wingbeat_figure(tr: dict[str, np.ndarray], period_s: float, seed_dense: dict[str, np.ndarray] | None,
+                    title: str) -> Any:
+    """``wingbeat.png``'s figure: each joint's angle, torque and |power| over the phase (one wing; the power
+    both wings'), the seed sinusoid dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     names = ("dihedral", "shoulder incidence", "wrist sweep", "wrist incidence")
     figure, axes = plt.subplots(3, 4, figsize=(16, 9), sharex=True)
-    phase = tr["t"] / solution.period_s
+    phase = tr["t"] / period_s
     for k in range(4):
         axes[0, k].plot(phase, np.degrees(tr["q"][:, k]), label="OCP optimum")
         axes[1, k].plot(phase, tr["tau"][:, k], label="OCP optimum")
@@ -304,17 +323,7 @@ def write_solution(folder: Path, solution: OCPSolution, record: dict[str, Any], 
     axes[0, 0].legend(fontsize=8)
     for axis in axes.ravel():
         axis.grid(True, alpha=0.3)
-    figure.suptitle(f"{'CONVERGED' if r.converged else 'NOT CONVERGED (' + r.status + ')'}: "
-                    f"V = {solution.speed_m_s:g} m/s, f = {solution.frequency_hz:.2f} Hz, "
-                    f"{solution.specific_power_W_per_kg:.2f} W/kg")
+    figure.suptitle(title)
     # fixed margins: tight_layout measured every label and took a quarter of the figure's time
     figure.subplots_adjust(left=0.05, right=0.99, bottom=0.06, top=0.92, wspace=0.25, hspace=0.12)
-    try:
-        with FileSet() as files:
-            files.write_json(folder / "solution.json", record)
-            files.write_npz(folder / "trajectory.npz", **solution.dense)
-            files.write_npz(folder / "ocp_solution.npz", w=r.w, lam_g=r.lam_g, lam_x=r.lam_x, converged=r.converged)
-            files.save_figure(folder / "wingbeat.png", figure, dpi=90)
-    finally:
-        plt.close(figure)
-    return [folder / name for name in SOLUTION_FILES]
+    return figure
