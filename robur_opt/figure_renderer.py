@@ -6,7 +6,7 @@ a cached solve) on the other core while this one solves, then draws each figure 
 the same bit for bit as one drawn here (:func:`render_png` draws here when no renderer runs, in a process
 forked from the one that started it, or when the renderer failed: logged).  The renderer writes no file:
 the caller stages the bytes with its other files (:class:`robur_opt.io.FileSet`).  It ignores Ctrl-C (the
-parent decides) and ends with its parent.
+parent decides), ends quietly when terminated (the parent's exit terminates it) and ends with its parent.
 """
 
 from __future__ import annotations
@@ -118,6 +118,7 @@ def _serve(connection: Any, parents_end: Any, parent: int) -> None:
 
     parents_end.close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)   # not the command's handler: ended, it just ends
     exit_with_parent(parent)
     import matplotlib
 

@@ -1,57 +1,62 @@
 """The figure renderer: a figure drawn in the forked process is the one drawn here, bit for bit, and a
-renderer that died costs the figure nothing (it is drawn here)."""
+renderer that died costs the figure nothing (it is drawn here).  Each test runs in a fresh interpreter: the
+renderer is only started from a process that runs no other threads, which the test process need not be."""
 
 from __future__ import annotations
 
-import logging
+import subprocess
+import sys
+
+COMMON = """
 import os
-
 import numpy as np
-import pytest
-
 from robur_opt import figure_renderer
 
-
-def _draw(values: np.ndarray, title: str):
+def draw(values, title):
     import matplotlib
-
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
     figure, axes = plt.subplots(1, 2, figsize=(4, 2))
     axes[0].plot(values)
     axes[1].plot(np.cumsum(values), "--")
     figure.suptitle(title)
     return figure
 
+def pid_figure(_):
+    return draw(np.arange(3.0), str(os.getpid()))
 
-def _pid_figure(_: int):
-    return _draw(np.arange(3.0), str(os.getpid()))
-
-
-@pytest.fixture
-def renderer():
-    if not figure_renderer.start():
-        pytest.skip("no renderer here: fork unavailable, or this process runs other threads")
-    yield figure_renderer._RENDERER
-    figure_renderer.stop()
+assert figure_renderer.start(), "no renderer"
+values = np.sin(np.linspace(0.0, 6.0, 200))
+"""
 
 
-def test_a_figure_drawn_by_the_renderer_is_the_one_drawn_here(renderer):
-    values = np.sin(np.linspace(0.0, 6.0, 200))
-    drawn_there = figure_renderer.render_png(_draw, (values, "a title"), dpi=60)
-    drawn_here = figure_renderer._png(_draw, (values, "a title"), {"dpi": 60})
-    assert drawn_there[:8] == b"\x89PNG\r\n\x1a\n" and drawn_there == drawn_here
-    # and it was drawn in the other process: a figure of the drawing process's id differs from ours
-    assert figure_renderer.render_png(_pid_figure, (0,)) != figure_renderer._png(_pid_figure, (0,), {})
-    assert renderer.process.is_alive()
+def _run(script: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", COMMON + script], capture_output=True, text=True, timeout=240)
 
 
-def test_a_dead_renderer_costs_the_figure_nothing(renderer, caplog):
-    renderer.process.kill()
-    renderer.process.join()
-    values = np.linspace(0.0, 1.0, 50)
-    with caplog.at_level(logging.WARNING, logger="robur_opt.figure_renderer"):
-        png = figure_renderer.render_png(_draw, (values, "after"))
-    assert png == figure_renderer._png(_draw, (values, "after"), {})
-    assert "drawing the figure here" in caplog.text and figure_renderer._RENDERER is None
+def test_a_figure_drawn_by_the_renderer_is_the_one_drawn_here():
+    result = _run("""
+there = figure_renderer.render_png(draw, (values, "a title"), dpi=60)
+here = figure_renderer._png(draw, (values, "a title"), {"dpi": 60})
+assert there[:8] == b"\\x89PNG\\r\\n\\x1a\\n" and there == here, "the renderer's PNG differs from this process's"
+# drawn in the other process: a figure of the drawing process's id differs from ours
+assert figure_renderer.render_png(pid_figure, (0,)) != figure_renderer._png(pid_figure, (0,), {}), "drawn here"
+assert figure_renderer._RENDERER.process.is_alive()
+figure_renderer.stop()
+print("done")
+""")
+    assert result.returncode == 0 and result.stdout.strip() == "done", result.stderr
+    assert result.stderr == ""
+
+
+def test_a_dead_renderer_costs_the_figure_nothing():
+    result = _run("""
+figure_renderer._RENDERER.process.kill()
+figure_renderer._RENDERER.process.join()
+png = figure_renderer.render_png(draw, (values, "after"))
+assert png == figure_renderer._png(draw, (values, "after"), {}), "not the figure"
+assert figure_renderer._RENDERER is None
+print("done")
+""")
+    assert result.returncode == 0 and result.stdout.strip() == "done", result.stderr
+    assert "the figure process failed" in result.stderr and "drawing the figure here" in result.stderr
