@@ -43,11 +43,11 @@ second)."""
 
 
 def start() -> bool:
-    """Start the renderer unless it runs already; not where ``fork`` is not available, in a worker process of
-    a pool, or where this process runs other threads (a lock one holds at the fork would stay held in the
-    renderer).  Returns whether a renderer runs."""
+    """Start the renderer unless one this process started runs already; not where ``fork`` is not available,
+    in a worker process of a pool, or where this process runs other threads (a lock one holds at the fork
+    would stay held in the renderer).  Returns whether a renderer runs."""
     global _RENDERER
-    if _RENDERER is not None and _RENDERER.owner == os.getpid():
+    if _RENDERER is not None and _RENDERER.owner == os.getpid() and _RENDERER.process.is_alive():
         return True
     if ("fork" not in multiprocessing.get_all_start_methods() or multiprocessing.parent_process() is not None
             or threading.active_count() > 1):
