@@ -21,6 +21,8 @@ import threading
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from robur_opt.forked_tasks import may_fork
+
 LOG = logging.getLogger(__name__)
 
 Draw = Callable[..., Any]
@@ -43,14 +45,12 @@ second)."""
 
 
 def start() -> bool:
-    """Start the renderer unless one this process started runs already; not where ``fork`` is not available,
-    in a worker process of a pool, or where this process runs other threads (a lock one holds at the fork
-    would stay held in the renderer).  Returns whether a renderer runs."""
+    """Start the renderer unless one this process started runs already, where this process may fork
+    (:func:`robur_opt.forked_tasks.may_fork`).  Returns whether a renderer runs."""
     global _RENDERER
     if _RENDERER is not None and _RENDERER.owner == os.getpid() and _RENDERER.process.is_alive():
         return True
-    if ("fork" not in multiprocessing.get_all_start_methods() or multiprocessing.parent_process() is not None
-            or threading.active_count() > 1):
+    if not may_fork():
         return False
     context = multiprocessing.get_context("fork")
     ours, theirs = context.Pipe()

@@ -56,10 +56,15 @@ def forked_workers(tasks: int) -> int:
                                  "of processes") from None
     else:
         limit = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    if ("fork" not in multiprocessing.get_all_start_methods() or multiprocessing.parent_process() is not None
-            or threading.active_count() > 1):
-        return 1
-    return max(1, min(tasks, limit))
+    return max(1, min(tasks, limit)) if may_fork() else 1
+
+
+def may_fork() -> bool:
+    """Whether this process may fork a helper: ``fork`` is available, this is no worker process of a pool
+    (that pool already shares the cores), and no other thread runs here (a lock a thread holds at the fork
+    would stay held in the child)."""
+    return ("fork" in multiprocessing.get_all_start_methods() and multiprocessing.parent_process() is None
+            and threading.active_count() == 1)
 
 
 def run_forked(task: Callable[[int], T], count: int, on_done: Callable[[int, T], None] | None = None,
