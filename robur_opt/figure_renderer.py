@@ -4,7 +4,10 @@ A command that ends by writing a figure (``robur-opt solve``: ``wingbeat.png``) 
 (:func:`start`): the forked process imports matplotlib (half a second to a second on this machine, a tenth of
 a cached solve) on the other core while this one solves, then draws each figure it is sent.  The figure is
 the same bit for bit as one drawn here (:func:`render_png` draws here when no renderer runs, in a process
-forked from the one that started it, or when the renderer failed: logged).  The renderer writes no file:
+forked from the one that started it, or when the renderer failed: logged).  A caller that knows its figure
+before it is done computing sends it ahead (:func:`prefetch`: ``solve`` sends ``wingbeat.png`` before it
+re-simulates the answer), and the later :func:`render_png` of the same figure takes that reply.  The
+renderer writes no file:
 the caller stages the bytes with its other files (:class:`robur_opt.io.FileSet`).  It ignores Ctrl-C (the
 parent decides), ends quietly when terminated (the parent's exit terminates it) and ends with its parent.
 """
@@ -19,6 +22,7 @@ import pickle
 import signal
 import threading
 from dataclasses import dataclass
+from multiprocessing.reduction import ForkingPickler
 from typing import Any, Callable
 
 from robur_opt.forked_tasks import may_fork
@@ -36,6 +40,7 @@ class _Renderer:
     connection: Any
     owner: int            # the process that started it: the only one that may talk to it
     lock: threading.Lock
+    pending: bytes | None = None   # the job :func:`prefetch` sent, pickled, whose reply is not read yet
 
 
 _RENDERER: _Renderer | None = None
@@ -73,27 +78,80 @@ def stop() -> None:
             renderer.process.kill()
 
 
+def prefetch(draw: Draw, args: tuple[Any, ...], **savefig_kwargs: Any) -> bool:
+    """Send the figure of ``draw(*args)`` to the renderer now, to be drawn while this process goes on; the
+    next :func:`render_png` of the same figure (the same function, arguments and options, compared
+    pickled) takes its PNG.  Returns whether it was sent (False: no renderer runs here, or it failed)."""
+    renderer = _own_renderer()
+    if renderer is None:
+        return False
+    job = _pickled(draw, args, savefig_kwargs)
+    with renderer.lock:
+        try:
+            _discard_pending(renderer)
+            renderer.connection.send_bytes(job)
+        except (OSError, EOFError) as error:
+            _failed(f"{type(error).__name__}: {error}")
+            return False
+        renderer.pending = job
+    return True
+
+
 def render_png(draw: Draw, args: tuple[Any, ...], **savefig_kwargs: Any) -> bytes:
     """The PNG of ``draw(*args)`` saved with ``savefig_kwargs``: by the renderer when this process started
-    one, else (or when it failed) drawn here."""
-    global _RENDERER
-    renderer = _RENDERER
-    if renderer is not None and renderer.owner == os.getpid():
+    one (the reply to :func:`prefetch` when that sent this figure), else (or when it failed) drawn here."""
+    renderer = _own_renderer()
+    if renderer is not None:
         with renderer.lock:
             try:
-                renderer.connection.send((draw, args, savefig_kwargs))
-                if renderer.connection.poll(REPLY_TIMEOUT_S):
-                    status, value = renderer.connection.recv()
-                else:
-                    status, value = "failed", f"no figure within {REPLY_TIMEOUT_S:g} s"
+                job = _pickled(draw, args, savefig_kwargs)
+                if renderer.pending != job:   # another figure was sent ahead: its reply is not this one
+                    _discard_pending(renderer)
+                    renderer.connection.send_bytes(job)
+                renderer.pending = None
+                status, value = _reply(renderer)
             except (OSError, EOFError, pickle.PickleError, TypeError, AttributeError) as error:
                 status, value = "failed", f"{type(error).__name__}: {error}"
             if status == "ok":
                 return value
-            LOG.warning("the figure process failed (%s): drawing the figure here", value)
-            renderer.process.kill()
-            _RENDERER = None
+            _failed(value)
     return _png(draw, args, savefig_kwargs)
+
+
+def _own_renderer() -> _Renderer | None:
+    """The renderer this process started, if one runs."""
+    renderer = _RENDERER
+    return renderer if renderer is not None and renderer.owner == os.getpid() else None
+
+
+def _pickled(draw: Draw, args: tuple[Any, ...], savefig_kwargs: dict[str, Any]) -> bytes:
+    """A job as the pipe sends it (equal figures pickle to equal bytes: arrays by value, functions by name)."""
+    return bytes(ForkingPickler.dumps((draw, args, savefig_kwargs)))
+
+
+def _reply(renderer: _Renderer) -> tuple[str, Any]:
+    """The renderer's reply to the job it was sent last: ``("ok", png)``, or a failure and why."""
+    if renderer.connection.poll(REPLY_TIMEOUT_S):
+        return renderer.connection.recv()
+    return "failed", f"no figure within {REPLY_TIMEOUT_S:g} s"
+
+
+def _discard_pending(renderer: _Renderer) -> None:
+    """Read and drop the reply to a job sent ahead that nobody asked for (the pipe answers in order)."""
+    if renderer.pending is not None:
+        renderer.pending = None
+        status, value = _reply(renderer)
+        if status == "failed":
+            raise OSError(value)
+
+
+def _failed(why: str) -> None:
+    """Report a failed renderer and end it: this process draws its figures itself from now on."""
+    global _RENDERER
+    LOG.warning("the figure process failed (%s): drawing the figure here", why)
+    if _RENDERER is not None:
+        _RENDERER.process.kill()
+    _RENDERER = None
 
 
 def _png(draw: Draw, args: tuple[Any, ...], savefig_kwargs: dict[str, Any]) -> bytes:

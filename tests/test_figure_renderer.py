@@ -1,4 +1,5 @@
-"""The figure renderer: a figure drawn in the forked process is the one drawn here, bit for bit, and a
+"""The figure renderer: a figure drawn in the forked process is the one drawn here, bit for bit, a figure
+sent ahead is drawn once and taken by the render that asks for it (and never given to another), and a
 renderer that died costs the figure nothing (it is drawn here).  Each test runs in a fresh interpreter: the
 renderer is only started from a process that runs no other threads, which the test process need not be."""
 
@@ -25,6 +26,11 @@ def draw(values, title):
 def pid_figure(_):
     return draw(np.arange(3.0), str(os.getpid()))
 
+def counted(path, values, title):
+    with open(path, "a") as tally:   # one mark per drawing, whichever process draws
+        tally.write("x")
+    return draw(values, title)
+
 assert figure_renderer.start(), "no renderer"
 values = np.sin(np.linspace(0.0, 6.0, 200))
 """
@@ -42,6 +48,25 @@ assert there[:8] == b"\\x89PNG\\r\\n\\x1a\\n" and there == here, "the renderer's
 # drawn in the other process: a figure of the drawing process's id differs from ours
 assert figure_renderer.render_png(pid_figure, (0,)) != figure_renderer._png(pid_figure, (0,), {}), "drawn here"
 assert figure_renderer._RENDERER.process.is_alive()
+figure_renderer.stop()
+print("done")
+""")
+    assert result.returncode == 0 and result.stdout.strip() == "done", result.stderr
+    assert result.stderr == ""
+
+
+def test_a_figure_sent_ahead_is_drawn_once_and_taken_by_its_render(tmp_path):
+    result = _run(f"""
+tally = {str(tmp_path / "tally")!r}
+assert figure_renderer.prefetch(counted, (tally, values, "ahead"), dpi=60)
+png = figure_renderer.render_png(counted, (tally, values, "ahead"), dpi=60)
+assert open(tally).read() == "x", "drawn more than once"
+assert png == figure_renderer._png(draw, (values, "ahead"), {{"dpi": 60}}), "not the figure"
+# sent ahead but another figure asked for: that one is drawn, and the pipe stays in step
+assert figure_renderer.prefetch(draw, (values, "not asked for"))
+other = figure_renderer.render_png(draw, (-values, "asked for"))
+assert other == figure_renderer._png(draw, (-values, "asked for"), {{}}), "the figure sent ahead was given instead"
+assert figure_renderer.render_png(draw, (values, "next")) == figure_renderer._png(draw, (values, "next"), {{}})
 figure_renderer.stop()
 print("done")
 """)

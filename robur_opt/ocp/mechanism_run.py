@@ -28,7 +28,7 @@ from robur_opt.ocp.modes.mechanism import MechanismDrive
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
 from robur_opt.ocp.run import NOT_YET_VERIFIED, seed_record, solve_wingbeat, verify_record
 from robur_opt.ocp.side_by_side import solve_side_by_side
-from robur_opt.ocp.solution import OCPSolution, is_verified, write_solution
+from robur_opt.ocp.solution import OCPSolution, is_verified, prefetch_wingbeat_png, write_solution
 from robur_opt.ocp.solver import IpoptSettings
 from robur_opt.setpoints import resample_periodic
 
@@ -86,6 +86,9 @@ def solve_mechanism_wingbeat(
         progress(f"free joints: {_outcome(free_record)}")
     else:
         free, free_record = free_joint
+    seed_series = seed_record(model, seed, settings.speed_m_s)[1] if out is not None else None
+    if out is not None and free_joint is None:   # written at the end: its figure drawn while the combinations solve
+        prefetch_wingbeat_png(free, seed_series)
     if free_record["converged"]:
         reference_seed, reference = seed_from_solution(free), free.coordinates
     else:
@@ -150,7 +153,6 @@ def solve_mechanism_wingbeat(
                          for r in (a.record for a in solved)],
     }
     if out is not None:   # written only now: an interrupt before this point changes no file
-        _, seed_series = seed_record(model, seed, settings.speed_m_s)
         if free_joint is None:
             write_solution(Path(out) / "free_joints", free, free_record, seed_series)
         write_solution(Path(out), solution, record, seed_series)

@@ -17,7 +17,7 @@ from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.wingbeat import genes_as_dict, stroke_top_time
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
-from robur_opt.ocp.solution import OCPSolution, decode, solution_record, write_solution
+from robur_opt.ocp.solution import OCPSolution, decode, prefetch_wingbeat_png, solution_record, write_solution
 from robur_opt.ocp.solver import IpoptSettings, solve_transcribed
 from robur_opt.ocp.verification import verify
 from robur_opt.simulation.wind_tunnel import wind_tunnel
@@ -72,6 +72,9 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
                              "it must come from a solve with the same mode, N, degree and scheme")
     result = solve_transcribed(problem, objective, ipopt, warm_start)
     solution = decode(ocp, problem, result)
+    seed_info, seed_series = seed_record(model, seed, settings.speed_m_s)
+    if out is not None:   # the figure needs the decoded answer only: drawn on the other core while this verifies
+        prefetch_wingbeat_png(solution, seed_series)
     if result.converged and verify_solution:
         verification = verify(solution)
     else:
@@ -79,7 +82,6 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
                         "resimulated_specific_power_W_per_kg": float("nan"),
                         "message": "not verified: the solve did not converge" if not result.converged else
                         NOT_YET_VERIFIED}
-    seed_info, seed_series = seed_record(model, seed, settings.speed_m_s)
     solver_settings = {**ipopt.as_dict(), "settings": asdict(settings)}
     record = solution_record(solution, seed_info, verification, solver_settings)
     # build_time_s counts the whole build (the transcription too, which it used to leave out)

@@ -20,12 +20,12 @@ import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from robur_opt.errors import UserInputError
-from robur_opt.figure_renderer import render_png
+from robur_opt.figure_renderer import prefetch, render_png
 from robur_opt.models.dynamics import N_BODY, FlightModel
 from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
@@ -278,19 +278,36 @@ def write_solution(folder: Path, solution: OCPSolution, record: dict[str, Any], 
         folder = folder / FAILED_ATTEMPT_FOLDER
     folder.mkdir(parents=True, exist_ok=True)
     r = solution.result
-    series = ("t", "q", "tau", "qdot")
-    title = (f"{'CONVERGED' if r.converged else 'NOT CONVERGED (' + r.status + ')'}: "
-             f"V = {solution.speed_m_s:g} m/s, f = {solution.frequency_hz:.2f} Hz, "
-             f"{solution.specific_power_W_per_kg:.2f} W/kg")
-    png = render_png(wingbeat_figure, ({k: solution.dense[k] for k in series}, solution.period_s,
-                                       None if seed_dense is None else {k: seed_dense[k] for k in series}, title),
-                     dpi=90)
+    png = render_png(*wingbeat_figure_job(solution, seed_dense), dpi=WINGBEAT_DPI)
     with FileSet() as files:
         files.write_json(folder / "solution.json", record)
         files.write_npz(folder / "trajectory.npz", **solution.dense)
         files.write_npz(folder / "ocp_solution.npz", w=r.w, lam_g=r.lam_g, lam_x=r.lam_x, converged=r.converged)
         files.write_bytes(folder / "wingbeat.png", png)
     return [folder / name for name in SOLUTION_FILES]
+
+
+WINGBEAT_DPI = 90
+"""``wingbeat.png``'s resolution [dots per inch] (16 x 9 inches)."""
+
+
+def wingbeat_figure_job(solution: OCPSolution, seed_dense: dict[str, np.ndarray] | None
+                        ) -> tuple[Callable[..., Any], tuple[Any, ...]]:
+    """``wingbeat.png`` of ``solution`` as the renderer draws it: :func:`wingbeat_figure` and its arguments
+    (what :func:`write_solution` renders, and :func:`prefetch_wingbeat_png` sends ahead)."""
+    r, series = solution.result, ("t", "q", "tau", "qdot")
+    title = (f"{'CONVERGED' if r.converged else 'NOT CONVERGED (' + r.status + ')'}: "
+             f"V = {solution.speed_m_s:g} m/s, f = {solution.frequency_hz:.2f} Hz, "
+             f"{solution.specific_power_W_per_kg:.2f} W/kg")
+    return wingbeat_figure, ({k: solution.dense[k] for k in series}, solution.period_s,
+                             None if seed_dense is None else {k: seed_dense[k] for k in series}, title)
+
+
+def prefetch_wingbeat_png(solution: OCPSolution, seed_dense: dict[str, np.ndarray] | None) -> bool:
+    """Send ``wingbeat.png`` of ``solution`` to the figure renderer ahead of :func:`write_solution` (the
+    figure needs the decoded answer only, not its verification): drawn on the other core while this
+    process re-simulates.  Returns whether it was sent."""
+    return prefetch(*wingbeat_figure_job(solution, seed_dense), dpi=WINGBEAT_DPI)
 
 
 def wingbeat_figure(tr: dict[str, np.ndarray], period_s: float, seed_dense: dict[str, np.ndarray] | None,
