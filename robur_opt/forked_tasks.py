@@ -26,6 +26,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
+from robur_opt import background_import
 from robur_opt.errors import UserInputError
 from robur_opt.worker_process import start_worker
 
@@ -62,9 +63,12 @@ def forked_workers(tasks: int) -> int:
 def may_fork() -> bool:
     """Whether this process may fork a helper: ``fork`` is available, this is no worker process of a pool
     (that pool already shares the cores), and no other thread runs here (a lock a thread holds at the fork
-    would stay held in the child)."""
-    return ("fork" in multiprocessing.get_all_start_methods() and multiprocessing.parent_process() is None
-            and threading.active_count() == 1)
+    would stay held in the child; an import begun on :mod:`robur_opt.background_import`'s thread is waited
+    for)."""
+    if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.parent_process() is not None:
+        return False
+    background_import.wait()
+    return threading.active_count() == 1
 
 
 def run_forked(task: Callable[[int], T], count: int, on_done: Callable[[int, T], None] | None = None,

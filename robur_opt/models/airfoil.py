@@ -49,7 +49,8 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq, least_squares
+
+from robur_opt.root_finding import bracketed_root
 
 
 def _smooth_step(x: Any) -> Any:
@@ -161,8 +162,8 @@ def _reynolds_centre(data: dict[str, Any], floor: float) -> float:
     # Of the two centres that fit, take the one below the geometric mean: the reference Re then sits on
     # the plateau.
     midpoint = math.sqrt(re_low * re_ref)
-    return brentq(lambda c: _reynolds_g(re_low, floor, c) / _reynolds_g(re_ref, floor, c) - target,
-                  midpoint / 1000.0, midpoint)
+    return bracketed_root(lambda c: _reynolds_g(re_low, floor, c) / _reynolds_g(re_ref, floor, c) - target,
+                          midpoint / 1000.0, midpoint)
 
 
 @functools.lru_cache(maxsize=1)
@@ -195,6 +196,8 @@ def s4083() -> AirfoilModel:
         return np.concatenate([(cl - cl_pts) / 0.01, (cd - cd_pts) / 0.001])
 
     def fit() -> np.ndarray:
+        from scipy.optimize import least_squares  # here: the fit runs once (then cached); the import takes a second
+
         drag0 = np.polynomial.polynomial.polyfit(cl_drag, cd_pts, 4)
         x0 = np.concatenate([[math.radians(-2.9), 6.2, 1.5, math.radians(15.0), math.radians(2.0)], drag0])
         lower = [math.radians(-6), 3.0, 1.0, math.radians(12), math.radians(1.0)] + [-np.inf] * 5

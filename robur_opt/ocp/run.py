@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from robur_opt import background_import
 from robur_opt.errors import UserInputError
 from robur_opt.io import first_difference, read_json, read_npz
 from robur_opt.models.dynamics import FlightModel
@@ -70,6 +71,8 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     if warm_start is not None and len(warm_start["w"]) != problem.size:
         raise UserInputError(f"warm start has {len(warm_start['w'])} variables but this problem has {problem.size}: "
                              "it must come from a solve with the same mode, N, degree and scheme")
+    if verify_solution:   # what the verification integrates with, imported beside IPOPT
+        background_import.start("scipy.integrate")
     result = solve_transcribed(problem, objective, ipopt, warm_start)
     solution = decode(ocp, problem, result)
     seed_info, seed_series = seed_record(model, seed, settings.speed_m_s)

@@ -13,12 +13,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
 
 from robur_opt.errors import UserInputError
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.wingbeat import GENE_NAMES, check_genes, default_genes
 from robur_opt.ocp.flight_settings import Seed
+from robur_opt.root_finding import NoRootBracketed, bracketed_root
 from robur_opt.simulation.flight import FlightSimulator
 from robur_opt.simulation.wind_tunnel import wind_tunnel
 
@@ -56,8 +56,8 @@ def trim_pitch(model: FlightModel, genes: np.ndarray, speed: float) -> float:
         r = wind_tunnel(model, genes, speed, pitch, samples=96)
         return r.lift_N - r.weight_N
     try:
-        return float(brentq(excess, -0.3, 0.5, xtol=1e-4))
-    except ValueError:
+        return float(bracketed_root(excess, -0.3, 0.5, xtol=1e-4))
+    except NoRootBracketed:
         return 0.05
 
 

@@ -17,7 +17,6 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from robur_opt.models.dynamics import N_BODY, body_reaction_scale
 from robur_opt.models.power import power_series
@@ -47,6 +46,10 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         residual = float(np.max(np.abs(mean_reaction) / body_reaction_scale(solution.total_mass_kg * model.gravity)))
         return _record("cycle-mean body reaction by a 4000-interval trapezoidal rule (scaled by the weight)",
                        residual, power, solution, residual_tolerance, power_tolerance, 1)
+
+    # here, not at the top: scipy.integrate takes most of a second to import, and a solve imports it on a
+    # second thread while IPOPT runs (robur_opt.background_import)
+    from scipy.integrate import solve_ivp
 
     col = beat.transcription
     intervals = col.intervals

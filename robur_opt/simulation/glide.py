@@ -13,7 +13,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import fsolve
 
 from robur_opt.models.dynamics import FlightModel
 
@@ -45,6 +44,8 @@ def trim_glide(
         q = np.concatenate([[0.0, 0.0, pitch], joints])
         qd = np.concatenate([[speed * math.cos(gamma), speed * math.sin(gamma), 0.0], np.zeros(4)])
         return np.asarray(model.dynamics(q, qd, np.zeros(4), morphology)[0]).ravel()
+
+    from scipy.optimize import fsolve  # here, not at the top: the module takes most of a second to import
 
     solution, info, status, message = fsolve(accelerations, np.asarray(guess, float), full_output=True, xtol=1e-13)
     residual = float(np.max(np.abs(info["fvec"])))
