@@ -13,11 +13,17 @@ Two entry points: :func:`compiled` (one Function, keyed by the hash of its gener
 such as the simulator's RK4 chunk) and :func:`compiled_group` (several Functions in one library, keyed by a
 caller-given string that determines them, so a cache hit costs no code generation: for the OCP's interval
 derivatives, whose C takes seconds to generate and minutes to compile).
+
+:func:`compile_beside` starts one Function's library on a thread (gcc in a subprocess: the thread holds no
+interpreter lock while it waits, and touches no CasADi object) for a step that comes later, while this
+thread goes on (the verification's right-hand side, compiled while IPOPT runs); a later request for the
+same library waits for that thread instead of compiling it again.
 """
 
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import logging
 import os
@@ -25,6 +31,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -148,19 +155,65 @@ def build_library(sources: Sequence[Path], library: Path, flags: Sequence[str], 
     return True
 
 
+@functools.lru_cache(maxsize=16)
+def _function_source(function: ca.Function, with_jacobians: bool = False) -> str:
+    """The C :func:`compiled_library` compiles for ``function`` (and its Jacobian); kept for the same
+    Function object (identity), so that :func:`compile_beside` and the later call generate it once."""
+    with tempfile.TemporaryDirectory() as scratch:
+        generator = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
+        generator.add(function)
+        if with_jacobians:
+            generator.add(function.jacobian())
+        source = Path(generator.generate(scratch + os.sep)).read_text()
+    return f"/* CasADi {ca.__version__} */\n" + source
+
+
 def compiled_library(function: ca.Function, with_jacobians: bool = False) -> Path | None:
     """The cached shared library of ``function`` (and its Jacobian), built on a miss; None when compilation
     is off or fails."""
     if not compilation_enabled():
         return None
-    name = function.name()
-    with tempfile.TemporaryDirectory() as scratch:
-        generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-        generator.add(function)
-        if with_jacobians:
-            generator.add(function.jacobian())
-        source = Path(generator.generate(scratch + os.sep)).read_text()
-    return compiled_source(name, f"/* CasADi {ca.__version__} */\n" + source, OPTIMISATION_FLAGS)
+    return compiled_source(function.name(), _function_source(function, with_jacobians), OPTIMISATION_FLAGS)
+
+
+_BESIDE: dict[Path, threading.Thread] = {}
+"""Libraries being compiled by :func:`compile_beside`, with the thread compiling each."""
+_BESIDE_FAILED: set[Path] = set()
+"""Libraries a :func:`compile_beside` thread failed to compile (logged there): not tried again."""
+
+
+def compile_beside(function: ca.Function) -> bool:
+    """Start compiling :func:`compiled_library`'s library of ``function`` on a daemon thread, unless it is
+    cached (or compilation is off); the C is generated here first.  Returns whether a thread was started.
+    :func:`compiled_library` of the same Function waits for that thread, and then finds the library (or,
+    had the compiler failed, falls back as it would have)."""
+    if not compilation_enabled():
+        return False
+    name, source = function.name(), _function_source(function)
+    library = _source_library(name, source, OPTIMISATION_FLAGS)
+    if library in _BESIDE or _usable(library):
+        return False
+    def build() -> None:
+        if compiled_source(name, source, OPTIMISATION_FLAGS) is None:
+            _BESIDE_FAILED.add(library)
+
+    thread = threading.Thread(target=build, name=f"robur-opt-compile-{name}", daemon=True)
+    _BESIDE[library] = thread
+    thread.start()
+    return True
+
+
+def wait_for_beside_builds() -> None:
+    """Return once every :func:`compile_beside` thread has ended."""
+    for library in list(_BESIDE):
+        _join_beside(library)
+
+
+def _join_beside(library: Path) -> None:
+    thread = _BESIDE.get(library)
+    if thread is not None and thread is not threading.current_thread():
+        thread.join()
+        _BESIDE.pop(library, None)
 
 
 def compiled(function: ca.Function, with_jacobians: bool = False) -> ca.Function:
@@ -232,18 +285,25 @@ def compiled_source(name: str, source: str, flags: Sequence[str], libraries: Seq
     (logged)."""
     if not compilation_enabled():
         return None
-    digest = hashlib.sha256((source + " ".join(flags) + " ".join(libraries)).encode()).hexdigest()[:20]
-    folder = cache_folder()
-    folder.mkdir(parents=True, exist_ok=True)
-    library = folder / f"{name}_{digest}.so"
+    library = _source_library(name, source, flags, libraries)
+    library.parent.mkdir(parents=True, exist_ok=True)
+    _join_beside(library)   # being compiled on another thread: wait for it instead of compiling it twice
     if _usable(library):
         return library
+    if library in _BESIDE_FAILED:
+        return None
     with tempfile.TemporaryDirectory() as scratch:
         source_path = Path(scratch) / f"{name}.c"
         source_path.write_text(source)
         if not build_library([source_path], library, (*flags, "-fPIC", "-shared"), name, libraries):
             return None
     return library
+
+
+def _source_library(name: str, source: str, flags: Sequence[str], libraries: Sequence[str] = ()) -> Path:
+    """The cache path :func:`compiled_source` keeps the library of ``source`` at."""
+    digest = hashlib.sha256((source + " ".join(flags) + " ".join(libraries)).encode()).hexdigest()[:20]
+    return cache_folder() / f"{name}_{digest}.so"
 
 
 def write_sources(functions: Sequence[ca.Function], folder: Path) -> list[Path]:

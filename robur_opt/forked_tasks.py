@@ -27,6 +27,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
 from robur_opt import background_import
+from robur_opt.codegen import wait_for_beside_builds
 from robur_opt.errors import UserInputError
 from robur_opt.worker_process import start_worker
 
@@ -63,11 +64,12 @@ def forked_workers(tasks: int) -> int:
 def may_fork() -> bool:
     """Whether this process may fork a helper: ``fork`` is available, this is no worker process of a pool
     (that pool already shares the cores), and no other thread runs here (a lock a thread holds at the fork
-    would stay held in the child; an import begun on :mod:`robur_opt.background_import`'s thread is waited
-    for)."""
+    would stay held in the child; an import begun on :mod:`robur_opt.background_import`'s thread, and a
+    library begun by :func:`robur_opt.codegen.compile_beside`, are waited for)."""
     if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.parent_process() is not None:
         return False
     background_import.wait()
+    wait_for_beside_builds()
     return threading.active_count() == 1
 
 

@@ -71,8 +71,10 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     if warm_start is not None and len(warm_start["w"]) != problem.size:
         raise UserInputError(f"warm start has {len(warm_start['w'])} variables but this problem has {problem.size}: "
                              "it must come from a solve with the same mode, N, degree and scheme")
-    if verify_solution:   # what the verification integrates with, imported beside IPOPT
+    if verify_solution:   # what the verification integrates with, imported and compiled beside IPOPT
         background_import.start("scipy.integrate")
+        if ocp.mode.body_is_free:
+            model.compile_body_acceleration_beside()
     result = solve_transcribed(problem, objective, ipopt, warm_start)
     solution = decode(ocp, problem, result)
     seed_info, seed_series = seed_record(model, seed, settings.speed_m_s)

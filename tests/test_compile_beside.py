@@ -1,0 +1,78 @@
+"""A library compiled beside the caller (:func:`robur_opt.codegen.compile_beside`): compiled once, on a
+thread, into the same cache entry the later request finds; a compiler failure there is not retried; a
+process about to fork waits for the thread; a solve starts the verification's right-hand side this way.
+Each case has its own empty cache."""
+
+from __future__ import annotations
+
+import threading
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from robur_opt import codegen, forked_tasks
+
+pytestmark = pytest.mark.skipif(not codegen.compilation_enabled(), reason="no C compiler")
+
+
+def _probe(name: str) -> ca.Function:
+    x = ca.SX.sym("x", 3)
+    return ca.Function(name, [x], [ca.vertcat(ca.sin(x[0]) * x[1], ca.sqrt(x[2] ** 2 + 1), x[0] * x[2])])
+
+
+@pytest.fixture
+def builds(monkeypatch, tmp_path):
+    """An empty cache, and the list of the libraries ``build_library`` was asked for, with the thread that
+    asked."""
+    monkeypatch.setenv("ROBUR_OPT_CACHE", str(tmp_path / "cache"))
+    calls: list[tuple[str, str]] = []
+    real = codegen.build_library
+
+    def counted(sources, library, flags, label, libraries=()):
+        calls.append((library.name, threading.current_thread().name))
+        return real(sources, library, flags, label, libraries)
+
+    monkeypatch.setattr(codegen, "build_library", counted)
+    return calls
+
+
+def test_compiled_once_on_a_thread_and_found_by_the_later_call(builds):
+    function = _probe("beside_probe")
+    assert codegen.compile_beside(function)
+    assert not codegen.compile_beside(function), "a second thread started for the library being compiled"
+    call = codegen.direct_call(function)   # waits for the thread, then loads what it built
+    assert isinstance(call, codegen.DirectCall)
+    assert len(builds) == 1 and builds[0][1] == "robur-opt-compile-beside_probe"
+    x = np.array([0.3, -1.7, 2.5])
+    np.testing.assert_allclose(call(x)[0], np.array(function(x)).ravel(), rtol=1e-15, atol=0)
+    assert not codegen.compile_beside(function), "started again for a cached library"
+    assert len(builds) == 1
+
+
+def test_a_failed_compile_is_not_tried_again(monkeypatch, builds):
+    monkeypatch.setattr(codegen, "OPTIMISATION_FLAGS", ("-O2", "-robur-opt-no-such-flag"))
+    function = _probe("beside_failing_probe")
+    assert codegen.compile_beside(function)
+    assert codegen.compiled_library(function) is None
+    assert len(builds) == 1, "the foreground compiled again what the thread failed to compile"
+    call = codegen.direct_call(function)   # the Function itself behind the same interface
+    assert not isinstance(call, codegen.DirectCall)
+    assert len(builds) == 1
+
+
+def test_a_fork_waits_for_the_thread(builds):
+    assert codegen.compile_beside(_probe("beside_fork_probe"))
+    assert forked_tasks.may_fork() or threading.active_count() > 1   # another test's thread may still run
+    assert not codegen._BESIDE, "may_fork did not wait for the compile thread"
+    assert all(not t.name.startswith("robur-opt-compile-") for t in threading.enumerate())
+
+
+def test_a_solve_compiles_the_verifications_right_hand_side_beside(builds):
+    from robur_opt.models.dynamics import FlightModel
+
+    model = FlightModel()   # its own: the shared default model may have made its right-hand side already
+    assert model.compile_body_acceleration_beside()
+    assert isinstance(model.body_acceleration, codegen.DirectCall)
+    assert [name for name, _ in builds if name.startswith("flight_body_acceleration")] == \
+        [builds[0][0]] and builds[0][1] == "robur-opt-compile-flight_body_acceleration"
