@@ -193,6 +193,7 @@ def compile_beside(function: ca.Function) -> bool:
     library = _source_library(name, source, OPTIMISATION_FLAGS)
     if library in _BESIDE or _usable(library):
         return False
+
     def build() -> None:
         if compiled_source(name, source, OPTIMISATION_FLAGS) is None:
             _BESIDE_FAILED.add(library)
