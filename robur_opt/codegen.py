@@ -195,7 +195,12 @@ def compile_beside(function: ca.Function) -> bool:
         return False
 
     def build() -> None:
-        if compiled_source(name, source, OPTIMISATION_FLAGS) is None:
+        try:
+            built = compiled_source(name, source, OPTIMISATION_FLAGS) is not None
+        except OSError as error:   # a full disk, a read-only cache: one line here, the virtual machine later
+            LOG.warning("could not compile %s into %s: %s", name, library.parent, error)
+            built = False
+        if not built:
             _BESIDE_FAILED.add(library)
 
     thread = threading.Thread(target=build, name=f"robur-opt-compile-{name}", daemon=True)

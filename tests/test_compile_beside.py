@@ -1,6 +1,7 @@
 """A library compiled beside the caller (:func:`robur_opt.codegen.compile_beside`): compiled once, on a
-thread, into the same cache entry the later request finds; a compiler failure there is not retried; a
-process about to fork waits for the thread; a solve starts the verification's right-hand side this way.
+thread, into the same cache entry the later request finds; a compiler failure there is not retried, and an
+unwritable cache is one warning, not a traceback; a process about to fork waits for the thread; a solve
+starts the verification's right-hand side this way.
 Each case has its own empty cache."""
 
 from __future__ import annotations
@@ -59,6 +60,21 @@ def test_a_failed_compile_is_not_tried_again(monkeypatch, builds):
     call = codegen.direct_call(function)   # the Function itself behind the same interface
     assert not isinstance(call, codegen.DirectCall)
     assert len(builds) == 1
+
+
+def test_an_unwritable_cache_is_one_warning_and_the_function_itself(monkeypatch, builds, caplog):
+    def refused(sources, library, flags, label, libraries=()):
+        builds.append((library.name, threading.current_thread().name))
+        raise PermissionError(13, "Permission denied", str(library))
+
+    monkeypatch.setattr(codegen, "build_library", refused)
+    function = _probe("beside_unwritable_probe")
+    assert codegen.compile_beside(function)
+    call = codegen.direct_call(function)
+    assert not isinstance(call, codegen.DirectCall) and len(builds) == 1
+    warnings = [r for r in caplog.records if "could not compile beside_unwritable_probe" in r.getMessage()]
+    assert len(warnings) == 1 and "Permission denied" in warnings[0].getMessage()
+    np.testing.assert_array_equal(call(np.array([0.5, 2.0, 0.0]))[0], np.array(function([0.5, 2.0, 0.0])).ravel())
 
 
 def test_a_fork_waits_for_the_thread(builds):
