@@ -79,7 +79,9 @@ def test_an_unwritable_cache_is_one_warning_and_the_function_itself(monkeypatch,
 
 def test_a_fork_waits_for_the_thread(builds):
     assert codegen.compile_beside(_probe("beside_fork_probe"))
-    assert forked_tasks.may_fork() or threading.active_count() > 1   # another test's thread may still run
+    # threads other than the compile thread (another test's pool) refuse the fork for their own reason
+    alone = all(t is threading.main_thread() or t.name.startswith("robur-opt-compile-") for t in threading.enumerate())
+    assert forked_tasks.may_fork() == alone
     assert not codegen._BESIDE, "may_fork did not wait for the compile thread"
     assert all(not t.name.startswith("robur-opt-compile-") for t in threading.enumerate())
 
