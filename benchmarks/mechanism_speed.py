@@ -56,6 +56,7 @@ def main() -> None:
           f"mechanical; binding: {', '.join(record['binding_limits']) or 'none'}")
     before = BEFORE.get(args.N)
     library = record["solver"]["interval_functions"]
+    print(f"MUMPS's BLAS: {record['solver']['blas']}")
     print(f"wall time N = {args.N} ({library}): {wall:.1f} s" + (f" (before: {before:.1f} s, ratio {before / wall:.2f}x)"
                                                     if before and args.modes == ["revolving", "oscillating"] else ""))
     serial = ONE_AFTER_THE_OTHER.get((library, args.N))

@@ -28,6 +28,7 @@ import numpy as np
 
 from robur_opt.models.dynamics import N_BODY, N_COORDINATES, default_flight_model
 from robur_opt.models.wingbeat import joint_motion, stroke_top_time
+from robur_opt.mumps_blas import ensure_mumps_blas
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
 from robur_opt.ocp.run import solve_wingbeat
@@ -153,6 +154,7 @@ def main() -> None:
     model = default_flight_model()
     seed = default_seed(model, args.speed)
     ipopt = IpoptSettings(compile="always")
+    print(f"MUMPS's BLAS: {ensure_mumps_blas()} (both solvers: one IPOPT plugin per process)")
     print(f"{'N':>4s} {'solver':>14s} {'status':>18s} {'vars':>6s} {'cons':>6s} {'build [s]':>9s} {'iter':>5s} "
           f"{'solve [s]':>9s} {'ms/iter':>8s} {'IPOPT own ms/iter':>17s} {'objective [W]':>14s} {'wall [s]':>9s}")
     for n in args.N:

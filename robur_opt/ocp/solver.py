@@ -31,14 +31,15 @@ import numpy as np
 
 from robur_opt.codegen import COMPILE_POLICIES
 from robur_opt.errors import UserInputError
+from robur_opt.mumps_blas import ensure_mumps_blas
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 LOG = logging.getLogger(__name__)
 
 BLAS_THREADS_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
 if not any(name in os.environ for name in BLAS_THREADS_VARIABLES):
-    # MUMPS's BLAS (the casadi wheel's own OpenBLAS, loaded with the IPOPT plugin at the first solve, so this
-    # takes effect) on one thread: as fast at half the CPU, and the answer no longer depends on the machine's
+    # MUMPS's BLAS (robur_opt.mumps_blas, loaded before the IPOPT plugin at the first solve, so this takes
+    # effect) on one thread: as fast at half the CPU, and the answer no longer depends on the machine's
     # core count (docs/measurements.md).  A user's setting is kept.
     os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
@@ -111,6 +112,7 @@ def linear_solver_available(name: str) -> bool:
     """True when IPOPT can load ``name`` (MUMPS always; HSL ma27/ma57/ma77/ma86/ma97 only if installed)."""
     if name == "mumps":
         return True
+    ensure_mumps_blas()
     x = ca.SX.sym("x")
     try:
         solver = ca.nlpsol("probe", "ipopt", {"x": x, "f": (x - 1) ** 2},
@@ -243,6 +245,7 @@ def solve_transcribed(
                         "ipopt.warm_start_slack_bound_push": push})
     watch = _InterruptWatch({"x": len(w_scale), "f": 1, "g": len(lbg), "lam_x": len(w_scale), "lam_g": len(lbg)})
     options["iteration_callback"] = watch
+    ensure_mumps_blas()   # before the IPOPT plugin is loaded: it binds MUMPS to this BLAS
     solver = ca.nlpsol("periodic_ocp", "ipopt", nlp, options)
     build_time = time.perf_counter() - build_start
     start = time.perf_counter()
