@@ -71,6 +71,30 @@ def test_collocation_coefficients_are_exact_on_polynomials():
             assert W @ q(col.tau) == pytest.approx(np.polyint(q)(1.0), rel=1e-12)
 
 
+def test_a_boundary_belongs_to_the_interval_that_ends_there_however_it_was_computed():
+    # derivatives jump at the boundaries, so a collocation point at tau = 1 (Radau's last) must be evaluated
+    # with its own interval's polynomial: computed as (k + 1) / N it can land an ulp past k + 1
+    for N in range(2, 101):
+        col = Collocation(N, 3, "radau")
+        for boundary in ((np.arange(N) + 1) / N, (np.arange(N) + 1) * (1.0 / N),
+                         np.linspace(0.0, 1.0, N * 20 + 1)[20::20], col.times()[2::3]):
+            k, local = col.interval_of(boundary)
+            np.testing.assert_array_equal(k, np.arange(N))
+            np.testing.assert_array_equal(local, 1.0)
+        k, _ = col.interval_of(col.times())
+        np.testing.assert_array_equal(k, np.repeat(np.arange(N), 3))
+        # just inside an interval (a re-simulation's start, 1e-9 of an interval past its left end) is inside
+        np.testing.assert_array_equal(col.interval_of((np.arange(N) + 1e-9) / N)[0], np.arange(N))
+        assert col.interval_of(np.array([0.0]))[0][0] == 0
+    # a piecewise-linear state whose slope jumps: at a boundary, the slope of the interval that ends there
+    col = Collocation(25, 3, "radau")
+    slope = np.arange(25.0)
+    start = np.cumsum(np.concatenate([[0.0], slope[:-1]])) / 25
+    points = start[:, None] + slope[:, None] * col.tau[None, :] / 25
+    rates = col.evaluate(col.polynomial(start[:, None], points[:, :, None], derivative=1), col.times())[:, 0]
+    np.testing.assert_allclose(rates, np.repeat(slope, 3), atol=1e-9)
+
+
 def test_bad_transcription_rejected():
     with pytest.raises(ValueError, match="degree=6 must lie in"):
         Collocation(10, 6)

@@ -124,15 +124,13 @@ class Collocation:
         # np.minimum(np.maximum(.)) is np.clip's result without its wrapper's cost (re-simulations call this
         # for one point at every right-hand side)
         s = np.minimum(np.maximum(np.atleast_1d(np.asarray(s, float)), 0.0), 1.0)
-        k = np.minimum(np.maximum(np.ceil(s * N).astype(int) - 1, 0), N - 1)
-        return k, s * N - k
-
-    def interpolate(self, start: np.ndarray, points: np.ndarray, s: np.ndarray, derivative: int = 0) -> np.ndarray:
-        """Evaluate the state polynomials (or their ``derivative``-th s-derivative) at normalised times ``s``.
-
-        ``start``: N x n (X_k0), ``points``: N x d x n (X_kr).
-        """
-        return self.evaluate(self.polynomial(start, points, derivative), s)
+        x = s * N
+        # a boundary computed as (k + 1) / N (Radau's last point, a dense grid's) lands an ulp either side of
+        # k + 1: taken as the boundary, so that it stays in the interval that ends there
+        nearest = np.round(x)
+        x = np.where(np.abs(x - nearest) < BOUNDARY_TOLERANCE, nearest, x)
+        k = np.minimum(np.maximum(np.ceil(x).astype(int) - 1, 0), N - 1)
+        return k, x - k
 
     def evaluate(self, coefficients: np.ndarray, s: np.ndarray) -> np.ndarray:
         """Polynomials of :meth:`polynomial`'s ``coefficients`` (N x (p+1) x n) at normalised times ``s``."""
@@ -140,6 +138,11 @@ class Collocation:
         powers = local[:, None] ** np.arange(coefficients.shape[1] - 1, -1, -1)[None, :]
         return np.einsum("sp,spn->sn", powers, coefficients[k])
 
+
+BOUNDARY_TOLERANCE = 1e-12
+"""How close to an interval boundary (in units of intervals) a normalised time is taken as the boundary: above
+the rounding of ``(k + 1) / N`` times N (an ulp of N, 4.5e-13 at N = 2000), below the 1e-9 by which a
+re-simulation starts inside an interval (:mod:`robur_opt.ocp.verification`)."""
 
 @dataclass(frozen=True)
 class PointModel:

@@ -5,7 +5,9 @@ the body starts from the OCP's initial state and is integrated by scipy's DOP853
 interval at a time (the held accelerations jump between intervals), through the forward dynamics of the
 flight model for ``periods`` periods.  Reported: the periodicity residual (the largest deviation, after each
 period, of pitch [rad], height [m] and body velocities [m/s, rad/s] from the start, and of the mean forward
-speed from the target), and the mean power re-computed along the re-simulated motion.  Wind tunnel: the
+speed from the target), and the mean power re-computed along the re-simulated motion (a trapezoidal rule on
+the samples; where a sample falls on an interval's end, where the power jumps with the held accelerations,
+it takes the mean of the two sides).  Wind tunnel: the
 cycle-mean body reaction and the power re-evaluated by a fine trapezoidal rule, independent of the
 collocation quadrature.  A solution passes when the residual is below ``residual_tolerance`` and the
 re-computed power is within ``power_tolerance`` (relative) of the OCP's.
@@ -13,7 +15,7 @@ re-computed power is within ``power_tolerance`` (relative) of the OCP's.
 
 from __future__ import annotations
 
-import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -63,18 +65,19 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         stacked = np.concatenate([values[:, :, joint], values[:, :, rate], slope], axis=2)
         exponents = np.arange(stacked.shape[1] - 1, -1, -1)
 
-    def joints(t: float, piece: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The joints at time ``t``; inside integration piece ``piece`` (interval ``piece % N`` of period
-        ``piece // N``) from that interval's polynomial, also at its ends (the accelerations jump there)."""
-        if piece is None:
-            s = min(max((t / period) % 1.0, 0.0), 1.0)
-            k = min(max(math.ceil(s * intervals) - 1, 0), intervals - 1)
-        else:
-            k = piece % intervals
-            s = min(max(t / period - piece // intervals, k / intervals), (k + 1) / intervals)
+    def piece_time(t: float, piece: int) -> tuple[int, float]:
+        """Interval and normalised time of time ``t`` inside integration piece ``piece`` (interval ``piece % N``
+        of period ``piece // N``), also at its ends; just inside its start where the interval's own polynomial
+        is evaluated through the mode (a boundary belongs to the interval ending there)."""
+        k = piece % intervals
+        s = min(max(t / period - piece // intervals, k / intervals), (k + 1) / intervals)
+        return k, (max(s, (k + 1e-9) / intervals) if not mode.joints_are_states else s)
+
+    def joints(t: float, piece: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The joints at time ``t`` inside integration piece ``piece``, from that interval's polynomial (the
+        accelerations jump at its ends)."""
+        k, s = piece_time(t, piece)
         if not mode.joints_are_states:   # analytic sinusoids, or joints made by the mechanism
-            if piece is not None:   # a boundary belongs to the interval ending there: start just inside
-                s = max(s, (k + 1e-9) / intervals)
             Q, Qd, Qdd = solution.coordinates(np.array([s]))
             return Q[0, N_BODY:], Qd[0, N_BODY:], Qdd[0, N_BODY:]
         # the interval and local time of col.interval_of, for one scalar time without numpy's overhead
@@ -115,13 +118,17 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         expected[0] += speed * k * period
         deviation = np.abs(y[i] - expected)
         residual = max(residual, float(np.max(deviation[1:])), float(abs(y[i, 0] - expected[0]) / (k * period)))
-    Qs, Qds, Qdds = zip(*(joints(t) for t in t_eval))
-    Q = np.column_stack([y[:, :3], np.array(Qs)])
-    Qd = np.column_stack([y[:, 3:6], np.array(Qds)])
-    _, tau, tau_aero, _, _ = (np.asarray(v) for v in model.dynamics.map(len(t_eval))(Q.T, Qd.T, np.array(Qdds).T,
-                                                                                        morphology))
-    s_eval = (t_eval / period) % 1.0
-    instantaneous = mode.instantaneous_power(beat, s_eval, Qd, tau.T, tau_aero.T)
+    # the power on the samples: the joint accelerations, hence the torques and the power, jump at the
+    # intervals' ends, and a sample falls on every 16th (400 a period, N = 25): there the trapezoidal rule
+    # takes the mean of the two sides (one side only was 1 % of a mechanism answer's power)
+    on_end = np.minimum(np.maximum(np.ceil(t_eval / breaks[1] - 1e-9).astype(int) - 1, 0), len(breaks) - 2)
+    inner = np.flatnonzero(np.abs(t_eval / breaks[1] - np.round(t_eval / breaks[1])) < 1e-9)
+    inner = inner[(inner > 0) & (inner < len(t_eval) - 1)]   # the ends of the span take their inner side
+    s_eval, Qd, tau, instantaneous = _sampled_power(mode, model, solution, joints, piece_time, t_eval, on_end, y)
+    if inner.size:
+        _, _, _, after = _sampled_power(mode, model, solution, joints, piece_time, t_eval[inner], on_end[inner] + 1,
+                                        y[inner])
+        instantaneous[inner] = 0.5 * (instantaneous[inner] + after)
     power = np.trapezoid(instantaneous, t_eval) / (periods * period)
     extra = mode.verification_extras(beat, solution.dense, s_eval, Qd, tau.T)
     record = extra | _record("max over periods of |state(kT) - state(0)| (pitch rad, z m, velocities m/s and rad/s) and of "
@@ -130,6 +137,20 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
     record["passed"] = bool(record["passed"] and extra.get("checks_passed", True))
     record["failed_checks"] = record["failed_checks"] + list(extra.get("failed_checks", []))
     return record
+
+
+def _sampled_power(mode: Any, model: Any, solution: OCPSolution, joints: Callable, piece_time: Callable,
+                   t: np.ndarray, pieces: np.ndarray, y: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """At times ``t``, each inside its integration piece of ``pieces``, with re-simulated body states ``y``:
+    the normalised times (in [0, 1]), the rates, the one-wing joint torques and the instantaneous power."""
+    s = np.array([piece_time(ti, p)[1] for ti, p in zip(t, pieces)])
+    Qs, Qds, Qdds = zip(*(joints(ti, p) for ti, p in zip(t, pieces)))
+    Q = np.column_stack([y[:, :3], np.array(Qs)])
+    Qd = np.column_stack([y[:, 3:6], np.array(Qds)])
+    _, tau, tau_aero, _, _ = (np.asarray(v) for v in model.dynamics.map(len(t))(Q.T, Qd.T, np.array(Qdds).T,
+                                                                                  solution.morphology))
+    return s, Qd, tau, mode.instantaneous_power(solution.beat, s, Qd, tau.T, tau_aero.T)
 
 
 def _record(definition: str, residual: float, power: float, solution: OCPSolution, residual_tolerance: float,
