@@ -3,7 +3,9 @@ re-simulation, and what the mechanism costs against free joints."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import logging
 
 import numpy as np
 import pytest
@@ -169,3 +171,58 @@ def test_export_refuses_a_mechanism_solution_with_another_motor(mechanism_soluti
         assert code == 7
         assert "optimised for another motor" in capsys.readouterr().err
     assert not (tmp_path / "m.csv").exists()
+
+
+def test_crank_mode_rounds_put_oscillating_front_cranks_first():
+    from robur_opt.ocp.mechanism_run import crank_mode_rounds
+    both = ("revolving", "oscillating")
+    assert crank_mode_rounds(both, both) == [[("oscillating", "revolving"), ("oscillating", "oscillating")],
+                                             [("revolving", "revolving"), ("revolving", "oscillating")]]
+    assert crank_mode_rounds(("revolving",), both) == [[("revolving", "revolving"), ("revolving", "oscillating")]]
+    assert crank_mode_rounds(("oscillating",), ("revolving",)) == [[("oscillating", "revolving")]]
+
+
+def test_a_combination_its_start_cannot_make_starts_from_the_next(caplog):
+    """A start whose dihedral stroke no crank can make (80 degrees either side) is passed over, with one line
+    naming the combination, for the next start (the free-joint optimum's place)."""
+    from robur_opt.ocp.mechanism_run import MechanismStart, _first_that_starts
+
+    model, settings = default_flight_model(), FlightOCPSettings(10.0)
+    seed = default_seed(model, 10.0)
+    plain = MechanismDrive(model, settings, seed, MechanismSettings(front_crank="revolving"))
+
+    def too_wide(s):
+        Q, Qd, Qdd = plain.seed_coordinates(s)
+        Q[:, 3] = np.radians(80.0) * np.sin(2 * np.pi * s)
+        return Q, Qd, Qdd
+
+    wide = MechanismStart(dataclasses.replace(seed, source="wide stroke"), too_wide, np.array([40.0, 6.0]))
+    fallback = MechanismStart(seed, None, None)
+    with caplog.at_level(logging.INFO, logger="robur_opt.ocp.mechanism_run"):
+        mode = _first_that_starts(model, settings, MechanismSettings(front_crank="revolving"), [wide, fallback])
+    assert mode is not None and mode.seed.source == seed.source
+    assert [r.getMessage() for r in caplog.records if "cannot start from the wide stroke" in r.getMessage()]
+    np.testing.assert_array_equal(mode.parameters()["gear_ratios"][2], mode.motor.gear_ratio)   # the motor's own
+    assert _first_that_starts(model, settings, MechanismSettings(front_crank="revolving"), [wide]) is None
+
+
+def test_revolving_front_cranks_start_from_the_best_oscillating_answer():
+    """N = 8, front revolving or oscillating, rear oscillating: the oscillating front is solved first from the
+    free-joint optimum, the revolving one from that answer's wingbeat and gear ratios; the kept answer is the
+    best converged and verified of the two."""
+    from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
+
+    model, settings = default_flight_model(), FlightOCPSettings(10.0)
+    lines = []
+    solution, record = solve_mechanism_wingbeat(model, settings, Collocation(8, 3, "radau"), default_seed(model, 10.0),
+                                                front_modes=("revolving", "oscillating"), rear_modes=("oscillating",),
+                                                progress=lines.append)
+    combinations = {(c["front"], c["rear"]): c for c in record["mechanism_cost"]["combinations"]}
+    oscillating, revolving = combinations["oscillating", "oscillating"], combinations["revolving", "oscillating"]
+    assert oscillating["started_from"] == "free-joint optimum"
+    assert revolving["started_from"] == "oscillating/oscillating mechanism answer"
+    assert list(combinations) == [("revolving", "oscillating"), ("oscillating", "oscillating")]   # as asked for
+    assert "oscillating, rear oscillating (1 of 2 done, from the free-joint optimum)" in lines[1]
+    assert "revolving, rear oscillating (2 of 2 done, from the oscillating/oscillating mechanism answer)" in lines[2]
+    candidates = [c for c in combinations.values() if c["verified"]]
+    assert candidates and record["specific_power_W_per_kg"] == min(c["specific_power_W_per_kg"] for c in candidates)

@@ -1,8 +1,10 @@
 """Mechanism in the loop from a seed to verified files, and what the mechanism costs.
 
 1. the free-joint optimum at the same speed (the reference, written to ``OUT/free_joints``);
-2. the mechanism-in-the-loop problem started from it, for each crank-mode combination asked for (the
-   choice is discrete: the optimum is the best converged and verified one);
+2. the mechanism-in-the-loop problem for each crank-mode combination asked for (the choice is discrete:
+   the optimum is the best converged and verified one), in two rounds side by side: those with an
+   oscillating front crank start from the free-joint optimum, those with a revolving one from the best
+   answer of the first round (:data:`FIRST_ROUND_FRONT_CRANK`);
 3. the cost of the mechanism: its electrical power against the free-joint optimum's mechanical power and
    against the electrical power the free-joint optimum would draw through the same drive (no limits).
 """
@@ -10,6 +12,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import logging
 from pathlib import Path
@@ -35,15 +38,15 @@ from robur_opt.setpoints import resample_periodic
 LOG = logging.getLogger(__name__)
 
 
-def seed_from_solution(solution: OCPSolution) -> Seed:
-    """A seed carrying a solution's frequency, morphology and mean pitch (the genes set the scales)."""
+def seed_from_solution(solution: OCPSolution, source: str = "free-joint optimum") -> Seed:
+    """A seed carrying a solution's frequency, morphology and mean pitch (the genes set the scales), and
+    ``source``: what the solution is."""
     genes = solution.mode.seed.genes.copy()
     genes[:2] = solution.morphology
     genes[2] = solution.frequency_hz
     # a free wing may end a hair outside the genome's bounds (IPOPT's bound relaxation)
     genes = np.clip(genes, *gene_bounds(solution.mode.config))
-    return Seed(genes, float(np.mean(solution.dense["pitch"])), "free-joint optimum",
-                solution.specific_power_W_per_kg)
+    return Seed(genes, float(np.mean(solution.dense["pitch"])), source, solution.specific_power_W_per_kg)
 
 
 def free_joint_electrical(solution: OCPSolution, mechanism: MechanismSettings,
@@ -90,35 +93,39 @@ def solve_mechanism_wingbeat(
     if out is not None and free_joint is None:   # written at the end: its figure drawn while the combinations solve
         prefetch_wingbeat_png(free, seed_series)
     if free_record["converged"]:
-        reference_seed, reference = seed_from_solution(free), free.coordinates
+        free_start = MechanismStart(seed_from_solution(free), free.coordinates, None)
     else:
         LOG.warning("the free-joint reference did not converge (%s): starting the mechanism from the seed",
                     free_record["status"])
-        reference_seed, reference = seed, None
-    combinations, ocps = [], []
-    for front, rear in itertools.product(front_modes, rear_modes):
-        options = dataclasses.replace(mechanism, front_crank=front, rear_crank=rear)
-        try:
-            mode = MechanismDrive(model, settings, reference_seed, options, reference)
-        except ValueError as error:
-            LOG.warning("crank modes front %s, rear %s skipped: %s", front, rear, error)
-            continue
-        combinations.append((front, rear))
-        ocps.append(PeriodicFlightOCP.of(mode, transcription))
-    if not ocps:
-        raise UserInputError("no crank-mode combination could start from the reference wingbeat")
-    workers, finished = forked_workers(len(ocps)), []
+        free_start = MechanismStart(seed, None, None)
+    rounds = crank_mode_rounds(front_modes, rear_modes)
+    total = sum(len(r) for r in rounds)
+    workers, finished, solved = forked_workers(max(len(r) for r in rounds)), [], {}
 
-    def done(index: int, solution: OCPSolution) -> None:
+    def done(combination: tuple[str, str], solution: OCPSolution, left: int, last_round: bool) -> None:
         finished.append(solution)
-        front, rear = combinations[index]
-        progress(f"crank modes front {front}, rear {rear} ({len(finished)} of {len(ocps)} done): "
-                 f"{_outcome(solution.record)}")
-        if 0 < len(ocps) - len(finished) < workers:   # a core is free while the last solves run: re-simulate
-            verify_record(free)                         # the reference and
-            verify_record(_ranked(finished)[0])         # the best so far (kept if none of those beats it)
+        progress(f"crank modes front {combination[0]}, rear {combination[1]} ({len(finished)} of {total} done, "
+                 f"from the {solution.mode.seed.source}): {_outcome(solution.record)}")
+        if 0 < left < workers:   # a core is free while this round's last solves run: re-simulate the reference
+            verify_record(free)  # and, in the last round, the best so far (kept if none of those beats it)
+            if last_round:
+                verify_record(_ranked(finished)[0])
 
-    solved = solve_side_by_side(ocps, ipopt, done, workers)
+    for number, combinations in enumerate(rounds):
+        # the first round starts from the free-joint optimum, a later one from the earlier answers, the best
+        # first, whose wingbeat the motors can drive (then from the free-joint optimum if none can start it)
+        starts = [_start_from(a) for a in _ranked(list(solved.values())) if a.record["converged"]] + [free_start]
+        problems = []
+        for front, rear in combinations:
+            mode = _first_that_starts(model, settings, dataclasses.replace(mechanism, front_crank=front,
+                                                                           rear_crank=rear), starts)
+            if mode is not None:
+                problems.append(((front, rear), PeriodicFlightOCP.of(mode, transcription)))
+        solved.update(_solve_round(problems, ipopt, workers,
+                                   functools.partial(done, last_round=number == len(rounds) - 1)))
+    if not solved:
+        raise UserInputError("no crank-mode combination could start from the reference wingbeat")
+    solved = [solved[c] for c in itertools.product(front_modes, rear_modes) if c in solved]   # as asked for
     verify_record(free)
     # re-simulated in order of power until one verifies: the kept answer is the best converged and verified one
     ranked = _ranked(solved)
@@ -144,6 +151,7 @@ def solve_mechanism_wingbeat(
             record["specific_power_W_per_kg"] / free_record["specific_power_W_per_kg"],
         "combinations": [{"front": r["mechanism_in_the_loop"]["crank_modes"]["front"],
                           "rear": r["mechanism_in_the_loop"]["crank_modes"]["rear"], "status": r["status"],
+                          "started_from": r["seed"]["source"],
                           "verified": _verified(r),
                           "why_not_verified": r["verification"].get("failed_checks") if _verified(r) is False
                           else None,
@@ -158,6 +166,72 @@ def solve_mechanism_wingbeat(
         write_solution(Path(out), solution, record, seed_series)
     return solution, record
 
+
+
+FIRST_ROUND_FRONT_CRANK = "oscillating"
+"""The front crank mode whose combinations are solved first, from the free-joint optimum; the others (a
+revolving front crank) start from the best of their answers.  A revolving front crank must turn through a
+full turn a beat, and through it the free-joint stroke asked about 8x the front motors' current: IPOPT
+spent 150-180 iterations reaching a wingbeat they can drive.  From an oscillating front's answer (a wingbeat
+the same motors drive, and its gear ratios) it took 64-97 (docs/ocp.md)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class MechanismStart:
+    """Where a crank-mode combination starts: the seed (period, morphology, pitch; what it is), the motion
+    (None: the seed's sinusoid) and the gear ratios (None: the motor's own)."""
+
+    seed: Seed
+    reference: Any
+    gear_ratios: np.ndarray | None
+
+
+def crank_mode_rounds(front_modes: tuple[str, ...], rear_modes: tuple[str, ...]) -> list[list[tuple[str, str]]]:
+    """The combinations in the rounds they are solved in: those with a :data:`FIRST_ROUND_FRONT_CRANK` front
+    first, then the others (one round when either set is empty)."""
+    combinations = list(itertools.product(front_modes, rear_modes))
+    first = [c for c in combinations if c[0] == FIRST_ROUND_FRONT_CRANK]
+    rest = [c for c in combinations if c[0] != FIRST_ROUND_FRONT_CRANK]
+    return [r for r in (first, rest) if r]
+
+
+def _start_from(solution: OCPSolution) -> MechanismStart:
+    """A start at a mechanism answer: its wingbeat (as the flight model's coordinates) and gear ratios."""
+    modes = solution.record["mechanism_in_the_loop"]["crank_modes"]
+    ratios = np.array([solution.record["drive"][k]["gear_ratio"] for k in ("front", "rear")])
+    return MechanismStart(seed_from_solution(solution, f"{modes['front']}/{modes['rear']} mechanism answer"),
+                          solution.coordinates, ratios)
+
+
+def _first_that_starts(model: FlightModel, settings: FlightOCPSettings, options: MechanismSettings,
+                       starts: list[MechanismStart]) -> MechanismDrive | None:
+    """The combination's problem from the first of ``starts`` whose wingbeat its cranks can make (None,
+    warned, when none can)."""
+    for start in starts:
+        try:
+            return MechanismDrive(model, settings, start.seed, options, start.reference, start.gear_ratios)
+        except ValueError as error:
+            reason = error
+            LOG.info("crank modes front %s, rear %s cannot start from the %s: %s", options.front_crank,
+                     options.rear_crank, start.seed.source, error)
+    LOG.warning("crank modes front %s, rear %s skipped: %s", options.front_crank, options.rear_crank, reason)
+    return None
+
+
+def _solve_round(problems: list[tuple[tuple[str, str], PeriodicFlightOCP]], ipopt: IpoptSettings | None,
+                 workers: int, on_done: Callable[..., None]) -> dict[tuple[str, str], OCPSolution]:
+    """One round's combinations solved side by side; ``on_done(combination, solution, left)`` as each ends
+    (``left``: how many of the round are still solving)."""
+    if not problems:
+        return {}
+    left = [len(problems)]
+
+    def finished(index: int, solution: OCPSolution) -> None:
+        left[0] -= 1
+        on_done(problems[index][0], solution, left[0])
+
+    solutions = solve_side_by_side([ocp for _, ocp in problems], ipopt, finished, workers)
+    return dict(zip([combination for combination, _ in problems], solutions, strict=True))
 
 
 def _ranked(solutions: list[OCPSolution]) -> list[OCPSolution]:

@@ -97,7 +97,10 @@ class MechanismDrive(FlightMode):
     ACCELERATIONS = ("body_acc", "drive_acc", "wrist_acc")
 
     def __init__(self, model: FlightModel, settings: FlightOCPSettings, seed: Seed,
-                 mechanism: MechanismSettings | None = None, reference: ReferenceMotion | None = None) -> None:
+                 mechanism: MechanismSettings | None = None, reference: ReferenceMotion | None = None,
+                 gear_ratio_guess: np.ndarray | None = None) -> None:
+        """``reference``: the motion to start from (the seed's sinusoid when None); ``gear_ratio_guess``: the
+        (front, rear) gear ratios to start from (the motor's own when None), clipped to their bounds."""
         if settings.wind_tunnel or settings.sinusoidal_joints:
             raise UserInputError("the mechanism-in-the-loop problem is a free-flight problem with general joints: "
                                  "wind_tunnel and sinusoidal_joints must be off")
@@ -105,6 +108,8 @@ class MechanismDrive(FlightMode):
         self.mechanism = mechanism or MechanismSettings()
         self.drive, self.motor = self.mechanism.drive, self.mechanism.motor
         self.reference = reference or self.seed_coordinates
+        self._gear_ratio_start = self.motor.gear_ratio if gear_ratio_guess is None else \
+            np.asarray(gear_ratio_guess, float)
         self._crank_guess = fit_crank_guess(self.drive, (self.mechanism.front_crank, self.mechanism.rear_crank),
                                             self.reference, 1.0 / self.seed.genes[2])
         self.free_linkage = self.mechanism.free_linkage
@@ -262,7 +267,7 @@ class MechanismDrive(FlightMode):
 
     def _gear_ratio_guess(self) -> np.ndarray:
         bounds = self.gear_ratio_bounds()
-        return np.clip(self.motor.gear_ratio, bounds[:, 0], bounds[:, 1])
+        return np.clip(self._gear_ratio_start, bounds[:, 0], bounds[:, 1])
 
     def parameters(self) -> dict[str, GlobalVariable]:
         """The gear ratio of each mechanism's gearheads (front, rear), within the motor's ``gear_ratio_range``
