@@ -27,7 +27,7 @@ from robur_opt.models.motor_drive import drive_wingbeat
 from robur_opt.models.wingbeat import gene_bounds
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.mechanism_settings import CRANK_MODES, MechanismSettings
-from robur_opt.ocp.modes.mechanism import MechanismDrive
+from robur_opt.ocp.modes.mechanism import MechanismDrive, ReferenceMotion
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
 from robur_opt.ocp.run import NOT_YET_VERIFIED, seed_record, solve_wingbeat, verify_record
 from robur_opt.ocp.side_by_side import solve_side_by_side
@@ -167,13 +167,12 @@ def solve_mechanism_wingbeat(
     return solution, record
 
 
-
 FIRST_ROUND_FRONT_CRANK = "oscillating"
 """The front crank mode whose combinations are solved first, from the free-joint optimum; the others (a
 revolving front crank) start from the best of their answers.  A revolving front crank must turn through a
-full turn a beat, and through it the free-joint stroke asked about 8x the front motors' current: IPOPT
-spent 150-180 iterations reaching a wingbeat they can drive.  From an oscillating front's answer (a wingbeat
-the same motors drive, and its gear ratios) it took 64-97 (docs/ocp.md)."""
+full turn a beat, and through it the free-joint stroke asked about 8x the front motors' current: from there
+IPOPT took 108-179 iterations, the first 45-50 to reach a wingbeat they can drive.  From an oscillating
+front's answer (a wingbeat the same motors drive, and its gear ratios) it took 64-125 (docs/ocp.md)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -182,7 +181,7 @@ class MechanismStart:
     (None: the seed's sinusoid) and the gear ratios (None: the motor's own)."""
 
     seed: Seed
-    reference: Any
+    reference: ReferenceMotion | None
     gear_ratios: np.ndarray | None
 
 
