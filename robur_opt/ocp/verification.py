@@ -121,14 +121,16 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
     # the power on the samples: the joint accelerations, hence the torques and the power, jump at the
     # intervals' ends, and a sample falls on every 16th (400 a period, N = 25): there the trapezoidal rule
     # takes the mean of the two sides (one side only was 1 % of a mechanism answer's power)
-    on_end = np.minimum(np.maximum(np.ceil(t_eval / breaks[1] - 1e-9).astype(int) - 1, 0), len(breaks) - 2)
-    inner = np.flatnonzero(np.abs(t_eval / breaks[1] - np.round(t_eval / breaks[1])) < 1e-9)
-    inner = inner[(inner > 0) & (inner < len(t_eval) - 1)]   # the ends of the span take their inner side
-    s_eval, Qd, tau, instantaneous = _sampled_power(mode, model, solution, joints, piece_time, t_eval, on_end, y)
-    if inner.size:
-        _, _, _, after = _sampled_power(mode, model, solution, joints, piece_time, t_eval[inner], on_end[inner] + 1,
-                                        y[inner])
-        instantaneous[inner] = 0.5 * (instantaneous[inner] + after)
+    position = t_eval / breaks[1]   # in integration pieces
+    # each sample's piece (a sample on an end: the piece that ends there), and the samples on inner ends
+    piece = np.minimum(np.maximum(np.ceil(position - 1e-9).astype(int) - 1, 0), len(breaks) - 2)
+    on_end = np.flatnonzero(np.abs(position - np.round(position)) < 1e-9)
+    on_end = on_end[(on_end > 0) & (on_end < len(t_eval) - 1)]   # the span's own ends take their inner side
+    s_eval, Qd, tau, instantaneous = _sampled_power(mode, model, solution, joints, piece_time, t_eval, piece, y)
+    if on_end.size:   # the same samples in the piece that starts there
+        _, _, _, after = _sampled_power(mode, model, solution, joints, piece_time, t_eval[on_end], piece[on_end] + 1,
+                                        y[on_end])
+        instantaneous[on_end] = 0.5 * (instantaneous[on_end] + after)
     power = np.trapezoid(instantaneous, t_eval) / (periods * period)
     extra = mode.verification_extras(beat, solution.dense, s_eval, Qd, tau.T)
     record = extra | _record("max over periods of |state(kT) - state(0)| (pitch rad, z m, velocities m/s and rad/s) and of "
