@@ -11,8 +11,9 @@ first IPOPT solver is made, it is the object the dynamic loader finds when the p
 
 * The kernels are pinned to OpenBLAS's Haswell set (AVX2 and FMA; ``OPENBLAS_CORETYPE``, unless the user
   set it), not chosen per processor, so every machine with AVX2 factorises with the same arithmetic: a
-  solve's path (the mechanism's above all) depends on rounding.  The answers differ from casadi's BLAS in the last digits (free flight, N = 50: the same 77
-  iterations, the optimum to 1e-14), and a chaotic path may end in another local optimum.
+  solve's path (the mechanism's above all) depends on rounding.  The answers differ from casadi's BLAS in
+  the last digits (free flight, N = 50: the same 77 iterations, the optimum to 1e-14), and a chaotic path
+  may end in another local optimum.
 * casadi's own BLAS runs instead, with one line in the log saying why, when ``ROBUR_OPT_MUMPS_BLAS=casadi``
   is set (to reproduce an earlier answer), when the processor lacks AVX2 or FMA, the package is missing,
   no C compiler works, the platform is not Linux on x86-64, a function MUMPS or IPOPT imports is missing from

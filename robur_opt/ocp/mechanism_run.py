@@ -196,10 +196,9 @@ def crank_mode_rounds(front_modes: tuple[str, ...], rear_modes: tuple[str, ...])
 
 def _start_from(solution: OCPSolution) -> MechanismStart:
     """A start at a mechanism answer: its wingbeat (as the flight model's coordinates) and gear ratios."""
-    modes = solution.record["mechanism_in_the_loop"]["crank_modes"]
-    ratios = np.array([solution.record["drive"][k]["gear_ratio"] for k in ("front", "rear")])
+    modes = solution.mode.crank_modes
     return MechanismStart(seed_from_solution(solution, f"{modes['front']}/{modes['rear']} mechanism answer"),
-                          solution.coordinates, ratios)
+                          solution.coordinates, np.asarray(solution.beat.design["gear_ratios"], float))
 
 
 def _first_that_starts(model: FlightModel, settings: FlightOCPSettings, options: MechanismSettings,

@@ -15,7 +15,6 @@ re-computed power is within ``power_tolerance`` (relative) of the OCP's.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -126,10 +125,22 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
     piece = np.minimum(np.maximum(np.ceil(position - 1e-9).astype(int) - 1, 0), len(breaks) - 2)
     on_end = np.flatnonzero(np.abs(position - np.round(position)) < 1e-9)
     on_end = on_end[(on_end > 0) & (on_end < len(t_eval) - 1)]   # the span's own ends take their inner side
-    s_eval, Qd, tau, instantaneous = _sampled_power(mode, model, solution, joints, piece_time, t_eval, piece, y)
+
+    def sampled_power(t: np.ndarray, pieces: np.ndarray, states: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """At times ``t``, each inside its piece of ``pieces``, with re-simulated body ``states``: the
+        normalised times (in [0, 1]), the rates, the one-wing joint torques and the instantaneous power."""
+        s = np.array([piece_time(ti, p)[1] for ti, p in zip(t, pieces)])
+        Qs, Qds, Qdds = zip(*(joints(ti, p) for ti, p in zip(t, pieces)))
+        Q = np.column_stack([states[:, :3], np.array(Qs)])
+        Qd = np.column_stack([states[:, 3:6], np.array(Qds)])
+        _, tau, tau_aero, _, _ = (np.asarray(v) for v in model.dynamics.map(len(t))(Q.T, Qd.T, np.array(Qdds).T,
+                                                                                      morphology))
+        return s, Qd, tau, mode.instantaneous_power(beat, s, Qd, tau.T, tau_aero.T)
+
+    s_eval, Qd, tau, instantaneous = sampled_power(t_eval, piece, y)
     if on_end.size:   # the same samples in the piece that starts there
-        _, _, _, after = _sampled_power(mode, model, solution, joints, piece_time, t_eval[on_end], piece[on_end] + 1,
-                                        y[on_end])
+        _, _, _, after = sampled_power(t_eval[on_end], piece[on_end] + 1, y[on_end])
         instantaneous[on_end] = 0.5 * (instantaneous[on_end] + after)
     power = np.trapezoid(instantaneous, t_eval) / (periods * period)
     extra = mode.verification_extras(beat, solution.dense, s_eval, Qd, tau.T)
@@ -139,20 +150,6 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
     record["passed"] = bool(record["passed"] and extra.get("checks_passed", True))
     record["failed_checks"] = record["failed_checks"] + list(extra.get("failed_checks", []))
     return record
-
-
-def _sampled_power(mode: Any, model: Any, solution: OCPSolution, joints: Callable, piece_time: Callable,
-                   t: np.ndarray, pieces: np.ndarray, y: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """At times ``t``, each inside its integration piece of ``pieces``, with re-simulated body states ``y``:
-    the normalised times (in [0, 1]), the rates, the one-wing joint torques and the instantaneous power."""
-    s = np.array([piece_time(ti, p)[1] for ti, p in zip(t, pieces)])
-    Qs, Qds, Qdds = zip(*(joints(ti, p) for ti, p in zip(t, pieces)))
-    Q = np.column_stack([y[:, :3], np.array(Qs)])
-    Qd = np.column_stack([y[:, 3:6], np.array(Qds)])
-    _, tau, tau_aero, _, _ = (np.asarray(v) for v in model.dynamics.map(len(t))(Q.T, Qd.T, np.array(Qdds).T,
-                                                                                  solution.morphology))
-    return s, Qd, tau, mode.instantaneous_power(solution.beat, s, Qd, tau.T, tau_aero.T)
 
 
 def _record(definition: str, residual: float, power: float, solution: OCPSolution, residual_tolerance: float,
