@@ -29,11 +29,12 @@ import numpy as np
 from robur_opt.models.dynamics import N_BODY, N_COORDINATES, default_flight_model
 from robur_opt.models.wingbeat import joint_motion, stroke_top_time
 from robur_opt.mumps_blas import ensure_mumps_blas
+from robur_opt.mumps_ordering import ensure_mumps_ordering, mumps_pivot_order
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
 from robur_opt.ocp.run import solve_wingbeat
 from robur_opt.ocp.seed import default_seed
-from robur_opt.ocp.solver import MUMPS_PIVOT_ORDER, IpoptSettings
+from robur_opt.ocp.solver import IpoptSettings
 
 CALLBACKS = ("nlp_f", "nlp_g", "nlp_grad", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "callback_fun")
 
@@ -99,7 +100,7 @@ def rockit_problem(ocp_ours: PeriodicFlightOCP, expand: bool, ipopt: IpoptSettin
                          "ipopt.sb": "yes",
                          "ipopt.tol": ipopt.tol, "ipopt.max_iter": ipopt.max_iter,
                          "ipopt.mu_strategy": ipopt.mu_strategy, "ipopt.linear_solver": "mumps",
-                         "ipopt.mumps_pivot_order": MUMPS_PIVOT_ORDER})
+                         "ipopt.mumps_pivot_order": mumps_pivot_order()})
     return ocp, DirectCollocation(N=ocp_ours.transcription.intervals, degree=ocp_ours.transcription.degree,
                                   scheme=ocp_ours.transcription.scheme)
 
@@ -154,7 +155,8 @@ def main() -> None:
     model = default_flight_model()
     seed = default_seed(model, args.speed)
     ipopt = IpoptSettings(compile="always")
-    print(f"MUMPS's BLAS: {ensure_mumps_blas()} (both solvers: one IPOPT plugin per process)")
+    print(f"MUMPS's BLAS: {ensure_mumps_blas()}; its ordering: {ensure_mumps_ordering()} (both solvers: one IPOPT "
+          "plugin per process)")
     print(f"{'N':>4s} {'solver':>14s} {'status':>18s} {'vars':>6s} {'cons':>6s} {'build [s]':>9s} {'iter':>5s} "
           f"{'solve [s]':>9s} {'ms/iter':>8s} {'IPOPT own ms/iter':>17s} {'objective [W]':>14s} {'wall [s]':>9s}")
     for n in args.N:

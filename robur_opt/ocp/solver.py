@@ -31,7 +31,7 @@ import numpy as np
 
 from robur_opt.codegen import COMPILE_POLICIES
 from robur_opt.errors import UserInputError
-from robur_opt.mumps_blas import ensure_mumps_blas
+from robur_opt.mumps_ordering import ensure_mumps_ordering, mumps_pivot_order
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 LOG = logging.getLogger(__name__)
@@ -112,7 +112,7 @@ def linear_solver_available(name: str) -> bool:
     """True when IPOPT can load ``name`` (MUMPS always; HSL ma27/ma57/ma77/ma86/ma97 only if installed)."""
     if name == "mumps":
         return True
-    ensure_mumps_blas()
+    ensure_mumps_ordering()   # MUMPS's BLAS and ordering: before the IPOPT plugin is loaded
     x = ca.SX.sym("x")
     try:
         solver = ca.nlpsol("probe", "ipopt", {"x": x, "f": (x - 1) ** 2},
@@ -193,9 +193,6 @@ class NlpResult:
                                                                        # each callback's (nlp_f, nlp_jac_g, ...)
 
 
-MUMPS_PIVOT_ORDER = 5
-"""MUMPS's fill-reducing ordering: METIS (IPOPT's default, 7, lets MUMPS choose), the fastest of the six
-measured (docs/measurements.md).  ``IpoptSettings(extra={"mumps_pivot_order": ...})`` overrides it."""
 WARM_START_SAME = (1e-5, 1e-8)
 """IPOPT's ``mu_init`` and warm-start bound pushes for a start from the same problem's solution (a re-solve,
 a resume): it stays where it is, 0-1 iterations."""
@@ -231,7 +228,8 @@ def solve_transcribed(
         **derivatives,
     }
     if linear_solver == "mumps":
-        options["ipopt.mumps_pivot_order"] = MUMPS_PIVOT_ORDER
+        options["ipopt.mumps_pivot_order"] = mumps_pivot_order()   # AMF on MUMPS's compressed graph, else
+        # METIS (robur_opt.mumps_ordering); IpoptSettings(extra={"mumps_pivot_order": ...}) overrides it
     options.update({f"ipopt.{k}": v for k, v in settings.extra.items()})
     arguments = {"x0": np.concatenate(problem.w_guess) / w_scale, "lbx": np.concatenate(problem.w_lower) / w_scale,
                  "ubx": np.concatenate(problem.w_upper) / w_scale, "lbg": lbg, "ubg": ubg}
@@ -245,7 +243,7 @@ def solve_transcribed(
                         "ipopt.warm_start_slack_bound_push": push})
     watch = _InterruptWatch({"x": len(w_scale), "f": 1, "g": len(lbg), "lam_x": len(w_scale), "lam_g": len(lbg)})
     options["iteration_callback"] = watch
-    ensure_mumps_blas()   # before the IPOPT plugin is loaded: it binds MUMPS to this BLAS
+    ensure_mumps_ordering()   # before the IPOPT plugin is loaded: it binds MUMPS to this BLAS and ordering
     solver = ca.nlpsol("periodic_ocp", "ipopt", nlp, options)
     build_time = time.perf_counter() - build_start
     start = time.perf_counter()

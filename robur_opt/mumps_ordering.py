@@ -1,0 +1,177 @@
+"""How MUMPS orders IPOPT's KKT systems: AMF on the compressed graph of 2x2 pivots (MUMPS's ``ICNTL(12) = 2``).
+
+A KKT system's constraint rows have zero diagonals, so MUMPS can only eliminate one together with a
+variable, as a 2x2 pivot.  IPOPT's MUMPS interface chooses the fill-reducing ordering (``ICNTL(7)``,
+``mumps_pivot_order``) but leaves how a symmetric indefinite matrix is ordered (``ICNTL(12)``) at MUMPS's
+automatic choice: the usual ordering of the whole graph, which sends a constraint row's pivot to fronts where
+its partner is not yet: of the 9,504 pivots of an N = 50 free-flight KKT system, 2,400 were delayed up the
+tree, and the factorisation did 35.4 Mflop where its analysis had planned 22.7.  ``ICNTL(12) = 2`` pairs
+each such row with a variable by MUMPS's weighted matching and orders the compressed graph of the pairs
+(AMF here: METIS on the compressed graph fills more): 155 delayed pivots, 40 Mflop, 6.2 ms a factorisation
+instead of 7.5 (docs/measurements.md).
+
+IPOPT has no option for ``ICNTL(12)``.  A small C library, compiled once and cached, whose SONAME is the
+casadi wheel's MUMPS (``libcoinmumps.so.3``) defines ``dmumps_c``; loaded before the first IPOPT solver is
+made, it is the object the dynamic loader finds when the plugin asks for that library.  It opens the
+wheel's own library from its path and calls its ``dmumps_c`` for every job, after setting ``ICNTL(12)``
+before each analysis (jobs 1, 4 and 6) of a symmetric matrix.  Nothing else changes: the factors, the
+inertia IPOPT reads and every other control are MUMPS's and IPOPT's.
+
+IPOPT's own ordering (METIS, :func:`mumps_pivot_order`) stays, with one line in the log saying why, when
+``ROBUR_OPT_MUMPS_ORDERING=ipopt`` is set (to reproduce an earlier answer), the platform is not Linux, no C
+compiler works, the wheel's MUMPS is missing or does not load, or it is loaded already (an IPOPT solver was
+made first).  Load after :func:`robur_opt.mumps_blas.ensure_mumps_blas`: the wheel's MUMPS binds its BLAS as
+it loads (:func:`ensure_mumps_ordering` calls it first).
+"""
+
+from __future__ import annotations
+
+import _ctypes
+import ctypes
+import logging
+import os
+import platform
+import threading
+from pathlib import Path
+
+import casadi as ca
+
+from robur_opt import codegen
+from robur_opt.mumps_blas import ensure_mumps_blas
+
+LOG = logging.getLogger(__name__)
+CHOICE_VARIABLE = "ROBUR_OPT_MUMPS_ORDERING"
+CHOICES = ("compressed-amf", "ipopt")
+CASADI_MUMPS = "libcoinmumps.so.3"
+"""The SONAME the casadi wheel's IPOPT asks for its MUMPS by."""
+COMPRESSED_ORDERING = 2
+"""MUMPS's ``ICNTL(12)``: order the compressed graph of the 2x2 pivots a weighted matching pairs."""
+AMF, METIS = 2, 5
+"""MUMPS's ``ICNTL(7)`` (IPOPT's ``mumps_pivot_order``) with and without the compressed graph: the fastest
+measured each way (docs/measurements.md; SCOTCH and PORD are not in the casadi wheel's MUMPS and fall back to
+AMF)."""
+
+SOURCE = r"""
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include "dmumps_c.h"   /* the casadi wheel's own header: its MUMPS's structure */
+
+static void (*wheel_dmumps_c)(DMUMPS_STRUC_C *) = 0;
+static int ordering = 0;
+static int ordered = 0;
+
+int robur_mumps_open(const char *path, int icntl12) {
+    void *handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!handle) return 1;
+    wheel_dmumps_c = (void (*)(DMUMPS_STRUC_C *)) dlsym(handle, "dmumps_c");
+    if (!wheel_dmumps_c) return 2;
+    ordering = icntl12;
+    return 0;
+}
+
+const char *robur_mumps_error(void) { const char *e = dlerror(); return e ? e : ""; }
+
+int robur_mumps_analyses_ordered(void) { return ordered; }
+
+void dmumps_c(DMUMPS_STRUC_C *id) {
+    if (!wheel_dmumps_c) {
+        fputs("robur-opt: MUMPS was called before the casadi wheel's library was opened\n", stderr);
+        abort();
+    }
+    if ((id->job == 1 || id->job == 4 || id->job == 6) && id->sym != 0) {   /* a symmetric matrix's analysis */
+        id->icntl[11] = ordering;   /* ICNTL(12) */
+        ordered++;
+    }
+    wheel_dmumps_c(id);
+}
+"""
+
+_lock = threading.Lock()
+_state: dict[str, object] = {}
+
+
+def ensure_mumps_ordering() -> str:
+    """Load the MUMPS library that sets the compressed ordering if it can be (see the module docstring), once
+    per process, after MUMPS's BLAS; call before the first ``casadi.nlpsol(..., "ipopt", ...)``.  Returns how
+    MUMPS orders (recorded beside each solve)."""
+    ensure_mumps_blas()
+    with _lock:
+        if "description" not in _state:
+            try:
+                _state["library"] = _load_ordering_library()
+                _state["description"] = "AMF on the compressed graph of 2x2 pivots (MUMPS ICNTL(12) = 2)"
+                LOG.info("MUMPS orders IPOPT's KKT systems by AMF on the compressed graph of 2x2 pivots")
+            except _NotUsed as reason:
+                _state["description"] = f"METIS, IPOPT's MUMPS controls ({reason})"
+                LOG.log(logging.WARNING if reason.bad_setting else logging.INFO,
+                        "MUMPS orders by METIS with IPOPT's own controls: %s", reason)
+        return str(_state["description"])
+
+
+def compressed_ordering() -> bool:
+    """Whether MUMPS orders the compressed graph in this process (after :func:`ensure_mumps_ordering`)."""
+    ensure_mumps_ordering()
+    return "library" in _state
+
+
+def mumps_pivot_order() -> int:
+    """IPOPT's ``mumps_pivot_order`` for this process: :data:`AMF` on the compressed graph, else :data:`METIS`."""
+    return AMF if compressed_ordering() else METIS
+
+
+def analyses_ordered() -> int:
+    """How many MUMPS analyses in this process were given the compressed ordering (0 without the library)."""
+    library = _state.get("library")
+    return int(library.robur_mumps_analyses_ordered()) if library is not None else 0
+
+
+class _NotUsed(Exception):
+    """Why IPOPT's own controls stay; ``bad_setting``: the user's setting is not one of :data:`CHOICES`."""
+
+    def __init__(self, message: str, bad_setting: bool = False) -> None:
+        super().__init__(message)
+        self.bad_setting = bad_setting
+
+
+def _load_ordering_library() -> ctypes.CDLL:
+    choice = os.environ.get(CHOICE_VARIABLE, CHOICES[0])
+    if choice not in CHOICES:
+        raise _NotUsed(f"{CHOICE_VARIABLE}={choice!r} is not one of {', '.join(CHOICES)}", bad_setting=True)
+    if choice == "ipopt":
+        raise _NotUsed(f"{CHOICE_VARIABLE}=ipopt")
+    if platform.system() != "Linux":
+        raise _NotUsed(f"not Linux ({platform.system()})")
+    wheel = Path(ca.__file__).parent / CASADI_MUMPS
+    if not wheel.exists():
+        raise _NotUsed(f"no {CASADI_MUMPS} in {wheel.parent}")
+    headers = wheel.parent / "include" / "coin-or" / "mumps"
+    if not (headers / "dmumps_c.h").exists():
+        raise _NotUsed(f"no dmumps_c.h in {headers}")
+    if casadi_mumps_loaded():
+        raise _NotUsed("casadi's MUMPS was loaded before robur-opt could order it")
+    source = f"/* casadi {ca.__version__} */\n{SOURCE}"   # a new wheel's header: a new library
+    path = codegen.compiled_source("mumps_ordering", source, ("-O2", f"-I{headers}"),
+                                   (f"-Wl,-soname,{CASADI_MUMPS}", "-ldl"))
+    if path is None:
+        raise _NotUsed("no C compiler built the ordering library")
+    try:
+        library = ctypes.CDLL(str(path), mode=os.RTLD_LOCAL | os.RTLD_NOW)   # found by its SONAME from now on
+    except OSError as error:
+        raise _NotUsed(f"the library did not load: {error}") from None
+    library.robur_mumps_open.argtypes = [ctypes.c_char_p, ctypes.c_int]
+    library.robur_mumps_error.restype = ctypes.c_char_p
+    if library.robur_mumps_open(str(wheel).encode(), COMPRESSED_ORDERING) != 0:
+        error = library.robur_mumps_error().decode()
+        _ctypes.dlclose(library._handle)   # frees the SONAME for the wheel's own library
+        raise _NotUsed(f"casadi's MUMPS did not open: {error}")
+    return library
+
+
+def casadi_mumps_loaded() -> bool:
+    """Whether the casadi wheel's MUMPS is mapped into this process (an IPOPT solver was made before this
+    module ran): then its ``dmumps_c`` is IPOPT's for good."""
+    try:
+        return "libcoinmumps" in Path("/proc/self/maps").read_text()
+    except OSError:
+        return False

@@ -1,0 +1,124 @@
+"""MUMPS's ordering (robur_opt.mumps_ordering): IPOPT's MUMPS analyses its KKT systems with the compressed
+ordering (MUMPS says so itself), a periodic solve ends at the same optimum as with IPOPT's own controls, and
+every reason to keep those is one line, never an error."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import subprocess
+import sys
+
+import pytest
+
+from robur_opt import mumps_ordering
+
+LINUX = sys.platform == "linux"
+
+SOLVE = """
+import json, os
+from robur_opt import mumps_ordering
+from robur_opt.models.dynamics import default_flight_model
+from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.periodic_flight import FlightOCPSettings
+from robur_opt.ocp.run import solve_wingbeat
+from robur_opt.ocp.seed import default_seed
+from robur_opt.ocp.solver import IpoptSettings
+model = default_flight_model()
+_, record = solve_wingbeat(model, FlightOCPSettings(10.0), Collocation(12, 3, "radau"), default_seed(model, 10.0),
+                           IpoptSettings(compile="never", extra={"mumps_print_level": 2}), verify_solution=False)
+maps = open("/proc/self/maps").read()
+print(json.dumps({"ordering": record["solver"]["mumps_ordering"], "power": record["mean_power_W"],
+                  "iterations": record["iterations"], "converged": record["converged"],
+                  "analyses": mumps_ordering.analyses_ordered(),
+                  "library_mapped": "mumps_ordering_" in maps, "wheel_mapped": "libcoinmumps.so" in maps}))
+"""
+
+
+def _solve(**environment: str) -> tuple[dict, str]:
+    """The solve above in a fresh interpreter (the ordering is chosen once per process): its JSON line and what
+    MUMPS printed."""
+    result = subprocess.run([sys.executable, "-c", SOLVE], capture_output=True, text=True,
+                            env={**os.environ, **environment}, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return json.loads(result.stdout.strip().splitlines()[-1]), result.stdout
+
+
+def _mumps_says(printed: str, control: str) -> set[str]:
+    """The values MUMPS printed for a control line (``"ICNTL(12) Ordering symmetric"``) or an ordering's name."""
+    return {line.split("=")[-1].strip() for line in printed.splitlines() if control in line}
+
+
+@pytest.mark.skipif(not LINUX, reason="the ordering library is built on Linux only")
+def test_mumps_orders_the_compressed_graph_and_the_solve_ends_at_the_same_optimum():
+    compressed, printed = _solve()
+    assert compressed["ordering"].startswith("AMF on the compressed graph")
+    assert compressed["library_mapped"] and compressed["wheel_mapped"]   # one calls the other
+    assert compressed["analyses"] >= 1
+    assert _mumps_says(printed, "Ordering compressed/constrained (ICNTL(12))") == {"2"}
+    assert " Ordering based on AMF" in printed and " Ordering based on METIS" not in printed
+    own, printed = _solve(ROBUR_OPT_MUMPS_ORDERING="ipopt")
+    assert own["ordering"] == "METIS, IPOPT's MUMPS controls (ROBUR_OPT_MUMPS_ORDERING=ipopt)"
+    assert not own["library_mapped"] and own["analyses"] == 0
+    assert _mumps_says(printed, "Effective value of ICNTL(12)") == {"1"} and " Ordering based on METIS" in printed
+    # other pivots, the same problem: the same optimum (the paths differ in rounding only here)
+    assert compressed["converged"] and own["converged"]
+    assert compressed["power"] == pytest.approx(own["power"], rel=1e-6)
+
+
+@pytest.fixture
+def fresh_choice(monkeypatch):
+    """A process that has not chosen its ordering yet (this one's choice is restored afterwards)."""
+    monkeypatch.setattr(mumps_ordering, "_state", {})
+    monkeypatch.setattr(mumps_ordering, "ensure_mumps_blas", lambda: "")
+    monkeypatch.setattr(mumps_ordering, "casadi_mumps_loaded", lambda: False)
+    monkeypatch.setattr(mumps_ordering.platform, "system", lambda: "Linux")
+    monkeypatch.delenv(mumps_ordering.CHOICE_VARIABLE, raising=False)
+    return monkeypatch
+
+
+def _fallback(caplog, level: int = logging.INFO) -> str:
+    """The description, after checking that the choice was one log line at ``level``."""
+    with caplog.at_level(logging.INFO, logger="robur_opt.mumps_ordering"):
+        description = mumps_ordering.ensure_mumps_ordering()
+    lines = [r for r in caplog.records if r.name == "robur_opt.mumps_ordering"]
+    assert len(lines) == 1 and "IPOPT's own controls" in lines[0].getMessage() and lines[0].levelno == level
+    assert mumps_ordering.mumps_pivot_order() == mumps_ordering.METIS
+    return description
+
+
+def test_ipopts_ordering_on_request(fresh_choice, caplog):
+    fresh_choice.setenv(mumps_ordering.CHOICE_VARIABLE, "ipopt")
+    assert _fallback(caplog) == "METIS, IPOPT's MUMPS controls (ROBUR_OPT_MUMPS_ORDERING=ipopt)"
+
+
+def test_an_unknown_choice_names_the_variable_and_the_choices(fresh_choice, caplog):
+    fresh_choice.setenv(mumps_ordering.CHOICE_VARIABLE, "scotch")
+    description = _fallback(caplog, logging.WARNING)
+    assert "ROBUR_OPT_MUMPS_ORDERING='scotch'" in description and "compressed-amf, ipopt" in description
+
+
+def test_ipopts_ordering_once_the_wheels_mumps_is_loaded(fresh_choice, caplog):
+    fresh_choice.setattr(mumps_ordering, "casadi_mumps_loaded", lambda: True)
+    assert "loaded before" in _fallback(caplog)
+
+
+def test_ipopts_ordering_off_linux(fresh_choice, caplog):
+    fresh_choice.setattr(mumps_ordering.platform, "system", lambda: "Darwin")
+    assert _fallback(caplog) == "METIS, IPOPT's MUMPS controls (not Linux (Darwin))"
+
+
+def test_ipopts_ordering_without_a_compiler(fresh_choice, caplog, tmp_path):
+    fresh_choice.setenv("ROBUR_OPT_CACHE", str(tmp_path))
+    fresh_choice.setenv("ROBUR_OPT_NO_COMPILE", "1")
+    assert _fallback(caplog) == "METIS, IPOPT's MUMPS controls (no C compiler built the ordering library)"
+    assert not list(tmp_path.iterdir())
+
+
+def test_ipopts_ordering_without_the_wheels_header(fresh_choice, caplog, tmp_path):
+    fake_casadi = tmp_path / "casadi"
+    fake_casadi.mkdir()
+    (fake_casadi / mumps_ordering.CASADI_MUMPS).write_bytes(b"")
+    fresh_choice.setattr(mumps_ordering.ca, "__file__", str(fake_casadi / "__init__.py"))
+    assert "no dmumps_c.h in" in _fallback(caplog)
