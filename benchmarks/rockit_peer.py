@@ -99,7 +99,7 @@ def rockit_problem(ocp_ours: PeriodicFlightOCP, expand: bool, ipopt: IpoptSettin
     ocp.solver("ipopt", {"expand": expand, "print_time": False, "record_time": True, "ipopt.print_level": 0,
                          "ipopt.sb": "yes",
                          "ipopt.tol": ipopt.tol, "ipopt.max_iter": ipopt.max_iter,
-                         "ipopt.mu_strategy": ipopt.mu_strategy or mode.mu_strategy, "ipopt.linear_solver": "mumps",
+                         "ipopt.mu_strategy": ipopt.mu_strategy, "ipopt.linear_solver": "mumps",
                          "ipopt.mumps_pivot_order": mumps_pivot_order()})
     return ocp, DirectCollocation(N=ocp_ours.transcription.intervals, degree=ocp_ours.transcription.degree,
                                   scheme=ocp_ours.transcription.scheme)

@@ -19,7 +19,7 @@ from robur_opt.models.wingbeat import genes_as_dict, stroke_top_time
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
 from robur_opt.ocp.solution import OCPSolution, decode, prefetch_wingbeat_png, solution_record, write_solution
-from robur_opt.ocp.solver import WARM_START_MU_STRATEGY, IpoptSettings, solve_transcribed
+from robur_opt.ocp.solver import IpoptSettings, solve_transcribed
 from robur_opt.ocp.verification import verify
 from robur_opt.simulation.wind_tunnel import wind_tunnel
 
@@ -59,8 +59,8 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
 
     ``built``: ``(problem, objective)`` of ``ocp.build()`` and its time [s], when the caller built it already."""
     ipopt = ipopt or IpoptSettings()
-    ipopt = dataclasses.replace(ipopt, compile=ocp.compile_policy(ipopt.compile), mu_strategy=ipopt.mu_strategy or (
-        ocp.mode.mu_strategy if warm_start is None else WARM_START_MU_STRATEGY))
+    ipopt = dataclasses.replace(ipopt, compile=ocp.compile_policy(ipopt.compile),
+                                mu_strategy=ipopt.mu_strategy or ocp.mode.mu_strategy)
     model, settings, seed = ocp.model, ocp.settings, ocp.seed
     build_start = time.perf_counter()
     problem, objective = ocp.build() if built is None else built[:2]

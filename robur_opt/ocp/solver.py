@@ -201,10 +201,6 @@ class NlpResult:
 
 DEFAULT_MU_STRATEGY = "adaptive"
 """IPOPT's barrier strategy for a problem solved without a mode (``solve_transcribed`` called directly)."""
-WARM_START_MU_STRATEGY = "adaptive"
-"""IPOPT's barrier strategy for a warm start (unless set): the pushes below were measured with it, and the
-monotone strategy from a neighbouring speed's answer at ``mu_init`` 0.1 took 178-710 iterations a speed in a
-continuation sweep, twice ending in a worse local optimum (docs/measurements.md)."""
 WARM_START_SAME = (1e-5, 1e-8)
 """IPOPT's ``mu_init`` and warm-start bound pushes for a start from the same problem's solution (a re-solve,
 a resume): it stays where it is, 0-1 iterations."""
