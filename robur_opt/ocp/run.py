@@ -59,8 +59,7 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
 
     ``built``: ``(problem, objective)`` of ``ocp.build()`` and its time [s], when the caller built it already."""
     ipopt = ipopt or IpoptSettings()
-    ipopt = dataclasses.replace(ipopt, compile=ocp.compile_policy(ipopt.compile),
-                                mu_strategy=ipopt.mu_strategy or ocp.mode.mu_strategy)
+    ipopt = dataclasses.replace(ipopt, compile=ocp.compile_policy(ipopt.compile))
     model, settings, seed = ocp.model, ocp.settings, ocp.seed
     build_start = time.perf_counter()
     problem, objective = ocp.build() if built is None else built[:2]

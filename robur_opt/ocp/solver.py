@@ -1,9 +1,8 @@
 """IPOPT on a transcribed problem: scaling, options, HSL detection with fallback, warm starts, status.
 
 Variables are scaled by their nominal magnitudes (``w = scale * w_scaled``) and constraints divided by
-theirs, so that IPOPT sees quantities of order one.  The barrier strategy is the problem mode's
-(``FlightMode.mu_strategy``: monotone for free flight, adaptive for the others) unless set; the linear
-solver MUMPS; an HSL solver is used when
+theirs, so that IPOPT sees quantities of order one.  Options default to ``mu_strategy=adaptive`` (it
+converged in far fewer iterations than the monotone default) and MUMPS; an HSL solver is used when
 asked for and present, else the fallback to MUMPS is logged.  A warm start passes primal *and* dual values
 (``warm_start_init_point``) with a small ``mu_init``: primal values alone help little.
 
@@ -85,7 +84,7 @@ class IpoptSettings:
     linear_solver: str = "mumps"
     tol: float = 1e-6
     max_iter: int = 1500
-    mu_strategy: str | None = None   # IPOPT's barrier strategy; None: the problem mode's (FlightMode.mu_strategy)
+    mu_strategy: str = "adaptive"
     print_level: int = 0
     max_cpu_time: float = 1800.0
     compile: str = "auto"
@@ -96,9 +95,6 @@ class IpoptSettings:
             raise UserInputError(f"linear_solver={self.linear_solver!r} must be one of {', '.join(LINEAR_SOLVERS)}")
         if self.compile not in COMPILE_POLICIES:
             raise UserInputError(f"compile={self.compile!r} must be one of {', '.join(COMPILE_POLICIES)}")
-        if self.mu_strategy not in (None, *MU_STRATEGIES):
-            raise UserInputError(f"mu_strategy={self.mu_strategy!r} must be one of {', '.join(MU_STRATEGIES)} "
-                                 "(or None: the problem mode's)")
 
     def as_dict(self) -> dict[str, Any]:
         return {"linear_solver": self.linear_solver, "tol": self.tol, "max_iter": self.max_iter,
@@ -106,8 +102,6 @@ class IpoptSettings:
                 **self.extra}
 
 
-MU_STRATEGIES = ("adaptive", "monotone")
-"""IPOPT's barrier-parameter strategies."""
 LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "spral", "wsmp")
 """IPOPT's ``linear_solver`` values.  The casadi wheel ships MUMPS and SPRAL (SPRAL ran 7x slower per
 iteration here, docs/measurements.md); the HSL solvers, Pardiso and WSMP need a library it does not ship."""
@@ -199,8 +193,6 @@ class NlpResult:
                                                                        # each callback's (nlp_f, nlp_jac_g, ...)
 
 
-DEFAULT_MU_STRATEGY = "adaptive"
-"""IPOPT's barrier strategy for a problem solved without a mode (``solve_transcribed`` called directly)."""
 WARM_START_SAME = (1e-5, 1e-8)
 """IPOPT's ``mu_init`` and warm-start bound pushes for a start from the same problem's solution (a re-solve,
 a resume): it stays where it is, 0-1 iterations."""
@@ -229,7 +221,7 @@ def solve_transcribed(
         linear_solver = "mumps"
     options = {
         "ipopt.linear_solver": linear_solver, "ipopt.tol": settings.tol, "ipopt.max_iter": settings.max_iter,
-        "ipopt.mu_strategy": settings.mu_strategy or DEFAULT_MU_STRATEGY, "ipopt.print_level": settings.print_level,
+        "ipopt.mu_strategy": settings.mu_strategy, "ipopt.print_level": settings.print_level,
         "ipopt.max_cpu_time": settings.max_cpu_time, "ipopt.sb": "yes", "print_time": False, "record_time": True,
         "no_nlp_grad": True,   # the NLP's g may run a compiled library CasADi cannot differentiate; IPOPT's
                                # derivatives are the functions given here, and lam_x is IPOPT's own

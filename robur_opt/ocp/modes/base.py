@@ -89,15 +89,9 @@ class FlightMode(ABC):
     ``record_mode`` (``solution.json``'s ``mode``), ``objective_description``, ``compiles_on_first_use``
     (whether ``compile="auto"`` compiles it on a cache miss, in the background: ``background``),
     ``joints_are_states`` (the joint angles are collocated states, not derived), ``body_is_free`` (the body
-    moves: verification re-simulates it; else the wind tunnel's cycle means are checked), ``n_integrands``,
-    ``mu_strategy`` (IPOPT's barrier strategy where :class:`~robur_opt.ocp.solver.IpoptSettings` leaves it to
-    the mode)."""
+    moves: verification re-simulates it; else the wind tunnel's cycle means are checked), ``n_integrands``."""
 
     record_mode = "free_flight"
-    mu_strategy = "adaptive"
-    """IPOPT's barrier-parameter strategy for this kind of problem: ``adaptive`` took fewer iterations than
-    ``monotone`` on the mechanism (415 against 550 at N = 25, docs/measurements.md); the wind tunnel and the
-    sinusoid were not measured against it."""
     objective_description = ("mean of 2 sum_j |tau_j qdot_j| (both wings), split p+ - p- = tau qdot; "
                              "plus rho mean(sum qddot^2) reported as regularisation_W")
     compiles_on_first_use = True

@@ -33,11 +33,6 @@ from robur_opt.ocp.structured_nlp import TranscribedProblem
 class FreeJoints(FlightMode):
     """Free flight, every joint a collocated state driven by its held acceleration (module docstring)."""
 
-    mu_strategy = "monotone"
-    """Over 28 problems (7-20 m/s, N = 25 and 50, the default seeds) IPOPT's monotone barrier took 1,799
-    iterations and 40 s against the adaptive strategy's 2,141 and 53 s, every one converged, optima within
-    0.5 % either way (docs/measurements.md)."""
-
     states = Layout([("body", N_BODY), ("joints", N_JOINTS), ("body_rates", N_BODY), ("joint_rates", N_JOINTS)])
     points = Layout([("body_acc", N_BODY), ("joint_acc", N_JOINTS), ("power_plus", N_JOINTS),
                      ("power_minus", N_JOINTS)])
