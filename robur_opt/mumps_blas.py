@@ -62,16 +62,17 @@ def ensure_mumps_blas() -> str:
         if "description" not in _state:
             try:
                 _state["description"] = _load_fast_blas()
-            except _NotUsed as reason:
+            except NotUsed as reason:
                 _state["description"] = f"casadi's OpenBLAS ({reason})"
                 LOG.log(logging.WARNING if reason.bad_setting else logging.INFO,
                         "MUMPS runs on casadi's own OpenBLAS (Core 2 kernels): %s", reason)
         return _state["description"]
 
 
-class _NotUsed(Exception):
-    """Why casadi's BLAS stays (a message for the log and the record); ``bad_setting``: the user's setting is
-    not one of :data:`CHOICES` (a warning, not an information)."""
+class NotUsed(Exception):
+    """Why the casadi wheel's own library or controls stay (a message for the log and the record; also
+    :mod:`robur_opt.mumps_ordering`'s); ``bad_setting``: the user's setting is not one of the allowed
+    choices (a warning, not an information)."""
 
     def __init__(self, message: str, bad_setting: bool = False) -> None:
         super().__init__(message)
@@ -81,15 +82,15 @@ class _NotUsed(Exception):
 def _load_fast_blas() -> str:
     choice = os.environ.get(CHOICE_VARIABLE, CHOICES[0])
     if choice not in CHOICES:
-        raise _NotUsed(f"{CHOICE_VARIABLE}={choice!r} is not one of {', '.join(CHOICES)}", bad_setting=True)
+        raise NotUsed(f"{CHOICE_VARIABLE}={choice!r} is not one of {', '.join(CHOICES)}", bad_setting=True)
     if choice == "casadi":
-        raise _NotUsed(f"{CHOICE_VARIABLE}=casadi")
+        raise NotUsed(f"{CHOICE_VARIABLE}=casadi")
     if platform.system() != "Linux" or platform.machine() != "x86_64":
-        raise _NotUsed(f"not Linux on x86-64 ({platform.system()} {platform.machine()})")
+        raise NotUsed(f"not Linux on x86-64 ({platform.system()} {platform.machine()})")
     if not cpu_has_avx2_fma():
-        raise _NotUsed("the processor lacks AVX2 or FMA")
+        raise NotUsed("the processor lacks AVX2 or FMA")
     if casadi_blas_loaded():
-        raise _NotUsed("casadi's library was loaded before robur-opt could replace it")
+        raise NotUsed("casadi's library was loaded before robur-opt could replace it")
     library, version = scipy_openblas_library()
     casadi_folder = Path(ca.__file__).parent
     provided = set(exported_functions(library, PREFIX))
@@ -97,12 +98,12 @@ def _load_fast_blas() -> str:
     replaced = exported_functions(casadi_folder / CASADI_BLAS)
     missing = sorted(name for name in needed & set(replaced) if name not in provided)
     if missing:
-        raise _NotUsed(f"scipy-openblas32 {version} lacks {', '.join(missing[:5])}")
+        raise NotUsed(f"scipy-openblas32 {version} lacks {', '.join(missing[:5])}")
     names = [name for name in replaced if name in provided]
     jumps = codegen.compiled_source("mumps_blas", jump_source(names), ("-x", "assembler"),
                                     (f"-Wl,-soname,{CASADI_BLAS}", f"-L{library.parent}", f"-l:{library.name}"))
     if jumps is None:
-        raise _NotUsed("no C compiler built the jump library")
+        raise NotUsed("no C compiler built the jump library")
     pinned = "OPENBLAS_CORETYPE" not in os.environ   # a user's own choice of kernels is kept
     if pinned:
         os.environ["OPENBLAS_CORETYPE"] = KERNELS   # read once, as the library loads
@@ -110,7 +111,7 @@ def _load_fast_blas() -> str:
         blas = ctypes.CDLL(str(library), mode=os.RTLD_LOCAL | os.RTLD_NOW)
         ctypes.CDLL(str(jumps), mode=os.RTLD_LOCAL | os.RTLD_NOW)   # found by its SONAME from now on
     except OSError as error:
-        raise _NotUsed(f"the library did not load: {error}") from None
+        raise NotUsed(f"the library did not load: {error}") from None
     finally:
         if pinned:
             os.environ.pop("OPENBLAS_CORETYPE", None)
@@ -126,11 +127,11 @@ def scipy_openblas_library() -> tuple[Path, str]:
     import loads the library, before the kernels could be pinned)."""
     spec = importlib.util.find_spec("scipy_openblas32")
     if spec is None or not spec.submodule_search_locations:
-        raise _NotUsed("the scipy-openblas32 package is not installed")
+        raise NotUsed("the scipy-openblas32 package is not installed")
     folder = Path(list(spec.submodule_search_locations)[0]) / "lib"
     libraries = sorted(folder.glob("libscipy_openblas*.so"))
     if not libraries:
-        raise _NotUsed(f"no libscipy_openblas*.so in {folder}")
+        raise NotUsed(f"no libscipy_openblas*.so in {folder}")
     return libraries[0], importlib.metadata.version("scipy-openblas32")
 
 
@@ -171,7 +172,7 @@ def _dynamic_symbols(library: Path) -> list[tuple[str, int, int]]:
     with open(library, "rb") as handle:
         header = handle.read(64)
         if header[:4] != b"\x7fELF" or header[4] != 2 or header[5] != 1:
-            raise _NotUsed(f"{library} is not a 64-bit little-endian ELF library")
+            raise NotUsed(f"{library} is not a 64-bit little-endian ELF library")
         section_offset, = struct.unpack_from("<Q", header, 0x28)
         entry_size, count = struct.unpack_from("<HH", header, 0x3A)
         handle.seek(section_offset)

@@ -14,8 +14,8 @@ IPOPT has no option for ``ICNTL(12)``.  A small C library, compiled once and cac
 casadi wheel's MUMPS (``libcoinmumps.so.3``) defines ``dmumps_c``; loaded before the first IPOPT solver is
 made, it is the object the dynamic loader finds when the plugin asks for that library.  It opens the
 wheel's own library from its path and calls its ``dmumps_c`` for every job, after setting ``ICNTL(12)``
-before each analysis (jobs 1, 4 and 6) of a symmetric matrix.  Nothing else changes: the factors, the
-inertia IPOPT reads and every other control are MUMPS's and IPOPT's.
+before each analysis (jobs 1, 4 and 6) of a symmetric matrix.  Every other control, and the inertia IPOPT
+reads from the factorisation, stay MUMPS's and IPOPT's.
 
 IPOPT's own ordering (METIS, :func:`mumps_pivot_order`) stays, with one line in the log saying why, when
 ``ROBUR_OPT_MUMPS_ORDERING=ipopt`` is set (to reproduce an earlier answer), the platform is not Linux, no C
@@ -37,7 +37,7 @@ from pathlib import Path
 import casadi as ca
 
 from robur_opt import codegen
-from robur_opt.mumps_blas import ensure_mumps_blas
+from robur_opt.mumps_blas import NotUsed, ensure_mumps_blas
 
 LOG = logging.getLogger(__name__)
 CHOICE_VARIABLE = "ROBUR_OPT_MUMPS_ORDERING"
@@ -102,7 +102,7 @@ def ensure_mumps_ordering() -> str:
                 _state["library"] = _load_ordering_library()
                 _state["description"] = "AMF on the compressed graph of 2x2 pivots (MUMPS ICNTL(12) = 2)"
                 LOG.info("MUMPS orders IPOPT's KKT systems by AMF on the compressed graph of 2x2 pivots")
-            except _NotUsed as reason:
+            except NotUsed as reason:
                 _state["description"] = f"METIS, IPOPT's MUMPS controls ({reason})"
                 LOG.log(logging.WARNING if reason.bad_setting else logging.INFO,
                         "MUMPS orders by METIS with IPOPT's own controls: %s", reason)
@@ -126,45 +126,37 @@ def analyses_ordered() -> int:
     return int(library.robur_mumps_analyses_ordered()) if library is not None else 0
 
 
-class _NotUsed(Exception):
-    """Why IPOPT's own controls stay; ``bad_setting``: the user's setting is not one of :data:`CHOICES`."""
-
-    def __init__(self, message: str, bad_setting: bool = False) -> None:
-        super().__init__(message)
-        self.bad_setting = bad_setting
-
-
 def _load_ordering_library() -> ctypes.CDLL:
     choice = os.environ.get(CHOICE_VARIABLE, CHOICES[0])
     if choice not in CHOICES:
-        raise _NotUsed(f"{CHOICE_VARIABLE}={choice!r} is not one of {', '.join(CHOICES)}", bad_setting=True)
+        raise NotUsed(f"{CHOICE_VARIABLE}={choice!r} is not one of {', '.join(CHOICES)}", bad_setting=True)
     if choice == "ipopt":
-        raise _NotUsed(f"{CHOICE_VARIABLE}=ipopt")
+        raise NotUsed(f"{CHOICE_VARIABLE}=ipopt")
     if platform.system() != "Linux":
-        raise _NotUsed(f"not Linux ({platform.system()})")
+        raise NotUsed(f"not Linux ({platform.system()})")
     wheel = Path(ca.__file__).parent / CASADI_MUMPS
     if not wheel.exists():
-        raise _NotUsed(f"no {CASADI_MUMPS} in {wheel.parent}")
+        raise NotUsed(f"no {CASADI_MUMPS} in {wheel.parent}")
     headers = wheel.parent / "include" / "coin-or" / "mumps"
     if not (headers / "dmumps_c.h").exists():
-        raise _NotUsed(f"no dmumps_c.h in {headers}")
+        raise NotUsed(f"no dmumps_c.h in {headers}")
     if casadi_mumps_loaded():
-        raise _NotUsed("casadi's MUMPS was loaded before robur-opt could order it")
+        raise NotUsed("casadi's MUMPS was loaded before robur-opt could order it")
     source = f"/* casadi {ca.__version__} */\n{SOURCE}"   # a new wheel's header: a new library
     path = codegen.compiled_source("mumps_ordering", source, ("-O2", f"-I{headers}"),
                                    (f"-Wl,-soname,{CASADI_MUMPS}", "-ldl"))
     if path is None:
-        raise _NotUsed("no C compiler built the ordering library")
+        raise NotUsed("no C compiler built the ordering library")
     try:
         library = ctypes.CDLL(str(path), mode=os.RTLD_LOCAL | os.RTLD_NOW)   # found by its SONAME from now on
     except OSError as error:
-        raise _NotUsed(f"the library did not load: {error}") from None
+        raise NotUsed(f"the library did not load: {error}") from None
     library.robur_mumps_open.argtypes = [ctypes.c_char_p, ctypes.c_int]
     library.robur_mumps_error.restype = ctypes.c_char_p
     if library.robur_mumps_open(str(wheel).encode(), COMPRESSED_ORDERING) != 0:
         error = library.robur_mumps_error().decode()
         _ctypes.dlclose(library._handle)   # frees the SONAME for the wheel's own library
-        raise _NotUsed(f"casadi's MUMPS did not open: {error}")
+        raise NotUsed(f"casadi's MUMPS did not open: {error}")
     return library
 
 
