@@ -14,11 +14,16 @@ IPOPT has no option for ``ICNTL(12)``.  A small C library, compiled once and cac
 casadi wheel's MUMPS (``libcoinmumps.so.3``) defines ``dmumps_c``; loaded before the first IPOPT solver is
 made, it is the object the dynamic loader finds when the plugin asks for that library.  It opens the
 wheel's own library from its path and calls its ``dmumps_c`` for every job, after setting ``ICNTL(12)``
-before each analysis (jobs 1, 4 and 6) of a symmetric matrix.  Every other control, and the inertia IPOPT
+before each analysis (jobs 1, 4 and 6) of a symmetric matrix that IPOPT asked to order by AMF
+(``mumps_pivot_order`` 2, which nothing here asks for otherwise: AMF on the whole graph was slower than
+METIS).  So each solve chooses through IPOPT's own option: :func:`mumps_pivot_order` gives AMF (the
+compressed graph) or METIS (IPOPT's controls, untouched), and a problem mode may keep METIS
+(``FlightMode.mumps_compressed_ordering``: the mechanism does).  Every other control, and the inertia IPOPT
 reads from the factorisation, stay MUMPS's and IPOPT's.
 
-IPOPT's own ordering (METIS, :func:`mumps_pivot_order`) stays, with one line in the log saying why, when
-``ROBUR_OPT_MUMPS_ORDERING=ipopt`` is set (to reproduce an earlier answer), the platform is not Linux, no C
+The compressed ordering is asked for by ``ROBUR_OPT_MUMPS_ORDERING=compressed-amf`` (:data:`CHOICES`).
+IPOPT's own ordering (METIS, :func:`mumps_pivot_order`) stays, with one line in the log saying why, when the
+variable is unset or ``ipopt`` (the default), the platform is not Linux, no C
 compiler works, the wheel's MUMPS is missing or does not load, or it is loaded already (an IPOPT solver was
 made first).  Load after :func:`robur_opt.mumps_blas.ensure_mumps_blas`: the wheel's MUMPS binds its BLAS as
 it loads (:func:`ensure_mumps_ordering` calls it first).
@@ -41,7 +46,10 @@ from robur_opt.mumps_blas import NotUsed, ensure_mumps_blas
 
 LOG = logging.getLogger(__name__)
 CHOICE_VARIABLE = "ROBUR_OPT_MUMPS_ORDERING"
-CHOICES = ("compressed-amf", "ipopt")
+CHOICES = ("ipopt", "compressed-amf")
+"""``ipopt`` (the default): IPOPT's MUMPS controls, METIS, the library not loaded.  ``compressed-amf``: the
+compressed ordering (opt in: it moves the free-joint optima in the last digits, and the demo's mechanism
+stage at N = 12, started from the moved optimum, ended in a local optimum that failed its verification)."""
 CASADI_MUMPS = "libcoinmumps.so.3"
 """The SONAME the casadi wheel's IPOPT asks for its MUMPS by."""
 COMPRESSED_ORDERING = 2
@@ -59,14 +67,16 @@ SOURCE = r"""
 
 static void (*wheel_dmumps_c)(DMUMPS_STRUC_C *) = 0;
 static int ordering = 0;
+static int ordered_with = -1;
 static int ordered = 0;
 
-int robur_mumps_open(const char *path, int icntl12) {
+int robur_mumps_open(const char *path, int icntl12, int icntl7) {
     void *handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!handle) return 1;
     wheel_dmumps_c = (void (*)(DMUMPS_STRUC_C *)) dlsym(handle, "dmumps_c");
     if (!wheel_dmumps_c) return 2;
     ordering = icntl12;
+    ordered_with = icntl7;
     return 0;
 }
 
@@ -79,7 +89,8 @@ void dmumps_c(DMUMPS_STRUC_C *id) {
         fputs("robur-opt: MUMPS was called before the casadi wheel's library was opened\n", stderr);
         abort();
     }
-    if ((id->job == 1 || id->job == 4 || id->job == 6) && id->sym != 0) {   /* a symmetric matrix's analysis */
+    /* the analysis of a symmetric matrix IPOPT asked to order by the chosen ICNTL(7) */
+    if ((id->job == 1 || id->job == 4 || id->job == 6) && id->sym != 0 && id->icntl[6] == ordered_with) {
         id->icntl[11] = ordering;   /* ICNTL(12) */
         ordered++;
     }
@@ -115,9 +126,20 @@ def compressed_ordering() -> bool:
     return "library" in _state
 
 
-def mumps_pivot_order() -> int:
-    """IPOPT's ``mumps_pivot_order`` for this process: :data:`AMF` on the compressed graph, else :data:`METIS`."""
-    return AMF if compressed_ordering() else METIS
+def mumps_pivot_order(compressed: bool = True) -> int:
+    """IPOPT's ``mumps_pivot_order`` for a solve: :data:`AMF`, which the library orders on the compressed
+    graph, where it is loaded and ``compressed`` is asked for, else :data:`METIS` with IPOPT's controls."""
+    return AMF if compressed and compressed_ordering() else METIS
+
+
+def ordering_description(pivot_order: int) -> str:
+    """How MUMPS ordered a solve told ``mumps_pivot_order = pivot_order`` (recorded beside it)."""
+    description = ensure_mumps_ordering()
+    if not compressed_ordering():
+        return description
+    if pivot_order == AMF:
+        return description
+    return f"IPOPT's MUMPS controls, mumps_pivot_order {pivot_order} (the problem's choice)"
 
 
 def analyses_ordered() -> int:
@@ -127,7 +149,9 @@ def analyses_ordered() -> int:
 
 
 def _load_ordering_library() -> ctypes.CDLL:
-    choice = os.environ.get(CHOICE_VARIABLE, CHOICES[0])
+    choice = os.environ.get(CHOICE_VARIABLE)
+    if choice is None:
+        raise NotUsed(f"{CHOICE_VARIABLE} unset")
     if choice not in CHOICES:
         raise NotUsed(f"{CHOICE_VARIABLE}={choice!r} is not one of {', '.join(CHOICES)}", bad_setting=True)
     if choice == "ipopt":
@@ -151,9 +175,9 @@ def _load_ordering_library() -> ctypes.CDLL:
         library = ctypes.CDLL(str(path), mode=os.RTLD_LOCAL | os.RTLD_NOW)   # found by its SONAME from now on
     except OSError as error:
         raise NotUsed(f"the library did not load: {error}") from None
-    library.robur_mumps_open.argtypes = [ctypes.c_char_p, ctypes.c_int]
+    library.robur_mumps_open.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_int]
     library.robur_mumps_error.restype = ctypes.c_char_p
-    if library.robur_mumps_open(str(wheel).encode(), COMPRESSED_ORDERING) != 0:
+    if library.robur_mumps_open(str(wheel).encode(), COMPRESSED_ORDERING, AMF) != 0:
         error = library.robur_mumps_error().decode()
         _ctypes.dlclose(library._handle)   # frees the SONAME for the wheel's own library
         raise NotUsed(f"casadi's MUMPS did not open: {error}")

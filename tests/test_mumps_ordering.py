@@ -1,6 +1,7 @@
-"""MUMPS's ordering (robur_opt.mumps_ordering): IPOPT's MUMPS analyses its KKT systems with the compressed
-ordering (MUMPS says so itself), a periodic solve ends at the same optimum as with IPOPT's own controls, and
-every reason to keep those is one line, never an error."""
+"""MUMPS's ordering (robur_opt.mumps_ordering): asked for, IPOPT's MUMPS analyses its KKT systems with the
+compressed ordering (MUMPS says so itself), a periodic solve ends at the same optimum as with IPOPT's own
+controls, a solve told to order by METIS is left alone bit for bit, and every reason to keep IPOPT's controls
+(unset, the default, among them) is one line, never an error."""
 
 from __future__ import annotations
 
@@ -27,7 +28,9 @@ from robur_opt.ocp.seed import default_seed
 from robur_opt.ocp.solver import IpoptSettings
 model = default_flight_model()
 _, record = solve_wingbeat(model, FlightOCPSettings(10.0), Collocation(12, 3, "radau"), default_seed(model, 10.0),
-                           IpoptSettings(compile="never", extra={"mumps_print_level": 2}), verify_solution=False)
+                           IpoptSettings(compile="never", extra={"mumps_print_level": 2,
+                                                                  **json.loads(os.environ.get("EXTRA", "{}"))}),
+                           verify_solution=False)
 maps = open("/proc/self/maps").read()
 print(json.dumps({"ordering": record["solver"]["mumps_ordering"], "power": record["mean_power_W"],
                   "iterations": record["iterations"], "converged": record["converged"],
@@ -52,7 +55,7 @@ def _mumps_says(printed: str, control: str) -> set[str]:
 
 @pytest.mark.skipif(not LINUX, reason="the ordering library is built on Linux only")
 def test_mumps_orders_the_compressed_graph_and_the_solve_ends_at_the_same_optimum():
-    compressed, printed = _solve()
+    compressed, printed = _solve(ROBUR_OPT_MUMPS_ORDERING="compressed-amf")
     assert compressed["ordering"].startswith("AMF on the compressed graph")
     assert compressed["library_mapped"] and compressed["wheel_mapped"]   # one calls the other
     assert compressed["analyses"] >= 1
@@ -65,6 +68,21 @@ def test_mumps_orders_the_compressed_graph_and_the_solve_ends_at_the_same_optimu
     # other pivots, the same problem: the same optimum (the paths differ in rounding only here)
     assert compressed["converged"] and own["converged"]
     assert compressed["power"] == pytest.approx(own["power"], rel=1e-6)
+    # with the library loaded, a solve told to order by METIS (the mechanism's choice) is left alone
+    metis, printed = _solve(ROBUR_OPT_MUMPS_ORDERING="compressed-amf",
+                            EXTRA=json.dumps({"mumps_pivot_order": mumps_ordering.METIS}))
+    assert metis["library_mapped"] and metis["analyses"] == 0
+    assert metis["ordering"] == "IPOPT's MUMPS controls, mumps_pivot_order 5 (the problem's choice)"
+    assert _mumps_says(printed, "Effective value of ICNTL(12)") == {"1"} and " Ordering based on METIS" in printed
+    assert metis["iterations"] == own["iterations"] and metis["power"] == own["power"]   # bit for bit
+
+
+def test_the_mechanism_keeps_metis_and_free_flight_orders_the_compressed_graph():
+    from robur_opt.ocp.modes.free_joints import FreeJoints
+    from robur_opt.ocp.modes.mechanism import MechanismDrive
+
+    assert not MechanismDrive.mumps_compressed_ordering and FreeJoints.mumps_compressed_ordering
+    assert mumps_ordering.mumps_pivot_order(False) == mumps_ordering.METIS
 
 
 @pytest.fixture
@@ -74,7 +92,7 @@ def fresh_choice(monkeypatch):
     monkeypatch.setattr(mumps_ordering, "ensure_mumps_blas", lambda: "")
     monkeypatch.setattr(mumps_ordering, "casadi_mumps_loaded", lambda: False)
     monkeypatch.setattr(mumps_ordering.platform, "system", lambda: "Linux")
-    monkeypatch.delenv(mumps_ordering.CHOICE_VARIABLE, raising=False)
+    monkeypatch.setenv(mumps_ordering.CHOICE_VARIABLE, "compressed-amf")
     return monkeypatch
 
 
@@ -88,15 +106,19 @@ def _fallback(caplog, level: int = logging.INFO) -> str:
     return description
 
 
-def test_ipopts_ordering_on_request(fresh_choice, caplog):
+def test_ipopts_ordering_on_request_and_by_default(fresh_choice, caplog):
     fresh_choice.setenv(mumps_ordering.CHOICE_VARIABLE, "ipopt")
     assert _fallback(caplog) == "METIS, IPOPT's MUMPS controls (ROBUR_OPT_MUMPS_ORDERING=ipopt)"
+    fresh_choice.setattr(mumps_ordering, "_state", {})
+    fresh_choice.delenv(mumps_ordering.CHOICE_VARIABLE)
+    caplog.clear()
+    assert _fallback(caplog) == "METIS, IPOPT's MUMPS controls (ROBUR_OPT_MUMPS_ORDERING unset)"
 
 
 def test_an_unknown_choice_names_the_variable_and_the_choices(fresh_choice, caplog):
     fresh_choice.setenv(mumps_ordering.CHOICE_VARIABLE, "scotch")
     description = _fallback(caplog, logging.WARNING)
-    assert "ROBUR_OPT_MUMPS_ORDERING='scotch'" in description and "compressed-amf, ipopt" in description
+    assert "ROBUR_OPT_MUMPS_ORDERING='scotch'" in description and "ipopt, compressed-amf" in description
 
 
 def test_ipopts_ordering_once_the_wheels_mumps_is_loaded(fresh_choice, caplog):

@@ -16,6 +16,7 @@ from robur_opt.errors import UserInputError
 from robur_opt.io import first_difference, read_json, read_npz
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.wingbeat import genes_as_dict, stroke_top_time
+from robur_opt.mumps_ordering import mumps_pivot_order
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
 from robur_opt.ocp.solution import OCPSolution, decode, prefetch_wingbeat_png, solution_record, write_solution
@@ -60,6 +61,9 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     ``built``: ``(problem, objective)`` of ``ocp.build()`` and its time [s], when the caller built it already."""
     ipopt = ipopt or IpoptSettings()
     ipopt = dataclasses.replace(ipopt, compile=ocp.compile_policy(ipopt.compile))
+    if ipopt.linear_solver == "mumps" and "mumps_pivot_order" not in ipopt.extra:   # the mode's MUMPS ordering
+        order = mumps_pivot_order(ocp.mode.mumps_compressed_ordering)
+        ipopt = dataclasses.replace(ipopt, extra={**ipopt.extra, "mumps_pivot_order": order})
     model, settings, seed = ocp.model, ocp.settings, ocp.seed
     build_start = time.perf_counter()
     problem, objective = ocp.build() if built is None else built[:2]

@@ -30,7 +30,7 @@ from robur_opt.models.dynamics import N_BODY, FlightModel
 from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
 from robur_opt.mumps_blas import ensure_mumps_blas
-from robur_opt.mumps_ordering import ensure_mumps_ordering
+from robur_opt.mumps_ordering import METIS, ordering_description
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.modes import FlightMode
 from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
@@ -224,7 +224,8 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
         "transcription": {"scheme": col.scheme, "degree": col.degree, "intervals": col.intervals},
         "solver": {**solver_settings, "linear_solver_used": r.linear_solver,
                    "interval_functions": "compiled" if r.compiled else "virtual machine",
-                   "blas": ensure_mumps_blas(), "mumps_ordering": ensure_mumps_ordering(),
+                   "blas": ensure_mumps_blas(),
+                   "mumps_ordering": ordering_description(solver_settings.get("mumps_pivot_order", METIS)),
                    "blas_threads": blas_threads(), "interval_threads": r.interval_threads},
         "constraint_violations": r.violations,
         "violated_groups": [g for g, v in r.violations.items() if v > 1e-4],

@@ -82,6 +82,11 @@ from (a free-joint solution's :meth:`OCPSolution.coordinates`, or the seed sinus
 class MechanismDrive(FlightMode):
     """Free flight with the linkage and motors in the loop (see the module docstring)."""
 
+    mumps_compressed_ordering = False
+    """METIS with IPOPT's controls: with the compressed ordering the mechanism at N = 25 took 15 % less time
+    per iteration but other paths (1.08x the wall time at 10 m/s, alternated), and the demo's N = 12 answer
+    failed its verification (docs/measurements.md)."""
+
     objective_description = ("mean of the four motors' electrical power without regeneration (sum e+, "
                              "e+ - e- = R i^2 + rotor power) plus 2 sum |tau qdot| of the wrist joints; "
                              "plus rho mean(sum qddot^2) reported as regularisation_W")
