@@ -135,9 +135,7 @@ def mumps_pivot_order(compressed: bool = True) -> int:
 def ordering_description(pivot_order: int) -> str:
     """How MUMPS ordered a solve told ``mumps_pivot_order = pivot_order`` (recorded beside it)."""
     description = ensure_mumps_ordering()
-    if not compressed_ordering():
-        return description
-    if pivot_order == AMF:
+    if not compressed_ordering() or pivot_order == AMF:
         return description
     return f"IPOPT's MUMPS controls, mumps_pivot_order {pivot_order} (the problem's choice)"
 

@@ -61,7 +61,7 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     ``built``: ``(problem, objective)`` of ``ocp.build()`` and its time [s], when the caller built it already."""
     ipopt = ipopt or IpoptSettings()
     ipopt = dataclasses.replace(ipopt, compile=ocp.compile_policy(ipopt.compile))
-    if ipopt.linear_solver == "mumps" and "mumps_pivot_order" not in ipopt.extra:   # the mode's MUMPS ordering
+    if "mumps_pivot_order" not in ipopt.extra:   # the mode's MUMPS ordering (also where MUMPS is the fallback)
         order = mumps_pivot_order(ocp.mode.mumps_compressed_ordering)
         ipopt = dataclasses.replace(ipopt, extra={**ipopt.extra, "mumps_pivot_order": order})
     model, settings, seed = ocp.model, ocp.settings, ocp.seed
