@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -27,6 +29,19 @@ def _assembled_and_direct_derivatives(problem, block_index: int = 1, seed: int =
     return {"hessian": dense(block.hessian(*args)), "direct_hessian": dense(direct(*args)),
             "jacobian": dense(block.jacobian(*jacobian_args)),
             "direct_jacobian": dense(direct_jacobian(*jacobian_args))}
+
+
+@pytest.fixture
+def one_log_line(caplog):
+    """``(logger, call, phrase, level) -> call()``'s value, after checking that it logged exactly one line on
+    ``logger``, at ``level``, holding ``phrase`` (a library's fallback: one line, never an error)."""
+    def value(logger: str, call, phrase: str, level: int):
+        with caplog.at_level(logging.INFO, logger=logger):
+            result = call()
+        lines = [r for r in caplog.records if r.name == logger]
+        assert len(lines) == 1 and phrase in lines[0].getMessage() and lines[0].levelno == level
+        return result
+    return value
 
 
 @pytest.fixture

@@ -101,56 +101,55 @@ def fresh_choice(monkeypatch):
     return monkeypatch
 
 
-def _fallback(caplog, level: int = logging.INFO) -> str:
-    """The description, after checking that the choice was one log line at ``level``."""
-    with caplog.at_level(logging.INFO, logger="robur_opt.mumps_blas"):
-        description = mumps_blas.ensure_mumps_blas()
-    lines = [r for r in caplog.records if r.name == "robur_opt.mumps_blas"]
-    assert len(lines) == 1 and "casadi's own OpenBLAS" in lines[0].getMessage() and lines[0].levelno == level
+@pytest.fixture
+def fallback(one_log_line):
+    """``level -> the description``, after checking that the choice was one log line at ``level``."""
+    def description(level: int = logging.INFO) -> str:
+        return one_log_line("robur_opt.mumps_blas", mumps_blas.ensure_mumps_blas, "casadi's own OpenBLAS", level)
     return description
 
 
-def test_casadi_blas_on_request(fresh_choice, caplog):
+def test_casadi_blas_on_request(fresh_choice, fallback):
     fresh_choice.setenv(mumps_blas.CHOICE_VARIABLE, "casadi")
-    assert _fallback(caplog) == "casadi's OpenBLAS (ROBUR_OPT_MUMPS_BLAS=casadi)"
+    assert fallback() == "casadi's OpenBLAS (ROBUR_OPT_MUMPS_BLAS=casadi)"
 
 
-def test_an_unknown_choice_names_the_variable_and_the_choices(fresh_choice, caplog):
+def test_an_unknown_choice_names_the_variable_and_the_choices(fresh_choice, fallback):
     fresh_choice.setenv(mumps_blas.CHOICE_VARIABLE, "mkl")
-    description = _fallback(caplog, logging.WARNING)
+    description = fallback(logging.WARNING)
     assert "ROBUR_OPT_MUMPS_BLAS='mkl'" in description and "openblas-haswell, casadi" in description
 
 
-def test_casadi_blas_without_avx2(fresh_choice, caplog):
+def test_casadi_blas_without_avx2(fresh_choice, fallback):
     fresh_choice.setattr(mumps_blas, "cpu_has_avx2_fma", lambda: False)
-    assert _fallback(caplog) == "casadi's OpenBLAS (the processor lacks AVX2 or FMA)"
+    assert fallback() == "casadi's OpenBLAS (the processor lacks AVX2 or FMA)"
 
 
-def test_casadi_blas_once_its_library_is_loaded(fresh_choice, caplog):
+def test_casadi_blas_once_its_library_is_loaded(fresh_choice, fallback):
     fresh_choice.setattr(mumps_blas, "casadi_blas_loaded", lambda: True)
-    assert "loaded before" in _fallback(caplog)
+    assert "loaded before" in fallback()
 
 
-def test_casadi_blas_without_the_package(fresh_choice, caplog):
+def test_casadi_blas_without_the_package(fresh_choice, fallback):
     real = mumps_blas.importlib.util.find_spec
     fresh_choice.setattr(mumps_blas.importlib.util, "find_spec",
                          lambda name, *a: None if name == "scipy_openblas32" else real(name, *a))
-    assert _fallback(caplog) == "casadi's OpenBLAS (the scipy-openblas32 package is not installed)"
+    assert fallback() == "casadi's OpenBLAS (the scipy-openblas32 package is not installed)"
 
 
 @pytest.mark.skipif(not FAST, reason="needs the scipy-openblas32 package")
-def test_casadi_blas_when_a_function_mumps_imports_is_missing(fresh_choice, caplog):
+def test_casadi_blas_when_a_function_mumps_imports_is_missing(fresh_choice, fallback):
     real = mumps_blas.exported_functions
     fresh_choice.setattr(mumps_blas, "exported_functions",
                          lambda library, prefix="": [n for n in real(library, prefix) if n != "dtrsm_" or not prefix])
-    assert "lacks dtrsm_" in _fallback(caplog)
+    assert "lacks dtrsm_" in fallback()
 
 
 @pytest.mark.skipif(not FAST, reason="needs the scipy-openblas32 package")
-def test_casadi_blas_without_a_compiler(fresh_choice, caplog, tmp_path):
+def test_casadi_blas_without_a_compiler(fresh_choice, fallback, tmp_path):
     fresh_choice.setenv("ROBUR_OPT_CACHE", str(tmp_path))
     fresh_choice.setenv("ROBUR_OPT_NO_COMPILE", "1")
-    assert _fallback(caplog) == "casadi's OpenBLAS (no C compiler built the jump library)"
+    assert fallback() == "casadi's OpenBLAS (no C compiler built the jump library)"
     assert not list(tmp_path.iterdir())
 
 

@@ -96,51 +96,52 @@ def fresh_choice(monkeypatch):
     return monkeypatch
 
 
-def _fallback(caplog, level: int = logging.INFO) -> str:
-    """The description, after checking that the choice was one log line at ``level``."""
-    with caplog.at_level(logging.INFO, logger="robur_opt.mumps_ordering"):
-        description = mumps_ordering.ensure_mumps_ordering()
-    lines = [r for r in caplog.records if r.name == "robur_opt.mumps_ordering"]
-    assert len(lines) == 1 and "IPOPT's own controls" in lines[0].getMessage() and lines[0].levelno == level
-    assert mumps_ordering.mumps_pivot_order() == mumps_ordering.METIS
+@pytest.fixture
+def fallback(one_log_line):
+    """``level -> the description``, after checking that the choice was one log line at ``level``."""
+    def description(level: int = logging.INFO) -> str:
+        value = one_log_line("robur_opt.mumps_ordering", mumps_ordering.ensure_mumps_ordering,
+                             "IPOPT's own controls", level)
+        assert mumps_ordering.mumps_pivot_order() == mumps_ordering.METIS
+        return value
     return description
 
 
-def test_ipopts_ordering_on_request_and_by_default(fresh_choice, caplog):
+def test_ipopts_ordering_on_request_and_by_default(fresh_choice, fallback, caplog):
     fresh_choice.setenv(mumps_ordering.CHOICE_VARIABLE, "ipopt")
-    assert _fallback(caplog) == "METIS, IPOPT's MUMPS controls (ROBUR_OPT_MUMPS_ORDERING=ipopt)"
+    assert fallback() == "METIS, IPOPT's MUMPS controls (ROBUR_OPT_MUMPS_ORDERING=ipopt)"
     fresh_choice.setattr(mumps_ordering, "_state", {})
     fresh_choice.delenv(mumps_ordering.CHOICE_VARIABLE)
     caplog.clear()
-    assert _fallback(caplog) == "METIS, IPOPT's MUMPS controls (ROBUR_OPT_MUMPS_ORDERING unset)"
+    assert fallback() == "METIS, IPOPT's MUMPS controls (ROBUR_OPT_MUMPS_ORDERING unset)"
 
 
-def test_an_unknown_choice_names_the_variable_and_the_choices(fresh_choice, caplog):
+def test_an_unknown_choice_names_the_variable_and_the_choices(fresh_choice, fallback):
     fresh_choice.setenv(mumps_ordering.CHOICE_VARIABLE, "scotch")
-    description = _fallback(caplog, logging.WARNING)
+    description = fallback(logging.WARNING)
     assert "ROBUR_OPT_MUMPS_ORDERING='scotch'" in description and "ipopt, compressed-amf" in description
 
 
-def test_ipopts_ordering_once_the_wheels_mumps_is_loaded(fresh_choice, caplog):
+def test_ipopts_ordering_once_the_wheels_mumps_is_loaded(fresh_choice, fallback):
     fresh_choice.setattr(mumps_ordering, "casadi_mumps_loaded", lambda: True)
-    assert "loaded before" in _fallback(caplog)
+    assert "loaded before" in fallback()
 
 
-def test_ipopts_ordering_off_linux(fresh_choice, caplog):
+def test_ipopts_ordering_off_linux(fresh_choice, fallback):
     fresh_choice.setattr(mumps_ordering.platform, "system", lambda: "Darwin")
-    assert _fallback(caplog) == "METIS, IPOPT's MUMPS controls (not Linux (Darwin))"
+    assert fallback() == "METIS, IPOPT's MUMPS controls (not Linux (Darwin))"
 
 
-def test_ipopts_ordering_without_a_compiler(fresh_choice, caplog, tmp_path):
+def test_ipopts_ordering_without_a_compiler(fresh_choice, fallback, tmp_path):
     fresh_choice.setenv("ROBUR_OPT_CACHE", str(tmp_path))
     fresh_choice.setenv("ROBUR_OPT_NO_COMPILE", "1")
-    assert _fallback(caplog) == "METIS, IPOPT's MUMPS controls (no C compiler built the ordering library)"
+    assert fallback() == "METIS, IPOPT's MUMPS controls (no C compiler built the ordering library)"
     assert not list(tmp_path.iterdir())
 
 
-def test_ipopts_ordering_without_the_wheels_header(fresh_choice, caplog, tmp_path):
+def test_ipopts_ordering_without_the_wheels_header(fresh_choice, fallback, tmp_path):
     fake_casadi = tmp_path / "casadi"
     fake_casadi.mkdir()
     (fake_casadi / mumps_ordering.CASADI_MUMPS).write_bytes(b"")
     fresh_choice.setattr(mumps_ordering.ca, "__file__", str(fake_casadi / "__init__.py"))
-    assert "no dmumps_c.h in" in _fallback(caplog)
+    assert "no dmumps_c.h in" in fallback()
