@@ -226,3 +226,44 @@ def test_revolving_front_cranks_start_from_the_best_oscillating_answer():
     assert "revolving, rear oscillating (2 of 2 done, from the oscillating/oscillating mechanism answer)" in lines[2]
     candidates = [c for c in combinations.values() if c["verified"]]
     assert candidates and record["specific_power_W_per_kg"] == min(c["specific_power_W_per_kg"] for c in candidates)
+
+
+def test_the_retry_grid_is_another_grid_of_the_same_scheme():
+    from robur_opt.ocp.mechanism_run import retry_reference_grid
+
+    assert [retry_reference_grid(Collocation(n, 3, "radau")).intervals for n in (25, 20, 12, 11, 8)] == \
+        [12, 10, 6, 22, 16]
+    assert retry_reference_grid(Collocation(30, 2, "legendre")) == Collocation(15, 2, "legendre")
+
+
+def test_when_no_answer_from_the_free_joint_optimum_verifies_the_mechanism_starts_again_from_another(monkeypatch):
+    """N = 8, both cranks oscillating: the answer started from the free-joint optimum is made to fail its
+    verification; the combination is solved again from the free-joint optimum at N = 16, whose answer is
+    re-simulated for real, verifies and is kept; the record lists both and says why."""
+    from robur_opt.ocp import mechanism_run
+
+    real_verify = mechanism_run.verify_record
+
+    def first_start_fails(solution):
+        record = real_verify(solution)
+        if solution.mode.seed.source == "free-joint optimum":
+            record["verification"] = {**record["verification"], "passed": False,
+                                      "failed_checks": ["made to fail by the test"]}
+        return record
+
+    monkeypatch.setattr(mechanism_run, "verify_record", first_start_fails)
+    model, settings, lines = default_flight_model(), FlightOCPSettings(10.0), []
+    solution, record = mechanism_run.solve_mechanism_wingbeat(
+        model, settings, Collocation(8, 3, "radau"), default_seed(model, 10.0), front_modes=("oscillating",),
+        rear_modes=("oscillating",), progress=lines.append)
+    combinations = record["mechanism_cost"]["combinations"]
+    assert [c["started_from"] for c in combinations] == ["free-joint optimum", "free-joint optimum at N = 16"]
+    assert combinations[0]["why_not_verified"] == ["made to fail by the test"]
+    assert combinations[1]["verified"] and record["verification"]["passed"]
+    assert record["seed"]["source"] == "free-joint optimum at N = 16"
+    assert record["specific_power_W_per_kg"] == combinations[1]["specific_power_W_per_kg"]
+    retry = record["mechanism_cost"]["retry"]
+    assert retry["reference_intervals"] == 16 and retry["kept_answer_from_retry"]
+    assert retry["reference_status"] == "Solve_Succeeded"
+    assert any("solving again from the free-joint optimum at N = 16" in line for line in lines)
+    assert "(2 of 2 done, from the free-joint optimum at N = 16)" in lines[-1]

@@ -5,7 +5,10 @@
    the optimum is the best converged and verified one), in two rounds side by side: those with an
    oscillating front crank start from the free-joint optimum, those with a revolving one from the best
    answer of the first round (:data:`FIRST_ROUND_FRONT_CRANK`);
-3. the cost of the mechanism: its electrical power against the free-joint optimum's mechanical power and
+3. when no answer from the free-joint optimum converged and verified, the same rounds again from the
+   free-joint optimum on a coarser grid (another local optimum, so another path: :func:`retry_reference_grid`),
+   the kept answer the best verified of both;
+4. the cost of the mechanism: its electrical power against the free-joint optimum's mechanical power and
    against the electrical power the free-joint optimum would draw through the same drive (no limits).
 """
 
@@ -100,7 +103,7 @@ def solve_mechanism_wingbeat(
         free_start = MechanismStart(seed, None, None)
     rounds = crank_mode_rounds(front_modes, rear_modes)
     total = sum(len(r) for r in rounds)
-    workers, finished, solved = forked_workers(max(len(r) for r in rounds)), [], {}
+    workers, finished = forked_workers(max(len(r) for r in rounds)), []
 
     def done(combination: tuple[str, str], solution: OCPSolution, left: int, last_round: bool) -> None:
         finished.append(solution)
@@ -111,29 +114,47 @@ def solve_mechanism_wingbeat(
             if last_round:
                 verify_record(_ranked(finished)[0])
 
-    for number, combinations in enumerate(rounds):
-        # the first round starts from the free-joint optimum, a later one from the earlier answers, the best
-        # first, whose wingbeat the motors can drive (then from the free-joint optimum if none can start it)
-        starts = [_start_from(a) for a in _ranked(list(solved.values())) if a.record["converged"]] + [free_start]
-        problems = []
-        for front, rear in combinations:
-            mode = _first_that_starts(model, settings, dataclasses.replace(mechanism, front_crank=front,
-                                                                           rear_crank=rear), starts)
-            if mode is not None:
-                problems.append(((front, rear), PeriodicFlightOCP.of(mode, transcription)))
-        solved.update(_solve_round(problems, ipopt, workers,
-                                   functools.partial(done, last_round=number == len(rounds) - 1)))
-    if not solved:
+    def solve_rounds(reference: MechanismStart) -> dict[tuple[str, str], OCPSolution]:
+        solved: dict[tuple[str, str], OCPSolution] = {}
+        for number, combinations in enumerate(rounds):
+            # the first round starts from the reference, a later one from the earlier answers, the best first,
+            # whose wingbeat the motors can drive (then from the reference if none can start it)
+            starts = [_start_from(a) for a in _ranked(list(solved.values())) if a.record["converged"]] + [reference]
+            problems = []
+            for front, rear in combinations:
+                mode = _first_that_starts(model, settings, dataclasses.replace(mechanism, front_crank=front,
+                                                                               rear_crank=rear), starts)
+                if mode is not None:
+                    problems.append(((front, rear), PeriodicFlightOCP.of(mode, transcription)))
+            solved.update(_solve_round(problems, ipopt, workers,
+                                       functools.partial(done, last_round=number == len(rounds) - 1)))
+        return {c: solved[c] for c in itertools.product(front_modes, rear_modes) if c in solved}   # as asked for
+
+    by_combination = solve_rounds(free_start)
+    if not by_combination:
         raise UserInputError("no crank-mode combination could start from the reference wingbeat")
-    solved = [solved[c] for c in itertools.product(front_modes, rear_modes) if c in solved]   # as asked for
+    solved = list(by_combination.values())
     verify_record(free)
-    # re-simulated in order of power until one verifies: the kept answer is the best converged and verified one
-    ranked = _ranked(solved)
-    solution = ranked[0]
-    for candidate in ranked:
-        if candidate.record["converged"] and is_verified(verify_record(candidate)):
-            solution = candidate
-            break
+    solution = _best_verified(solved)
+    retry = None
+    if not is_verified(solution.record) and free_record["converged"]:
+        # the mechanism's answer depends on its start (docs/ocp.md): another local free-joint optimum, on a
+        # coarser grid, is another start
+        grid = retry_reference_grid(free.beat.transcription)
+        progress(f"no crank-mode combination verified: solving again from the free-joint optimum at "
+                 f"N = {grid.intervals}")
+        other, other_record = solve_wingbeat(model, settings, grid, seed, ipopt, verify_solution=False)
+        retry = {"reason": "no answer from the free-joint optimum converged and verified",
+                 "reference_intervals": grid.intervals, "reference_status": other_record["status"],
+                 "reference_specific_power_W_per_kg": other_record["specific_power_W_per_kg"]}
+        if other_record["converged"]:
+            source = f"free-joint optimum at N = {grid.intervals}"
+            total += len(by_combination)
+            again = list(solve_rounds(MechanismStart(seed_from_solution(other, source), other.coordinates,
+                                                     None)).values())
+            solution = _best_verified(solved + again)
+            retry["kept_answer_from_retry"] = any(solution is a for a in again)
+            solved += again
     record = solution.record
     mass = solution.total_mass_kg
     # through the gearheads the mechanism answer chose (the comparison isolates what the wingbeat changes)
@@ -159,6 +180,7 @@ def solve_mechanism_wingbeat(
                           "specific_power_W_per_kg": r["specific_power_W_per_kg"],
                           "iterations": r["iterations"], "solve_time_s": r["solve_time_s"]}
                          for r in (a.record for a in solved)],
+        "retry": retry,
     }
     if out is not None:   # written only now: an interrupt before this point changes no file
         if free_joint is None:
@@ -230,6 +252,31 @@ def _solve_round(problems: list[tuple[tuple[str, str], PeriodicFlightOCP]], ipop
 
     solutions = solve_side_by_side([ocp for _, ocp in problems], ipopt, finished, workers)
     return dict(zip([combination for combination, _ in problems], solutions, strict=True))
+
+
+RETRY_MIN_INTERVALS = 6
+"""The coarsest grid of the retry's free-joint reference (:func:`retry_reference_grid`)."""
+
+
+def retry_reference_grid(reference: Collocation) -> Collocation:
+    """The grid of the free-joint optimum a mechanism solve starts again from when no answer from the first
+    reference verified: half its intervals (twice as many below ``2 RETRY_MIN_INTERVALS``), the same scheme.
+    Another grid's optimum is another local optimum near the first, hence another path for IPOPT: in the
+    demo's case whose path from the N = 20 optimum ended in a local optimum that failed its re-simulation
+    (38 W/kg), the optima at N = 8, 10, 12, 16 and 25 all led to the same verified 16.03 W/kg."""
+    half = reference.intervals // 2
+    intervals = half if half >= RETRY_MIN_INTERVALS else 2 * reference.intervals
+    return Collocation(intervals, reference.degree, reference.scheme)
+
+
+def _best_verified(solutions: list[OCPSolution]) -> OCPSolution:
+    """The best converged answer that verifies (re-simulated in order of power until one does), else the best
+    converged one."""
+    ranked = _ranked(solutions)
+    for candidate in ranked:
+        if candidate.record["converged"] and is_verified(verify_record(candidate)):
+            return candidate
+    return ranked[0]
 
 
 def _ranked(solutions: list[OCPSolution]) -> list[OCPSolution]:
