@@ -13,7 +13,8 @@ variables at the collocation points (body rows of the inverse dynamics = 0, ``p+
 ``p+, p- >= 0``), the same bounds at the interval starts and collocation points, periodicity but ``x``
 (advancing ``V T``), ``x(0) = z(0) = 0``, ``dihedral_rate(0) = 0``, free period within the config's
 frequency range, objective ``(1/T) int 2 sum(p+ + p-) + rho sum qddot_j^2 dt``, Radau collocation of degree
-3, the same scales, the same IPOPT options (MUMPS with METIS, adaptive mu, tol 1e-8), and the same start: the default
+3, the same scales, the same IPOPT options (MUMPS with the problem's ordering, the problem's barrier strategy:
+monotone from this seed, tol 1e-6), and the same start: the default
 sinusoid seed at the collocation points.  rockit runs with ``expand`` (its SX graph; its default MX graph
 is an order of magnitude slower, ``--rockit-mx`` adds it).
 """
@@ -29,10 +30,10 @@ import numpy as np
 from robur_opt.models.dynamics import N_BODY, N_COORDINATES, default_flight_model
 from robur_opt.models.wingbeat import joint_motion, stroke_top_time
 from robur_opt.mumps_blas import ensure_mumps_blas
-from robur_opt.mumps_ordering import ensure_mumps_ordering, mumps_pivot_order
+from robur_opt.mumps_ordering import ensure_mumps_ordering
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
-from robur_opt.ocp.run import solve_wingbeat
+from robur_opt.ocp.run import problem_ipopt_settings, solve_wingbeat
 from robur_opt.ocp.seed import default_seed
 from robur_opt.ocp.solver import IpoptSettings
 
@@ -100,7 +101,7 @@ def rockit_problem(ocp_ours: PeriodicFlightOCP, expand: bool, ipopt: IpoptSettin
                          "ipopt.sb": "yes",
                          "ipopt.tol": ipopt.tol, "ipopt.max_iter": ipopt.max_iter,
                          "ipopt.mu_strategy": ipopt.mu_strategy, "ipopt.linear_solver": "mumps",
-                         "ipopt.mumps_pivot_order": mumps_pivot_order()})
+                         "ipopt.mumps_pivot_order": ipopt.extra["mumps_pivot_order"]})
     return ocp, DirectCollocation(N=ocp_ours.transcription.intervals, degree=ocp_ours.transcription.degree,
                                   scheme=ocp_ours.transcription.scheme)
 
@@ -161,9 +162,11 @@ def main() -> None:
           f"{'solve [s]':>9s} {'ms/iter':>8s} {'IPOPT own ms/iter':>17s} {'objective [W]':>14s} {'wall [s]':>9s}")
     for n in args.N:
         ours_ocp = PeriodicFlightOCP(model, FlightOCPSettings(args.speed), Collocation(n, 3, "radau"), seed)
-        rows = {"robur-opt": solve_ours(ours_ocp, ipopt), "rockit-expand": solve_rockit(ours_ocp, True, ipopt)}
+        problem_ipopt = problem_ipopt_settings(ours_ocp, ipopt)   # the ordering and barrier ours gets, for both
+        rows = {"robur-opt": solve_ours(ours_ocp, problem_ipopt),
+                "rockit-expand": solve_rockit(ours_ocp, True, problem_ipopt)}
         if args.rockit_mx:
-            rows["rockit-mx"] = solve_rockit(ours_ocp, False, ipopt)
+            rows["rockit-mx"] = solve_rockit(ours_ocp, False, problem_ipopt)
         for name, r in rows.items():
             print(f"{n:4d} {name:>14s} {r['status']:>18s} {r['variables']:6d} {r['constraints']:6d} "
                   f"{r['build_s']:9.2f} {r['iterations']:5d} {r['solve_s']:9.2f} "

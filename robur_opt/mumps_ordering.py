@@ -21,10 +21,9 @@ compressed graph) or METIS (IPOPT's controls, untouched), and a problem mode may
 (``FlightMode.mumps_compressed_ordering``: the mechanism does).  Every other control, and the inertia IPOPT
 reads from the factorisation, stay MUMPS's and IPOPT's.
 
-The compressed ordering is asked for by ``ROBUR_OPT_MUMPS_ORDERING=compressed-amf`` (:data:`CHOICES`).
-IPOPT's own ordering (METIS, :func:`mumps_pivot_order`) stays, with one line in the log saying why, when the
-variable is unset or ``ipopt`` (the default), the platform is not Linux, no C
-compiler works, the wheel's MUMPS is missing or does not load, or it is loaded already (an IPOPT solver was
+The compressed ordering is the default (``ROBUR_OPT_MUMPS_ORDERING`` unset or ``compressed-amf``,
+:data:`CHOICES`).  IPOPT's own ordering (METIS, :func:`mumps_pivot_order`) stays, with one line in the log
+saying why, when the variable is ``ipopt``, the platform is not Linux, no C compiler works, the wheel's MUMPS is missing or does not load, or it is loaded already (an IPOPT solver was
 made first).  Load after :func:`robur_opt.mumps_blas.ensure_mumps_blas`: the wheel's MUMPS binds its BLAS as
 it loads (:func:`ensure_mumps_ordering` calls it first).
 """
@@ -46,10 +45,10 @@ from robur_opt.mumps_blas import NotUsed, ensure_mumps_blas
 
 LOG = logging.getLogger(__name__)
 CHOICE_VARIABLE = "ROBUR_OPT_MUMPS_ORDERING"
-CHOICES = ("ipopt", "compressed-amf")
-"""``ipopt`` (the default): IPOPT's MUMPS controls, METIS, the library not loaded.  ``compressed-amf``: the
-compressed ordering (opt in: it moves the free-joint optima in the last digits, and the demo's mechanism
-stage at N = 12, started from the moved optimum, ended in a local optimum that failed its verification)."""
+CHOICES = ("compressed-amf", "ipopt")
+"""``compressed-amf`` (the default, also when the variable is unset): the compressed ordering for the
+problems that ask for it.  ``ipopt``: IPOPT's MUMPS controls, METIS, the library not loaded (every solve as
+before the library, bit for bit: to reproduce an earlier answer)."""
 CASADI_MUMPS = "libcoinmumps.so.3"
 """The SONAME the casadi wheel's IPOPT asks for its MUMPS by."""
 COMPRESSED_ORDERING = 2
@@ -147,9 +146,7 @@ def analyses_ordered() -> int:
 
 
 def _load_ordering_library() -> ctypes.CDLL:
-    choice = os.environ.get(CHOICE_VARIABLE)
-    if choice is None:
-        raise NotUsed(f"{CHOICE_VARIABLE} unset")
+    choice = os.environ.get(CHOICE_VARIABLE, CHOICES[0])
     if choice not in CHOICES:
         raise NotUsed(f"{CHOICE_VARIABLE}={choice!r} is not one of {', '.join(CHOICES)}", bad_setting=True)
     if choice == "ipopt":

@@ -1,7 +1,7 @@
-"""MUMPS's ordering (robur_opt.mumps_ordering): asked for, IPOPT's MUMPS analyses its KKT systems with the
+"""MUMPS's ordering (robur_opt.mumps_ordering): by default IPOPT's MUMPS analyses its KKT systems with the
 compressed ordering (MUMPS says so itself), a periodic solve ends at the same optimum as with IPOPT's own
 controls, a solve told to order by METIS is left alone bit for bit, and every reason to keep IPOPT's controls
-(unset, the default, among them) is one line, never an error."""
+(``ipopt`` asked for among them) is one line, never an error."""
 
 from __future__ import annotations
 
@@ -40,10 +40,11 @@ print(json.dumps({"ordering": record["solver"]["mumps_ordering"], "power": recor
 
 
 def _solve(**environment: str) -> tuple[dict, str]:
-    """The solve above in a fresh interpreter (the ordering is chosen once per process): its JSON line and what
-    MUMPS printed."""
+    """The solve above in a fresh interpreter (the ordering is chosen once per process; the choice's variable
+    unset unless given): its JSON line and what MUMPS printed."""
+    variables = {k: v for k, v in os.environ.items() if k != mumps_ordering.CHOICE_VARIABLE}
     result = subprocess.run([sys.executable, "-c", SOLVE], capture_output=True, text=True,
-                            env={**os.environ, **environment}, timeout=600)
+                            env={**variables, **environment}, timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
     return json.loads(result.stdout.strip().splitlines()[-1]), result.stdout
 
@@ -54,8 +55,8 @@ def _mumps_says(printed: str, control: str) -> set[str]:
 
 
 @pytest.mark.skipif(not LINUX, reason="the ordering library is built on Linux only")
-def test_mumps_orders_the_compressed_graph_and_the_solve_ends_at_the_same_optimum():
-    compressed, printed = _solve(ROBUR_OPT_MUMPS_ORDERING="compressed-amf")
+def test_mumps_orders_the_compressed_graph_by_default_and_the_solve_ends_at_the_same_optimum():
+    compressed, printed = _solve()
     assert compressed["ordering"].startswith("AMF on the compressed graph")
     assert compressed["library_mapped"] and compressed["wheel_mapped"]   # one calls the other
     assert compressed["analyses"] >= 1
@@ -107,19 +108,22 @@ def fallback(one_log_line):
     return description
 
 
-def test_ipopts_ordering_on_request_and_by_default(fresh_choice, fallback, caplog):
+def test_ipopts_ordering_on_request(fresh_choice, fallback):
     fresh_choice.setenv(mumps_ordering.CHOICE_VARIABLE, "ipopt")
     assert fallback() == "METIS, IPOPT's MUMPS controls (ROBUR_OPT_MUMPS_ORDERING=ipopt)"
-    fresh_choice.setattr(mumps_ordering, "_state", {})
+
+
+def test_the_variable_unset_asks_for_the_compressed_ordering(fresh_choice, fallback):
+    """Unset, the choice passes on to the platform's checks (the compressed ordering's first condition)."""
     fresh_choice.delenv(mumps_ordering.CHOICE_VARIABLE)
-    caplog.clear()
-    assert fallback() == "METIS, IPOPT's MUMPS controls (ROBUR_OPT_MUMPS_ORDERING unset)"
+    fresh_choice.setattr(mumps_ordering.platform, "system", lambda: "Darwin")
+    assert fallback() == "METIS, IPOPT's MUMPS controls (not Linux (Darwin))"
 
 
 def test_an_unknown_choice_names_the_variable_and_the_choices(fresh_choice, fallback):
     fresh_choice.setenv(mumps_ordering.CHOICE_VARIABLE, "scotch")
     description = fallback(logging.WARNING)
-    assert "ROBUR_OPT_MUMPS_ORDERING='scotch'" in description and "ipopt, compressed-amf" in description
+    assert "ROBUR_OPT_MUMPS_ORDERING='scotch'" in description and "compressed-amf, ipopt" in description
 
 
 def test_ipopts_ordering_once_the_wheels_mumps_is_loaded(fresh_choice, fallback):

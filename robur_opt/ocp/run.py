@@ -20,7 +20,7 @@ from robur_opt.mumps_ordering import mumps_pivot_order
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
 from robur_opt.ocp.solution import OCPSolution, decode, prefetch_wingbeat_png, solution_record, write_solution
-from robur_opt.ocp.solver import IpoptSettings, solve_transcribed
+from robur_opt.ocp.solver import WARM_START_MU_STRATEGY, IpoptSettings, solve_transcribed
 from robur_opt.ocp.verification import verify
 from robur_opt.simulation.wind_tunnel import wind_tunnel
 
@@ -59,11 +59,7 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     """Build, solve, decode, verify and record any periodic flight problem (free joints or mechanism).
 
     ``built``: ``(problem, objective)`` of ``ocp.build()`` and its time [s], when the caller built it already."""
-    ipopt = ipopt or IpoptSettings()
-    ipopt = dataclasses.replace(ipopt, compile=ocp.compile_policy(ipopt.compile))
-    if "mumps_pivot_order" not in ipopt.extra:   # the mode's MUMPS ordering (also where MUMPS is the fallback)
-        order = mumps_pivot_order(ocp.mode.mumps_compressed_ordering)
-        ipopt = dataclasses.replace(ipopt, extra={**ipopt.extra, "mumps_pivot_order": order})
+    ipopt = problem_ipopt_settings(ocp, ipopt, warm_start is not None)
     model, settings, seed = ocp.model, ocp.settings, ocp.seed
     build_start = time.perf_counter()
     problem, objective = ocp.build() if built is None else built[:2]
@@ -104,6 +100,23 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     if out is not None:
         write_solution(Path(out), solution, record, seed_series)
     return solution, record
+
+
+def problem_ipopt_settings(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
+                           warm: bool = False) -> IpoptSettings:
+    """``ipopt`` with what it leaves to the problem filled in: the compile policy (``auto``), MUMPS's ordering
+    (``FlightMode.mumps_compressed_ordering``, unless ``extra`` sets ``mumps_pivot_order``; also where MUMPS
+    is the fallback) and the barrier strategy (``mu_strategy`` None: the mode's
+    ``cold_start_mu_strategy`` from a seed, adaptive from a warm start, ``warm``)."""
+    ipopt = ipopt or IpoptSettings()
+    ipopt = dataclasses.replace(ipopt, compile=ocp.compile_policy(ipopt.compile))
+    if "mumps_pivot_order" not in ipopt.extra:
+        order = mumps_pivot_order(ocp.mode.mumps_compressed_ordering)
+        ipopt = dataclasses.replace(ipopt, extra={**ipopt.extra, "mumps_pivot_order": order})
+    if ipopt.mu_strategy is None:
+        ipopt = dataclasses.replace(ipopt, mu_strategy=WARM_START_MU_STRATEGY if warm
+                                    else ocp.mode.cold_start_mu_strategy)
+    return ipopt
 
 
 NOT_YET_VERIFIED = "skipped"

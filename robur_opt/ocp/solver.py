@@ -1,8 +1,9 @@
 """IPOPT on a transcribed problem: scaling, options, HSL detection with fallback, warm starts, status.
 
 Variables are scaled by their nominal magnitudes (``w = scale * w_scaled``) and constraints divided by
-theirs, so that IPOPT sees quantities of order one.  Options default to ``mu_strategy=adaptive`` (it
-converged in far fewer iterations than the monotone default) and MUMPS; an HSL solver is used when
+theirs, so that IPOPT sees quantities of order one.  The barrier strategy is the problem's
+(``FlightMode.cold_start_mu_strategy`` from a seed: monotone for free flight, adaptive for the others, which
+converged in far fewer iterations with it; adaptive from a warm start) unless set, and the linear solver MUMPS; an HSL solver is used when
 asked for and present, else the fallback to MUMPS is logged.  A warm start passes primal *and* dual values
 (``warm_start_init_point``) with a small ``mu_init``: primal values alone help little.
 
@@ -76,7 +77,8 @@ def blas_threads() -> str:
 
 @dataclass(frozen=True)
 class IpoptSettings:
-    """IPOPT options exposed to users (``extra`` is passed through as ``ipopt.<key>``), and ``compile``: how
+    """IPOPT options exposed to users (``extra`` is passed through as ``ipopt.<key>``; ``mu_strategy`` None
+    leaves the barrier strategy to the problem, :data:`MU_STRATEGIES`), and ``compile``: how
     the interval functions run (:data:`robur_opt.codegen.COMPILE_POLICIES`; ``auto``, the default, compiles
     the free-joint, sinusoid and wind-tunnel problems once each, in the background from their first use,
     and runs the mechanism in the loop in CasADi's virtual machine unless its library is cached)."""
@@ -84,7 +86,7 @@ class IpoptSettings:
     linear_solver: str = "mumps"
     tol: float = 1e-6
     max_iter: int = 1500
-    mu_strategy: str = "adaptive"
+    mu_strategy: str | None = None
     print_level: int = 0
     max_cpu_time: float = 1800.0
     compile: str = "auto"
@@ -93,6 +95,9 @@ class IpoptSettings:
     def __post_init__(self) -> None:
         if self.linear_solver not in LINEAR_SOLVERS:
             raise UserInputError(f"linear_solver={self.linear_solver!r} must be one of {', '.join(LINEAR_SOLVERS)}")
+        if self.mu_strategy not in MU_STRATEGIES:
+            raise UserInputError(f"mu_strategy={self.mu_strategy!r} must be one of "
+                                 f"{', '.join(str(m) for m in MU_STRATEGIES)}")
         if self.compile not in COMPILE_POLICIES:
             raise UserInputError(f"compile={self.compile!r} must be one of {', '.join(COMPILE_POLICIES)}")
 
@@ -101,6 +106,12 @@ class IpoptSettings:
                 "mu_strategy": self.mu_strategy, "max_cpu_time": self.max_cpu_time, "compile": self.compile,
                 **self.extra}
 
+
+MU_STRATEGIES = (None, "adaptive", "monotone")
+"""IPOPT's barrier strategies; None: the problem's (:func:`robur_opt.ocp.run.problem_ipopt_settings`)."""
+WARM_START_MU_STRATEGY = "adaptive"
+"""The barrier strategy of a warm start (unless set): from a neighbouring speed's answer the monotone
+strategy took 178-710 iterations a speed, the adaptive one a few tens (docs/ocp.md)."""
 
 LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "spral", "wsmp")
 """IPOPT's ``linear_solver`` values.  The casadi wheel ships MUMPS and SPRAL (SPRAL ran 7x slower per
@@ -221,7 +232,8 @@ def solve_transcribed(
         linear_solver = "mumps"
     options = {
         "ipopt.linear_solver": linear_solver, "ipopt.tol": settings.tol, "ipopt.max_iter": settings.max_iter,
-        "ipopt.mu_strategy": settings.mu_strategy, "ipopt.print_level": settings.print_level,
+        "ipopt.mu_strategy": settings.mu_strategy or "adaptive",   # None: no problem chose (run.solve_ocp does)
+        "ipopt.print_level": settings.print_level,
         "ipopt.max_cpu_time": settings.max_cpu_time, "ipopt.sb": "yes", "print_time": False, "record_time": True,
         "no_nlp_grad": True,   # the NLP's g may run a compiled library CasADi cannot differentiate; IPOPT's
                                # derivatives are the functions given here, and lam_x is IPOPT's own

@@ -91,11 +91,13 @@ class FlightMode(ABC):
     ``joints_are_states`` (the joint angles are collocated states, not derived), ``body_is_free`` (the body
     moves: verification re-simulates it; else the wind tunnel's cycle means are checked), ``n_integrands``,
     ``mumps_compressed_ordering`` (whether MUMPS orders the KKT systems on the compressed graph of 2x2
-    pivots, :mod:`robur_opt.mumps_ordering`, or by METIS with IPOPT's controls)."""
+    pivots, :mod:`robur_opt.mumps_ordering`, or by METIS with IPOPT's controls), ``cold_start_mu_strategy``
+    (IPOPT's barrier strategy from a seed, where the settings leave it to the problem)."""
 
     record_mode = "free_flight"
     mumps_compressed_ordering = True
     """Free flight at N = 50: the same 77 iterations and optimum in 0.87x the time (docs/measurements.md)."""
+    cold_start_mu_strategy = "adaptive"
     objective_description = ("mean of 2 sum_j |tau_j qdot_j| (both wings), split p+ - p- = tau qdot; "
                              "plus rho mean(sum qddot^2) reported as regularisation_W")
     compiles_on_first_use = True

@@ -33,6 +33,11 @@ from robur_opt.ocp.structured_nlp import TranscribedProblem
 class FreeJoints(FlightMode):
     """Free flight, every joint a collocated state driven by its held acceleration (module docstring)."""
 
+    cold_start_mu_strategy = "monotone"
+    """From a seed, 28 problems (7-20 m/s, N = 25 and 50): 1,799 iterations and 39.6 s against the adaptive
+    strategy's 2,141 and 52.9 s, optima within 0.5 % either way; N = 50 at 10 m/s 65 against 77 iterations
+    (docs/ocp.md)."""
+
     states = Layout([("body", N_BODY), ("joints", N_JOINTS), ("body_rates", N_BODY), ("joint_rates", N_JOINTS)])
     points = Layout([("body_acc", N_BODY), ("joint_acc", N_JOINTS), ("power_plus", N_JOINTS),
                      ("power_minus", N_JOINTS)])
