@@ -263,7 +263,7 @@ def retry_reference_grid(reference: Collocation) -> Collocation:
     reference verified: half its intervals (twice as many below ``2 RETRY_MIN_INTERVALS``), the same scheme.
     Another grid's optimum is another local optimum near the first, hence another path for IPOPT: in the
     demo's case whose path from the N = 20 optimum ended in a local optimum that failed its re-simulation
-    (38 W/kg), the optima at N = 8, 10, 12, 16 and 25 all led to the same verified 16.03 W/kg."""
+    (38 W/kg), the optima at N = 8, 10, 12, 16 and 25 all led to verified answers of 15.86-16.36 W/kg."""
     half = reference.intervals // 2
     intervals = half if half >= RETRY_MIN_INTERVALS else 2 * reference.intervals
     return Collocation(intervals, reference.degree, reference.scheme)
