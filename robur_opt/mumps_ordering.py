@@ -23,9 +23,10 @@ reads from the factorisation, stay MUMPS's and IPOPT's.
 
 The compressed ordering is the default (``ROBUR_OPT_MUMPS_ORDERING`` unset or ``compressed-amf``,
 :data:`CHOICES`).  IPOPT's own ordering (METIS, :func:`mumps_pivot_order`) stays, with one line in the log
-saying why, when the variable is ``ipopt``, the platform is not Linux, no C compiler works, the wheel's MUMPS is missing or does not load, or it is loaded already (an IPOPT solver was
-made first).  Load after :func:`robur_opt.mumps_blas.ensure_mumps_blas`: the wheel's MUMPS binds its BLAS as
-it loads (:func:`ensure_mumps_ordering` calls it first).
+saying why, when the variable is ``ipopt``, the platform is not Linux, no C compiler works, the wheel's
+MUMPS is missing or does not load, or it is loaded already (an IPOPT solver was made first).  Load after
+:func:`robur_opt.mumps_blas.ensure_mumps_blas`: the wheel's MUMPS binds its BLAS as it loads
+(:func:`ensure_mumps_ordering` calls it first).
 """
 
 from __future__ import annotations

@@ -106,8 +106,8 @@ def problem_ipopt_settings(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None =
                            warm: bool = False) -> IpoptSettings:
     """``ipopt`` with what it leaves to the problem filled in: the compile policy (``auto``), MUMPS's ordering
     (``FlightMode.mumps_compressed_ordering``, unless ``extra`` sets ``mumps_pivot_order``; also where MUMPS
-    is the fallback) and the barrier strategy (``mu_strategy`` None: the mode's
-    ``cold_start_mu_strategy`` from a seed, adaptive from a warm start, ``warm``)."""
+    is the fallback) and the barrier strategy (``mu_strategy`` None: the mode's ``cold_start_mu_strategy``
+    from a seed, :data:`robur_opt.ocp.solver.WARM_START_MU_STRATEGY` when ``warm``)."""
     ipopt = ipopt or IpoptSettings()
     ipopt = dataclasses.replace(ipopt, compile=ocp.compile_policy(ipopt.compile))
     if "mumps_pivot_order" not in ipopt.extra:

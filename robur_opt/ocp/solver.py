@@ -1,10 +1,10 @@
 """IPOPT on a transcribed problem: scaling, options, HSL detection with fallback, warm starts, status.
 
 Variables are scaled by their nominal magnitudes (``w = scale * w_scaled``) and constraints divided by
-theirs, so that IPOPT sees quantities of order one.  The barrier strategy is the problem's
+theirs, so that IPOPT sees quantities of order one.  The barrier strategy is the problem's unless set
 (``FlightMode.cold_start_mu_strategy`` from a seed: monotone for free flight, adaptive for the others, which
-converged in far fewer iterations with it; adaptive from a warm start) unless set, and the linear solver MUMPS; an HSL solver is used when
-asked for and present, else the fallback to MUMPS is logged.  A warm start passes primal *and* dual values
+converged in fewer iterations with it; adaptive from a warm start); the linear solver is MUMPS, or an HSL
+solver when asked for and present, else the fallback to MUMPS is logged.  A warm start passes primal *and* dual values
 (``warm_start_init_point``) with a small ``mu_init``: primal values alone help little.
 
 An interrupt (SIGINT from Ctrl-C, or SIGTERM) during a solve is noted by a signal handler and answered at
