@@ -1,14 +1,17 @@
 """A compiled library built behind the command that first needs it.
 
 On a cache miss under the ``background`` compile policy (:data:`robur_opt.codegen.COMPILE_POLICIES`, the
-default for the free-joint, sinusoid and wind-tunnel problems), the command saves the Functions (CasADi's
-own serialisation: 0.3 s for free flight, where generating their C takes 0.8 s) and starts a detached
-process at the lowest priority that generates the C and runs gcc, and goes on in CasADi's virtual machine:
-a new user's first solve waits for no compiler (gcc takes about a minute for free flight, several
-times that solve), and the next solve, or a later one in the same process, finds the library in the cache.
+default for the free-joint, sinusoid and wind-tunnel problems), the command takes the library's lock, goes
+on in CasADi's virtual machine and, once that solve has ended (:func:`start_after_this_solve`), saves the
+Functions (CasADi's own serialisation: 0.3 s for free flight, where generating their C takes 0.8 s) and
+starts a detached process at the lowest priority that generates the C and runs gcc: a new user's first
+solve waits for no compiler (gcc takes about a minute for free flight, several times that solve) and shares
+the cores with none, and the next solve, or a later one in the same process, finds the library in the
+cache.
 
 The builder is one process per library: a lock file beside the library (``NAME.so.building``, holding the
-builder's process id and its scratch folder) keeps a second command from starting another; a lock whose
+builder's process id and its scratch folder, or the id of the command that will start it) keeps a second
+command from starting another; a lock whose
 process is gone (killed, the machine rebooted) is taken over, its scratch folder removed.  The builder writes
 the library like any other (:func:`robur_opt.codegen.build_library`: a temporary name renamed into place,
 digest first), removes its scratch folder and its lock, and on failure leaves ``NAME.so.failed`` with the
@@ -21,6 +24,7 @@ foreground).  It ends on its own even when the command that started it has ended
 
 from __future__ import annotations
 
+import atexit
 import json
 import logging
 import os
@@ -120,6 +124,52 @@ def start(library: Path, functions: Sequence[ca.Function], flags: Sequence[str],
     cache, and a detached, lowest-priority process generates their C (one file each), compiles and links it.
     False (nothing started) when another live process is building it, or when an earlier background build
     failed."""
+    if not _may_claim(library, label):
+        return False
+    _launch(library, functions, flags, label)
+    return True
+
+
+def start_after_this_solve(library: Path, functions: Sequence[ca.Function], flags: Sequence[str],
+                           label: str) -> bool:
+    """:func:`start`, with the builder started only by :func:`start_pending` (at the end of the solve that
+    needed the library, :func:`robur_opt.ocp.run.solve_ocp`, or at this process's exit): the lock is taken
+    now, holding this process's id, so no other command starts a second builder meanwhile.  A builder
+    beside the solve slowed a first, cold ``robur-opt solve --speed 10`` from 8.9 s to 14.3-16.0 s (IPOPT in
+    the virtual machine 3.8 s against 7.5-7.9 s), lowest priority or not (docs/measurements.md)."""
+    if not _may_claim(library, label):
+        return False
+    _write_lock(library, {"pid": os.getpid(), "scratch": None})
+    _PENDING.append((os.getpid(), library, list(functions), tuple(flags), label))
+    if not _PENDING_AT_EXIT:
+        atexit.register(start_pending)
+        _PENDING_AT_EXIT.append(True)
+    return True
+
+
+_PENDING: list[tuple[int, Path, list[ca.Function], tuple[str, ...], str]] = []
+"""Builds :func:`start_after_this_solve` deferred: the process that deferred each, its library, Functions,
+flags and label (a forked worker inherits the list and leaves it alone)."""
+_PENDING_AT_EXIT: list[bool] = []
+
+
+def start_pending() -> int:
+    """Start the builders this process deferred (:func:`start_after_this_solve`); how many were started."""
+    started = 0
+    while any(pid == os.getpid() for pid, *_ in _PENDING):
+        entry = next(e for e in _PENDING if e[0] == os.getpid())
+        _PENDING.remove(entry)
+        _, library, functions, flags, label = entry
+        try:
+            _launch(library, functions, flags, label)
+            started += 1
+        except Exception as error:   # at exit above all: one line, never a traceback; the lock freed
+            LOG.warning("the background compilation of %s did not start: %s", library.name, error)
+    return started
+
+
+def _may_claim(library: Path, label: str) -> bool:
+    """Whether this process may build ``library`` (no earlier background build failed) and now holds its lock."""
     if failure_path(library).exists():
         LOG.info("an earlier background compilation of %s failed (%s): not retried in the background; "
                  "compile='always' retries in the foreground", label, failure_path(library))
@@ -128,6 +178,12 @@ def start(library: Path, functions: Sequence[ca.Function], flags: Sequence[str],
     if not _claim(library):
         LOG.info("%s is being compiled by another process: this run uses CasADi's virtual machine", label)
         return False
+    return True
+
+
+def _launch(library: Path, functions: Sequence[ca.Function], flags: Sequence[str], label: str) -> None:
+    """Save ``functions`` into a scratch folder and start the detached builder of ``library`` (whose lock this
+    process holds), then hand it the lock; on failure the lock and the folder are removed."""
     lock = lock_path(library)
     scratch = Path(tempfile.mkdtemp(prefix=".build-", dir=library.parent))
     try:
@@ -141,10 +197,15 @@ def start(library: Path, functions: Sequence[ca.Function], flags: Sequence[str],
         shutil.rmtree(scratch, ignore_errors=True)
         lock.unlink(missing_ok=True)
         raise
+    _write_lock(library, {"pid": process.pid, "scratch": str(scratch)})
+
+
+def _write_lock(library: Path, content: dict[str, object]) -> None:
+    """Replace the lock's content in one step (who holds it, and the scratch folder once there is one)."""
+    lock = lock_path(library)
     temporary = lock.with_name(f".{lock.name}.{os.getpid()}.tmp")
-    temporary.write_text(json.dumps({"pid": process.pid, "scratch": str(scratch)}))
+    temporary.write_text(json.dumps(content))
     os.replace(temporary, lock)
-    return True
 
 
 def main(argv: Sequence[str]) -> int:

@@ -48,8 +48,8 @@ OPTIMISATION_FLAGS = tuple(os.environ.get("ROBUR_OPT_CFLAGS", "-O2").split())
 COMPILE_FLAGS = OPTIMISATION_FLAGS + ("-fPIC", "-shared")
 COMPILE_POLICIES = ("never", "cached", "auto", "background", "always")
 """``never``: CasADi's virtual machine; ``cached``: a compiled library if one is in the cache, else the
-virtual machine; ``background``: on a cache miss, compile in a detached process for the next runs
-(:mod:`robur_opt.background_build`) and run the virtual machine now; ``always``: compile on a cache miss
+virtual machine; ``background``: on a cache miss, run the virtual machine now and compile in a detached
+process for the next runs, started once the solve ends (:mod:`robur_opt.background_build`); ``always``: compile on a cache miss
 and wait for it; ``auto`` (a solve's default): ``background`` for a problem kind whose compilation is
 affordable (about a minute, once per kind: the interval functions take the scales and the wind
 tunnel's speed as inputs, so one library serves every seed and speed), ``cached`` for one whose compilation
@@ -365,9 +365,10 @@ def compiled_group(name: str, functions: Sequence[ca.Function] | Callable[[], Se
             raise ValueError(f"compiled_group: derived {[f.name() for f in derived]}, named {list(names)}")
         generated = list(to_compile(derived)) if to_compile is not None else derived
         if policy == "background":
-            if background_build.start(library, generated, flags, name):
-                print(f"robur-opt: compiling {name} in the background for the next runs (once, cached in "
-                      f"{library.parent}); this run uses CasADi's virtual machine", file=sys.stderr, flush=True)
+            if background_build.start_after_this_solve(library, generated, flags, name):
+                print(f"robur-opt: compiling {name} in the background once this solve ends, for the next runs "
+                      f"(once, cached in {library.parent}); this run uses CasADi's virtual machine",
+                      file=sys.stderr, flush=True)
             return derived
         library.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory() as scratch:

@@ -1,5 +1,5 @@
-"""The background compile policy: a cache miss starts one detached builder and runs the virtual machine now;
-the library appears, digest-checked, for the next run; a live builder's lock stops a second one; a dead
+"""The background compile policy: a cache miss runs the virtual machine now and starts one detached builder once
+the solve ends (holding the lock meanwhile); the library appears, digest-checked, for the next run; a live builder's lock stops a second one; a dead
 builder's lock is taken over; a failed build is not retried in the background."""
 
 from __future__ import annotations
@@ -97,3 +97,30 @@ def test_a_failed_build_is_recorded_and_not_retried_in_the_background(tmp_path, 
     compiled = codegen.compiled_group("robur_background_broken", [f], "broken", "always")[0]   # the foreground
     assert compiled is not f and float(compiled(3.0)) == 6.0                                  # retries, and clears
     assert not background_build.failure_path(library).exists()                                 # the failure
+
+
+@needs_compiler
+def test_a_build_deferred_to_the_end_of_the_solve_holds_the_lock_until_then(tmp_path, monkeypatch):
+    """Deferred, the build holds the lock under this process's id with no builder yet (so a second command
+    starts none), a forked worker leaves it alone, and :func:`start_pending` starts the builder whose library
+    then appears, digest-checked, its lock and scratch folder gone."""
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("ROBUR_OPT_CACHE", str(cache))
+    monkeypatch.setattr(background_build, "_PENDING", [])
+    x = ca.SX.sym("x")
+    f = ca.Function("robur_background_deferred", [x], [ca.sin(x) * x])
+    library = codegen.group_library("robur_background_deferred", "deferred", codegen.COMPILE_FLAGS)
+    assert background_build.start_after_this_solve(library, [f], codegen.COMPILE_FLAGS, "robur_background_deferred")
+    lock = background_build.lock_path(library)
+    assert json.loads(lock.read_text()) == {"pid": os.getpid(), "scratch": None}
+    assert background_build.building(library) and not list(cache.glob(".build-*"))
+    assert not background_build.start(library, [f], codegen.COMPILE_FLAGS, "robur_background_deferred")
+    child = os.fork()
+    if child == 0:   # a forked worker inherits the pending build and starts nothing
+        os._exit(background_build.start_pending())
+    assert os.waitpid(child, 0)[1] == 0 and json.loads(lock.read_text())["pid"] == os.getpid()
+    assert background_build.start_pending() == 1 and background_build.start_pending() == 0
+    assert background_build.wait_for(library, timeout_s=120) and codegen.library_intact(library)
+    assert not lock.exists() and not list(cache.glob(".build-*"))
+    loaded = codegen.compiled_group("robur_background_deferred", [f], "deferred", "cached")[0]
+    assert loaded is not f and float(loaded(0.5)) == pytest.approx(float(np.sin(0.5) * 0.5), rel=1e-15)

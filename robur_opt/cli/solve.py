@@ -53,8 +53,8 @@ def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
                         help="interval functions as compiled C: never | cached (if in the cache) | auto (default: "
                              "background for free joints, sinusoids and the wind tunnel; solve --mechanism compiles "
                              "its problem on first use and waits; the times are in docs/measurements.md) | "
-                             "background (on a miss, compile for the next runs while this one uses the virtual "
-                             "machine) | always (compile on a miss and wait)")
+                             "background (on a miss, this run uses the virtual machine, then compiles for the next "
+                             "runs in a detached process) | always (compile on a miss and wait)")
 
 
 def make_settings(args: argparse.Namespace, speed: float, folding: bool) -> tuple[FlightOCPSettings, Collocation, IpoptSettings]:

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from robur_opt import background_import
+from robur_opt import background_build, background_import
 from robur_opt.errors import UserInputError
 from robur_opt.io import first_difference, read_json, read_npz
 from robur_opt.models.dynamics import FlightModel
@@ -99,6 +99,7 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
                     result.status, ", ".join(record["violated_groups"]) or "none above 1e-4")
     if out is not None:
         write_solution(Path(out), solution, record, seed_series)
+    background_build.start_pending()   # a library this solve's first use asked for: built from now on
     return solution, record
 
 
