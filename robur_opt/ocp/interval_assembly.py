@@ -6,6 +6,11 @@ the interval's Jacobian and Hessian are sums of small point Jacobians and Hessia
 Each point Function is derived once; it is called at every point, one call at a time (what CasADi's virtual
 machine runs), or in lane maps (what is compiled: :mod:`robur_opt.lane_maps`), with the same sums in the same
 order.
+
+The point derivatives are not passed through ``ca.cse``: the model Functions they differentiate are
+(``models/dynamics.py``), and on their derivatives it merged 1-6 % of the instructions (the free-flight point
+Hessian 192,650 against 196,259, as fast a call in the virtual machine, bit for bit the same values) for
+2.2 s of a free-flight derivation and 11 s of the mechanism's (docs/measurements.md).
 """
 
 from __future__ import annotations
@@ -65,7 +70,7 @@ def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, lay
     lagrangian = ca.dot(ca.vertcat(mu_rate, mu_path, mu_integral), terms)
     point_hessian = ca.Function("collocation_point_hess",
                                 [xs, us, ps, sigma, weight, mu_rate, mu_path, mu_integral, sc],
-                                [ca.cse(ca.triu(ca.hessian(lagrangian, ca.vertcat(xs, us, ps))[0]))])
+                                [ca.triu(ca.hessian(lagrangian, ca.vertcat(xs, us, ps))[0])])
     check_hessian = _check_point_hessian(model, layout) if model.n_check else None
     return _assembled_hessian(point_hessian, check_hessian, model, collocation, layout, interval, lanes=False)
 
@@ -126,12 +131,12 @@ def interval_constraint_jacobian(model: PointModel, collocation: Collocation, la
     Jacobian mapped through the interpolation.  Checked equal to CasADi's Jacobian of the whole interval."""
     (xs, us, ps, sigma, weight, sc), terms = _point_terms(model, layout)
     point_jacobian = ca.Function("collocation_point_jac", [xs, us, ps, sigma, weight, sc],
-                                 [ca.cse(ca.jacobian(terms, ca.vertcat(xs, us, ps)))])
+                                 [ca.jacobian(terms, ca.vertcat(xs, us, ps))])
     check_jacobian = None
     if model.n_check:
         (cx, cds, cps, check_sigma, csc), values = _check_terms(model, layout)
         check_jacobian = ca.Function("collocation_check_jac", [cx, cds, cps, check_sigma, csc],
-                                     [ca.cse(ca.jacobian(values, ca.vertcat(cx, cds, cps)))])
+                                     [ca.jacobian(values, ca.vertcat(cx, cds, cps))])
     return _assembled_jacobian(point_jacobian, check_jacobian, linear_jacobian, model, collocation, layout, interval,
                                lanes=False)
 
@@ -210,7 +215,7 @@ def _check_point_hessian(model: PointModel, layout: ScaleLayout) -> ca.Function:
     (xs, ds, ps, sigma, sc), values = _check_terms(model, layout)
     mu = ca.SX.sym("mu", model.n_check)
     return ca.Function("collocation_check_hess", [xs, ds, ps, sigma, mu, sc],
-                       [ca.cse(ca.triu(ca.hessian(ca.dot(mu, values), ca.vertcat(xs, ds, ps))[0]))])
+                       [ca.triu(ca.hessian(ca.dot(mu, values), ca.vertcat(xs, ds, ps))[0])])
 
 
 def symmetric_from_upper(upper: ca.MX) -> ca.MX:

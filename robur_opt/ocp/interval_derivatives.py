@@ -119,7 +119,7 @@ def prune_derivatives(folder: Path, keep: int = DERIVATIVES_FILES_KEPT) -> list[
 class IntervalFunctions:
     """An interval Function with its Jacobian and Lagrangian Hessian, derived on first use.
 
-    Their derivation (mostly the point Hessians' ``ca.cse``) takes seconds, for the mechanism in the loop
+    Their derivation (the point Hessians above all) takes seconds, for the mechanism in the loop
     most of its build (docs/measurements.md); a compiled library in the cache is keyed by the interval
     Function alone and needs neither, so a solve with the library cached does not derive them.  When they
     are needed (the virtual machine runs them, or a library is generated) they come from the disk cache
