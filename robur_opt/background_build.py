@@ -141,16 +141,12 @@ def start_after_this_solve(library: Path, functions: Sequence[ca.Function], flag
         return False
     _write_lock(library, {"pid": os.getpid(), "scratch": None})
     _PENDING.append((os.getpid(), library, list(functions), tuple(flags), label))
-    if not _PENDING_AT_EXIT:
-        atexit.register(start_pending)
-        _PENDING_AT_EXIT.append(True)
     return True
 
 
 _PENDING: list[tuple[int, Path, list[ca.Function], tuple[str, ...], str]] = []
 """Builds :func:`start_after_this_solve` deferred: the process that deferred each, its library, Functions,
 flags and label (a forked worker inherits the list and leaves it alone)."""
-_PENDING_AT_EXIT: list[bool] = []
 
 
 def start_pending() -> int:
@@ -166,6 +162,9 @@ def start_pending() -> int:
         except Exception as error:   # at exit above all: one line, never a traceback; the lock freed
             LOG.warning("the background compilation of %s did not start: %s", library.name, error)
     return started
+
+
+atexit.register(start_pending)   # what a process deferred and did not start itself (nothing, most often)
 
 
 def _may_claim(library: Path, label: str) -> bool:
