@@ -11,11 +11,10 @@ cache.
 
 The builder is one process per library: a lock file beside the library (``NAME.so.building``, holding the
 builder's process id and its scratch folder, or the id of the command that will start it) keeps a second
-command from starting another; a lock whose
-process is gone (killed, the machine rebooted) is taken over, its scratch folder removed.  The builder writes
-the library like any other (:func:`robur_opt.codegen.build_library`: a temporary name renamed into place,
-digest first), removes its scratch folder and its lock, and on failure leaves ``NAME.so.failed`` with the
-compiler's message, so later commands do not retry in the background (``compile='always'`` does, in the
+command from starting another; a lock whose process is gone (killed, the machine rebooted) is taken over,
+its scratch folder removed.  The builder writes the library like any other
+(:func:`robur_opt.codegen.build_library`: a temporary name renamed into place, digest first), removes its
+scratch folder and its lock, and on failure leaves ``NAME.so.failed`` with the compiler's message, so later commands do not retry in the background (``compile='always'`` does, in the
 foreground).  It ends on its own even when the command that started it has ended or was interrupted.
 
     python -m robur_opt.background_build SCRATCH LIBRARY LABEL FLAG...   (what the command starts: SCRATCH
@@ -152,8 +151,7 @@ flags and label (a forked worker inherits the list and leaves it alone)."""
 def start_pending() -> int:
     """Start the builders this process deferred (:func:`start_after_this_solve`); how many were started."""
     started = 0
-    while any(pid == os.getpid() for pid, *_ in _PENDING):
-        entry = next(e for e in _PENDING if e[0] == os.getpid())
+    for entry in [e for e in _PENDING if e[0] == os.getpid()]:
         _PENDING.remove(entry)
         _, library, functions, flags, label = entry
         try:
