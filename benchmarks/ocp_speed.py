@@ -19,9 +19,17 @@ from robur_opt.ocp.mechanism_run import seed_from_solution
 from robur_opt.ocp.mechanism_settings import MechanismSettings
 from robur_opt.ocp.modes.mechanism import MechanismDrive
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
-from robur_opt.ocp.run import solve_ocp, solve_wingbeat
+from robur_opt.ocp.run import NOT_YET_VERIFIED, solve_ocp, solve_wingbeat
 from robur_opt.ocp.seed import default_seed, seed_from_archive
 from robur_opt.ocp.solver import IpoptSettings
+
+
+def verified(record: dict) -> str:
+    """The verification column: passed or failed, or ``skipped`` for a solve made without it (the warm
+    re-solves: their answer is the cold one's, verified above)."""
+    if record["verification"].get("message") == NOT_YET_VERIFIED:
+        return "skipped"
+    return "passed" if record["verification"]["passed"] else "FAILED"
 
 
 def main() -> None:
@@ -52,7 +60,7 @@ def main() -> None:
                 per = 1000 * r["solve_time_s"] / max(r["iterations"], 1)
                 print(f"{compile_policy:>9s} {n:4d} {label:>6s} {r['status']:>22s} {r['iterations']:5d} "
                       f"{r['build_time_s']:10.1f} {r['solve_time_s']:10.1f} {per:8.1f} "
-                      f"{r['specific_power_W_per_kg']:8.3f} {str(r['verification']['passed']):>9s}", flush=True)
+                      f"{r['specific_power_W_per_kg']:8.3f} {verified(r):>9s}", flush=True)
     for n in args.mechanism_N:
         free, _ = solve_wingbeat(model, FlightOCPSettings(10.0), Collocation(n, 3, "radau"), seed, IpoptSettings())
         for compile_policy in args.compile:
@@ -64,7 +72,7 @@ def main() -> None:
             per = 1000 * r["solve_time_s"] / max(r["iterations"], 1)
             print(f"mechanism {compile_policy:>9s} {n:4d} {r['status']:>22s} {r['iterations']:5d} "
                   f"{r['build_time_s']:10.1f} {r['solve_time_s']:10.1f} {per:8.1f} "
-                  f"{r['specific_power_W_per_kg']:8.3f} {str(r['verification']['passed']):>9s}", flush=True)
+                  f"{r['specific_power_W_per_kg']:8.3f} {verified(r):>9s}", flush=True)
     if args.sweep_speeds:
         start = time.perf_counter()
         warm = None
