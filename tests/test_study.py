@@ -136,10 +136,11 @@ def test_tiny_study_equals_separate_solves_and_resumes_after_kill_9(tmp_path):
         assert float(stage["ocp"]["specific_power_W_per_kg"]) <= float(stage["sinusoid"]["specific_power_W_per_kg"]) * (1 + 1e-6)
 
     # the kill and the resume, like a user's, are separate processes; so is their reference (this process's
-    # earlier tests leave state that can move a sinusoid solve into another local optimum at N = 8)
+    # earlier tests leave state that can move a sinusoid solve into another local optimum at N = 8); one
+    # speed: the kill falls between its stages, and the resume must take the stages done and run the rest
     def command(folder):
         return [sys.executable, "-c", "import sys; from robur_opt.cli.main import main; sys.exit(main(sys.argv[1:]))",
-                "study", "--speeds", "10", "12", *TINY, "--out", str(folder)]
+                "study", "--speeds", "10", *TINY, "--out", str(folder)]
 
     fresh = tmp_path / "fresh"
     assert subprocess.run(command(fresh), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode == 0
