@@ -30,6 +30,7 @@ import time
 
 import casadi as ca
 import numpy as np
+from rockit_peer import ipopt_own_time  # the sibling benchmark's (rockit itself is imported there lazily)
 
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.mumps_ordering import ensure_mumps_ordering
@@ -141,8 +142,7 @@ def solve_recast(recast: dict, solver: str, ipopt: IpoptSettings) -> dict:
     out = function(x0=recast["x0"], lbg=recast["lbg"], ubg=recast["ubg"])
     stats = function.stats()
     times = {k[len("t_wall_"):]: float(v) for k, v in stats.items() if k.startswith("t_wall_")}
-    callbacks = sum(v for k, v in times.items() if k.startswith("nlp_"))
-    return {"iterations": int(stats.get("iter_count", -1)), "solve_s": times["total"], "callbacks_s": callbacks,
+    return {"iterations": int(stats.get("iter_count", -1)), "solve_s": times["total"], "own_s": ipopt_own_time(times),
             "objective": float(out["f"]),
             "status": f"{stats.get('return_status')} ({'converged' if stats.get('success') else 'NOT converged'})"}
 
@@ -162,8 +162,7 @@ def main() -> None:
         solution, record = solve_wingbeat(ocp.model, ocp.settings, ocp.transcription, ocp.seed, ipopt,
                                           verify_solution=False)
         timings = solution.result.ipopt_timings_s
-        ours = {"iterations": record["iterations"], "solve_s": timings["total"],
-                "callbacks_s": sum(v for k, v in timings.items() if k.startswith("nlp_")),
+        ours = {"iterations": record["iterations"], "solve_s": timings["total"], "own_s": ipopt_own_time(timings),
                 "objective": solution.result.objective, "status": record["status"]}
         started = time.perf_counter()
         recast = stage_recast(ocp)
@@ -171,8 +170,8 @@ def main() -> None:
         rows = [("robur-opt (IPOPT)", ours), ("recast, FATROP", solve_recast(recast, "fatrop", ipopt)),
                 ("recast, IPOPT", solve_recast(recast, "ipopt", ipopt))]
         for label, r in rows:
-            own = 1000 * (r["solve_s"] - r["callbacks_s"]) / max(r["iterations"], 1)
-            print(f"{n:3d} {label:>24s} {r['iterations']:5d} {r['solve_s']:10.2f} {r['callbacks_s']:14.2f} "
+            own = 1000 * r["own_s"] / max(r["iterations"], 1)
+            print(f"{n:3d} {label:>24s} {r['iterations']:5d} {r['solve_s']:10.2f} {r['solve_s'] - r['own_s']:14.2f} "
                   f"{own:12.1f} {r['objective']:10.6f}  {r['status']}", flush=True)
         print(f"    (the recast's SX graph built in {build:.1f} s)")
 
