@@ -32,15 +32,14 @@ import casadi as ca
 import numpy as np
 from rockit_peer import ipopt_own_time  # the sibling benchmark's (rockit itself is imported there lazily)
 
-from robur_opt.models.dynamics import default_flight_model
-from robur_opt.mumps_ordering import ensure_mumps_ordering
+from robur_opt.models.dynamics import N_COORDINATES, default_flight_model
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
 from robur_opt.ocp.run import problem_ipopt_settings, solve_wingbeat
 from robur_opt.ocp.seed import default_seed
 from robur_opt.ocp.solver import IpoptSettings
 
-START_STATE = 14
+START_STATE = 2 * N_COORDINATES
 """The collocated state's size (the body's and the joints' coordinates and rates)."""
 
 
@@ -71,10 +70,10 @@ def stage_recast(ocp: PeriodicFlightOCP) -> dict:
     U = [ca.SX.sym(f"u{k}", nu) for k in range(intervals)]
     old = ca.vertcat(*[w[int(i)] for k in range(intervals) for i in (*start_idx[k], *u_idx[k])])
     new = ca.vertcat(*[v for k in range(intervals) for v in (X[k][:ns], U[k])])
+    end_guess = (A @ guess[start_idx[-1]] + B @ guess[u_idx[-1]]) / start_scale   # the last stage's start
     variables, start, constraints, lbg, ubg, ng = [], [], [], [], [], []
     for k in range(intervals + 1):
         last = k == intervals
-        end_guess = (A @ guess[start_idx[-1]] + B @ guess[u_idx[-1]]) / start_scale
         variables.append(X[k])
         start.append(np.concatenate([end_guess if last else guess[start_idx[k]], guess[p_idx],
                                      guess[start_idx[0]]]))
@@ -133,8 +132,7 @@ def solve_recast(recast: dict, solver: str, ipopt: IpoptSettings) -> dict:
         options = {"structure_detection": "manual", "nx": recast["nx"], "nu": recast["nu"], "ng": recast["ng"],
                    "N": recast["N"], "expand": True, "fatrop": {"tol": ipopt.tol, "max_iter": ipopt.max_iter,
                                                                 "print_level": 0}}
-    else:
-        ensure_mumps_ordering()
+    else:   # MUMPS's library was loaded by problem_ipopt_settings, before the first IPOPT solver
         options = {"expand": True, "ipopt": {"tol": ipopt.tol, "max_iter": ipopt.max_iter, "print_level": 0,
                                              "sb": "yes", "mu_strategy": ipopt.mu_strategy, **ipopt.extra}}
     options.update({"print_time": False, "record_time": True})
