@@ -9,11 +9,16 @@ before it is done computing sends it ahead (:func:`prefetch`: ``solve`` sends ``
 re-simulates the answer), and the later :func:`render_png` of the same figure takes that reply.  The
 renderer writes no file:
 the caller stages the bytes with its other files (:class:`robur_opt.io.FileSet`).  It ignores Ctrl-C (the
-parent decides), ends quietly when terminated (the parent's exit terminates it) and ends with its parent.
+parent decides), ends quietly when terminated and ends with its parent.  Every exit of the process that
+started it ends it within a second (:func:`stop`: called by the command line on every exit path and at
+interpreter exit): the pipe is closed and, should the renderer still be importing, it is killed.  It is
+forked with SIGINT and SIGTERM blocked, so that no signal reaches it before its own handlers are set (a
+SIGTERM that did was lost, and the parent then waited for it for ever at exit).
 """
 
 from __future__ import annotations
 
+import atexit
 import io
 import logging
 import multiprocessing
@@ -44,6 +49,9 @@ class _Renderer:
 
 
 _RENDERER: _Renderer | None = None
+STOP_GRACE_S = 0.2
+"""How long :func:`stop` lets the renderer return on its own (it returns at once when idle) before it is
+killed: it writes no file, so killing it loses nothing."""
 REPLY_TIMEOUT_S = 120.0
 """How long :func:`render_png` waits for the renderer before drawing the figure itself (one takes about a
 second)."""
@@ -61,10 +69,17 @@ def start() -> bool:
     ours, theirs = context.Pipe()
     process = context.Process(target=_serve, args=(theirs, ours, os.getpid()), name="robur-opt-figures",
                               daemon=True)
-    process.start()
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD_SIGNALS)   # the child unblocks them, handlers set
+    try:
+        process.start()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
     theirs.close()
     _RENDERER = _Renderer(process, ours, os.getpid(), threading.Lock())
     return True
+
+
+_HELD_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
 def stop() -> None:
@@ -73,10 +88,13 @@ def stop() -> None:
     renderer, _RENDERER = _RENDERER, None
     if renderer is not None and renderer.owner == os.getpid():
         renderer.connection.close()   # the renderer returns at the end of its pipe
-        renderer.process.join(timeout=5.0)
+        renderer.process.join(timeout=STOP_GRACE_S)
         if renderer.process.is_alive():
             renderer.process.kill()
+            renderer.process.join(timeout=1.0)
 
+
+atexit.register(stop)   # runs before multiprocessing's own exit hook (registered earlier), which would wait
 
 def prefetch(draw: Draw, args: tuple[Any, ...], **savefig_kwargs: Any) -> bool:
     """Send the figure of ``draw(*args)`` to the renderer now, to be drawn while this process goes on; the
@@ -151,6 +169,7 @@ def _failed(why: str) -> None:
     LOG.warning("the figure process failed (%s): drawing the figure here", why)
     if _RENDERER is not None:
         _RENDERER.process.kill()
+        _RENDERER.process.join(timeout=1.0)
     _RENDERER = None
 
 
@@ -177,6 +196,7 @@ def _serve(connection: Any, parents_end: Any, parent: int) -> None:
     parents_end.close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)   # not the command's handler: ended, it just ends
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _HELD_SIGNALS)   # blocked by :func:`start` across the fork
     exit_with_parent(parent)
     import matplotlib
 
