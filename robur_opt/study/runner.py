@@ -18,6 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from robur_opt import environment
 from robur_opt.errors import UserInputError
 from robur_opt.io import FileSet
 from robur_opt.study.figures import power_figure, wingbeat_figure
@@ -66,6 +67,7 @@ def run_study(settings: StudySettings, out: str | Path, executor: str = "process
     message of runs that raised), ``paths`` (the files written), ``wall_time_s`` and ``stage_wall_time_s``
     (compute time per stage summed over the runs, as recorded when each stage was computed).
     """
+    environment.check_all()
     if executor not in EXECUTORS:
         raise UserInputError(f"executor={executor!r} must be one of {', '.join(EXECUTORS)}")
     out = Path(out)
@@ -93,7 +95,10 @@ def run_study(settings: StudySettings, out: str | Path, executor: str = "process
             futures = {pool.submit(_guarded_task, task, settings, folder(task), 1): task for task in tasks}
             for future in concurrent.futures.as_completed(futures):
                 finished(futures[future], future.result())
-        finally:   # on Ctrl-C no new run starts; the workers end with this process (their finished stages stay)
+        except BaseException:   # Ctrl-C or SIGTERM: the runs stop at once (their finished stages stay on disk)
+            _end_workers(pool)
+            raise
+        finally:
             pool.shutdown(wait=False, cancel_futures=True)
     else:
         from dask.distributed import Client, LocalCluster, as_completed
@@ -119,6 +124,20 @@ def run_study(settings: StudySettings, out: str | Path, executor: str = "process
                                                      "stage_wall_time_s": stage_times})
     return {"rows": rows, "spread": spread, "folding_savings": savings, "errors": errors, "paths": paths,
             "wall_time_s": wall, "stage_wall_time_s": stage_times}
+
+
+def _end_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:
+    """Terminate ``pool``'s workers and wait for them (a second at most each): an interrupted study must not
+    go on computing, nor keep this process waiting at exit for the stages in flight (each stage is written
+    as a set, so a stage cut short leaves nothing behind and a resume computes it again)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join(timeout=1.0)
+        if process.is_alive():
+            process.kill()
+            process.join(timeout=1.0)
 
 
 def _stage_times(results: dict[StudyTask, tuple[str, Any]]) -> dict[str, float]:
