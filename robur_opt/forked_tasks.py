@@ -26,9 +26,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
-from robur_opt import background_import
+from robur_opt import background_import, environment
 from robur_opt.codegen import wait_for_beside_builds
-from robur_opt.errors import UserInputError
 from robur_opt.worker_process import start_worker
 
 WORKERS_VARIABLE = "ROBUR_OPT_WORKERS"
@@ -50,13 +49,8 @@ def forked_workers(tasks: int) -> int:
     use; one where ``fork`` is not available, inside a worker process of another pool (a study's or a GA's:
     that pool already shares the cores), and where this process runs other threads (only a single-threaded
     process is forked)."""
-    if WORKERS_VARIABLE in os.environ:
-        try:
-            limit = max(1, int(os.environ[WORKERS_VARIABLE]))
-        except ValueError:
-            raise UserInputError(f"${WORKERS_VARIABLE}={os.environ[WORKERS_VARIABLE]!r} must be a whole number "
-                                 "of processes") from None
-    else:
+    limit = environment.workers()
+    if limit is None:
         limit = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     return max(1, min(tasks, limit)) if may_fork() else 1
 

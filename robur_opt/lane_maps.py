@@ -21,7 +21,6 @@ import functools
 import hashlib
 import inspect
 import logging
-import os
 import re
 import sys
 from pathlib import Path
@@ -29,6 +28,7 @@ from typing import Any, Sequence
 
 import casadi as ca
 
+from robur_opt import environment
 from robur_opt.simulation.lanes import UnsupportedOperation, lane_source
 
 LOG = logging.getLogger(__name__)
@@ -63,7 +63,7 @@ must round as the scalar code does); :func:`compile_flags` adds ``-mavx2`` where
 def enabled() -> bool:
     """Whether compiled libraries evaluate point maps in lanes (``ROBUR_OPT_POINT_LANES=0`` turns it off, and
     with it back to CasADi's scalar C)."""
-    return os.environ.get("ROBUR_OPT_POINT_LANES", "1") != "0"
+    return environment.point_lanes()
 
 
 def cache_key() -> str:

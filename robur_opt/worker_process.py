@@ -29,5 +29,6 @@ def exit_with_parent(parent_pid: int) -> None:
 def start_worker(parent_pid: int) -> None:
     """Pool-worker initializer (see the module docstring); ``parent_pid``: the pool's process."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    os.environ.setdefault(INTERVAL_THREADS_VARIABLE, "1")
+    if not os.environ.get(INTERVAL_THREADS_VARIABLE, "").strip():   # unset or empty: one thread here
+        os.environ[INTERVAL_THREADS_VARIABLE] = "1"
     exit_with_parent(parent_pid)

@@ -15,7 +15,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from robur_opt.errors import UserInputError
+from robur_opt import environment
 from robur_opt.ocp.interval_derivatives import IntervalFunctions, compiled_interval_functions
 
 
@@ -49,12 +49,9 @@ def interval_threads(compiled: bool) -> int:
     """Threads the interval functions are mapped on: ``$ROBUR_OPT_THREADS`` when set, else two (at most the
     machine's cores) in CasADi's virtual machine, where two threads nearly halve the callbacks' time with the
     same iterates, and one when compiled, where they gained nothing (docs/measurements.md)."""
-    if INTERVAL_THREADS_VARIABLE in os.environ:
-        try:
-            return max(1, int(os.environ[INTERVAL_THREADS_VARIABLE]))
-        except ValueError:
-            raise UserInputError(f"${INTERVAL_THREADS_VARIABLE}={os.environ[INTERVAL_THREADS_VARIABLE]!r} must be "
-                                 "a whole number of threads") from None
+    threads = environment.interval_threads()
+    if threads is not None:
+        return threads
     return 1 if compiled else min(2, os.cpu_count() or 1)
 
 

@@ -38,6 +38,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from robur_opt import environment
 from robur_opt.codegen import compilation_enabled, compiled
 from robur_opt.config_schema import SIMULATION_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
@@ -201,7 +202,7 @@ class FlightSimulator:
     def _population_chunk(self, population: int) -> ca.Function:
         if population == 1:
             return self._chunk
-        return self._chunk.map(population, os.environ.get("ROBUR_OPT_MAP", "thread"), min(self.threads, population))
+        return self._chunk.map(population, environment.population_map(), min(self.threads, population))
 
     def _check(self, states: np.ndarray, speed: float) -> list[str]:
         """Divergence reason per individual ('' when fine), from the last state of a chunk (N_STATE x P)."""
