@@ -28,6 +28,7 @@ import json
 import logging
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -215,6 +216,7 @@ def main(argv: Sequence[str]) -> int:
         os.nice(19)
     except OSError:
         pass
+    watchdog = _end_group_with_this_process()
     built = False
     try:
         functions = [ca.Function.load(str(path)) for path in sorted(scratch.glob("*.casadi"))]
@@ -225,7 +227,32 @@ def main(argv: Sequence[str]) -> int:
             failure_path(library).write_text(message or "the compiler failed\n")
         shutil.rmtree(scratch, ignore_errors=True)
         lock_path(library).unlink(missing_ok=True)
+        if watchdog:
+            os.kill(watchdog, signal.SIGKILL)
+            os.waitpid(watchdog, 0)
     return 0 if built else 1
+
+
+WATCH_INTERVAL_S = 0.5
+
+
+def _end_group_with_this_process() -> int:
+    """Fork a watchdog that kills this builder's process group (gcc and its cc1 children: a gigabyte and a
+    minute or more of work for the mechanism) should the builder die without ending them (``kill -9``); the
+    builder kills it when done.  Only where the builder leads its own group (:func:`_launch` starts it in a
+    session of its own), so nothing else is ever hit.  Returns the watchdog's process id, or 0."""
+    if os.getpgid(0) != os.getpid():
+        return 0
+    builder = os.getpid()
+    watchdog = os.fork()
+    if watchdog == 0:   # the watchdog: a sleeping loop, no Python object of the builder's touched
+        try:
+            while os.getppid() == builder:
+                time.sleep(WATCH_INTERVAL_S)
+            os.killpg(builder, signal.SIGKILL)   # the builder died first: its compilers too (and this)
+        finally:
+            os._exit(0)
+    return watchdog
 
 
 if __name__ == "__main__":

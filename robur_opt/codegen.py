@@ -40,11 +40,11 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
-from robur_opt import background_build, lane_maps
+from robur_opt import background_build, environment, lane_maps
 from robur_opt.errors import UserInputError
 
 LOG = logging.getLogger(__name__)
-OPTIMISATION_FLAGS = tuple(os.environ.get("ROBUR_OPT_CFLAGS", "-O2").split())
+OPTIMISATION_FLAGS = environment.flags("ROBUR_OPT_CFLAGS", "-O2")
 COMPILE_FLAGS = OPTIMISATION_FLAGS + ("-fPIC", "-shared")
 COMPILE_POLICIES = ("never", "cached", "auto", "background", "always")
 """``never``: CasADi's virtual machine; ``cached``: a compiled library if one is in the cache, else the
@@ -59,12 +59,36 @@ is not (the mechanism in the loop: minutes and GBs); the problem decides
 
 def cache_folder() -> Path:
     """Where compiled libraries are kept."""
-    return Path(os.environ.get("ROBUR_OPT_CACHE", Path.home() / ".cache" / "robur-opt"))
+    return environment.cache_folder()
+
+
+_WRITABLE: dict[Path, bool] = {}
+"""Whether each cache folder this process probed takes new files (probed once, on first need)."""
+
+
+def cache_writable() -> bool:
+    """Whether the cache folder takes new files (a probe file made and removed once per process); a folder
+    that does not is said once on stderr, and nothing is compiled or cached in this run (the libraries
+    already there still load)."""
+    folder = cache_folder()
+    if folder not in _WRITABLE:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            handle, probe = tempfile.mkstemp(dir=folder, prefix=".probe-")
+            os.close(handle)
+            os.unlink(probe)
+            _WRITABLE[folder] = True
+        except OSError as error:
+            _WRITABLE[folder] = False
+            print(f"robur-opt: the compile cache {folder} is not writable ({error.strerror or error}): this run "
+                  "compiles and caches nothing, and runs in CasADi's virtual machine what is not cached already "
+                  "(ROBUR_OPT_CACHE names another folder)", file=sys.stderr, flush=True)
+    return _WRITABLE[folder]
 
 
 def compilation_enabled() -> bool:
     """False when ``ROBUR_OPT_NO_COMPILE`` is set or no C compiler is found."""
-    return not os.environ.get("ROBUR_OPT_NO_COMPILE") and shutil.which(os.environ.get("CC", "gcc")) is not None
+    return not environment.no_compile() and shutil.which(os.environ.get("CC", "gcc")) is not None
 
 
 def _digest_path(library: Path) -> Path:
@@ -94,8 +118,11 @@ def _usable(library: Path) -> bool:
     if library.exists():
         LOG.warning("cached library %s does not match its recorded digest (damaged or replaced): removed, "
                     "it will be rebuilt or CasADi's virtual machine used", library)
-        library.unlink(missing_ok=True)
-        _digest_path(library).unlink(missing_ok=True)
+        for path in (library, _digest_path(library)):
+            try:
+                path.unlink(missing_ok=True)
+            except OSError:   # a read-only cache: it stays, never loaded
+                pass
     return False
 
 
@@ -191,7 +218,7 @@ def compile_beside(function: ca.Function) -> bool:
         return False
     name, source = function.name(), _function_source(function)
     library = _source_library(name, source, OPTIMISATION_FLAGS)
-    if library in _BESIDE or _usable(library):
+    if library in _BESIDE or _usable(library) or not cache_writable():
         return False
 
     def build() -> None:
@@ -292,11 +319,10 @@ def compiled_source(name: str, source: str, flags: Sequence[str], libraries: Seq
     if not compilation_enabled():
         return None
     library = _source_library(name, source, flags, libraries)
-    library.parent.mkdir(parents=True, exist_ok=True)
     _join_beside(library)   # being compiled on another thread: wait for it instead of compiling it twice
     if _usable(library):
         return library
-    if library in _BESIDE_FAILED:
+    if library in _BESIDE_FAILED or not cache_writable():
         return None
     with tempfile.TemporaryDirectory() as scratch:
         source_path = Path(scratch) / f"{name}.c"
@@ -356,7 +382,7 @@ def compiled_group(name: str, functions: Sequence[ca.Function] | Callable[[], Se
         return list(derive())
     library = group_library(name, key, flags)
     if not _usable(library):
-        if policy == "cached":
+        if policy == "cached" or not cache_writable():
             LOG.info("no compiled %s in the cache: running CasADi's virtual machine (compile='always' builds it)",
                      name)
             return list(derive())

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import fcntl
+import hashlib
 import json
 import math
 import os
@@ -48,9 +49,11 @@ def _stage(path: Path, write: Callable[[IO[Any]], None], binary: bool) -> str:
             write(f)
             f.flush()
             os.fsync(f.fileno())
-    except BaseException:
+    except BaseException as error:
         if os.path.exists(temporary):
             os.unlink(temporary)
+        if isinstance(error, OSError) and not error.filename:   # a full disk: say which file could not be written
+            raise OSError(error.errno, error.strerror or str(error), str(path)) from error
         raise
     return temporary
 
@@ -76,6 +79,14 @@ def to_jsonable(value: Any) -> Any:
     if isinstance(value, (np.floating, float)):
         return float(value) if math.isfinite(value) else None
     return value
+
+
+def json_digest(value: Any) -> str:
+    """SHA-256 of ``value`` as canonical JSON (sorted keys, values as :func:`to_jsonable` writes them), so that
+    what is written and what is read back have the same digest: how a tool tells its own file from an
+    edited or damaged one."""
+    text = json.dumps(to_jsonable(value), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def first_difference(expected: Any, found: Any, where: str = "") -> str | None:
@@ -261,6 +272,14 @@ class FileSet:
             self.commit()
         else:
             self.discard()
+
+
+def speed_label(speed_m_s: float) -> str:
+    """``speed_m_s`` as it names a run folder (``v<label>``): ``10``, ``12.5``, or every digit the float
+    needs where six significant digits would round it (``10.000001``), so that two different speeds never
+    share a folder."""
+    short = f"{speed_m_s:g}"
+    return short if float(short) == speed_m_s else repr(float(speed_m_s))
 
 
 def output_folder(path: str | Path, argument: str = "--out") -> Path:
