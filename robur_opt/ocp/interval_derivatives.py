@@ -11,13 +11,9 @@ cached on disk.
 
 from __future__ import annotations
 
-import functools
 import hashlib
-import inspect
 import logging
 import os
-import sys
-import tempfile
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,24 +22,28 @@ from typing import TYPE_CHECKING, Any, Callable
 import casadi as ca
 import numpy as np
 
-from robur_opt import lane_maps
-from robur_opt.codegen import cache_folder, compiled_group
+from robur_opt import environment, lane_maps
+from robur_opt.codegen import cache_folder, cache_writable, compiled_group
+from robur_opt.io import FileSet
 
 if TYPE_CHECKING:
     from robur_opt.ocp.collocation import Collocation, PointModel
 
 LOG = logging.getLogger(__name__)
 
-INTERVAL_COMPILE_FLAGS = tuple(os.environ.get("ROBUR_OPT_OCP_CFLAGS", "-Og").split()) + ("-fPIC", "-shared")
+INTERVAL_COMPILE_FLAGS = environment.flags("ROBUR_OPT_OCP_CFLAGS", "-Og") + ("-fPIC", "-shared")
 """gcc flags for the interval functions: -Og, as fast a library as -O1 (the same iterates, bit for bit) for
 two thirds of gcc's time, the best trade of those measured (docs/measurements.md);
 ``$ROBUR_OPT_OCP_CFLAGS`` overrides it."""
 INTERVAL_DERIVATIVES_VERSION = "point-jacobian-hessian-5-lane-maps"
-"""Part of the cache key of compiled interval functions, with the digest of the code that builds them
-(this module and the transcription: :func:`_derivation_source`) and of the code that writes the lane code
-(:func:`robur_opt.lane_maps.cache_key`): a library is rebuilt whenever the way its Functions are built
-changes."""
-
+"""Part of the cache key of compiled interval functions, with the serialisation of the interval Function
+(which holds the model and the transcription's expressions) and the lane code's key
+(:func:`robur_opt.lane_maps.cache_key`).  Change it whenever the way the Jacobian and Hessian are derived
+from the interval Function changes (this module, :mod:`robur_opt.ocp.interval_assembly`): an explicit
+version, not a digest of source text, so that editing a comment or a check forces no rebuild."""
+DERIVATIVES_FILE_FORMAT = "keyed-string-1"
+"""Part of the name of a ``derivatives_*.casadi`` file: the file holds its key, then the Jacobian and the
+Hessian (CasADi's string serialisation)."""
 
 
 _DERIVED: OrderedDict[str, "IntervalFunctions"] = OrderedDict()
@@ -84,17 +84,6 @@ class ScaleLayout:
     def vector(self, **groups: np.ndarray) -> np.ndarray:
         """The ``scales`` vector of named groups."""
         return np.concatenate([np.broadcast_to(np.asarray(groups[name], float), (n,)) for name, n in self.sizes])
-
-
-@functools.lru_cache(maxsize=1)
-def _derivation_source() -> str:
-    """The source of the code that derives the interval functions (this module, the assembly and the
-    transcription): part
-    of the disk cache's key, so that a change of the derivation never loads what the old code derived."""
-    from robur_opt.ocp import collocation, interval_assembly
-
-    sources = (inspect.getsource(module) for module in (collocation, interval_assembly, sys.modules[__name__]))
-    return hashlib.sha256("".join(sources).encode()).hexdigest()
 
 
 DERIVATIVES_FILES_KEPT = 8
@@ -140,7 +129,7 @@ class IntervalFunctions:
     def _cache_path(self) -> Path | None:
         if self._key is None:
             return None
-        digest = hashlib.sha256(f"{self._key}:{ca.__version__}:{_derivation_source()}".encode()).hexdigest()[:20]
+        digest = hashlib.sha256(f"{self._key}:{ca.__version__}:{DERIVATIVES_FILE_FORMAT}".encode()).hexdigest()[:20]
         return cache_folder() / f"derivatives_{digest}.casadi"
 
     def _pair(self) -> tuple[ca.Function, ca.Function]:
@@ -153,13 +142,16 @@ class IntervalFunctions:
         if path is None or not path.exists():
             return None
         try:
-            jacobian, hessian = ca.FileDeserializer(str(path)).unpack()
+            stored = ca.StringDeserializer(path.read_text(encoding="ascii"))
+            key = stored.unpack()
+            jacobian, hessian = stored.unpack() if key == self._key else (None, None)
         except Exception as error:   # a damaged or foreign file: derive again (and replace it)
             LOG.warning("ignoring the cached interval derivatives %s (%s): deriving them again", path, error)
             return None
         names = (f"{self.function.name()}_jac", f"{self.function.name()}_hess")
-        if (jacobian.name(), hessian.name()) != names or jacobian.n_in() != 4 or hessian.n_in() != 5:
-            LOG.warning("ignoring the cached interval derivatives %s: not this interval's", path)
+        if jacobian is None or (jacobian.name(), hessian.name()) != names:
+            LOG.warning("ignoring the cached interval derivatives %s: not this interval's (another problem's "
+                        "file under its name): deriving them again", path)
             return None
         try:
             os.utime(path)   # recently used: kept by the pruning
@@ -168,24 +160,22 @@ class IntervalFunctions:
         return jacobian, hessian
 
     def _derive_and_store(self) -> tuple[ca.Function, ca.Function]:
+        """Derive the pair and store it with its key (checked on load: a file of another problem under this
+        name is not used), written like every output (a temporary name renamed into place, so a full disk
+        leaves no truncated file under the final name)."""
         pair = self._derive()
         path = self._cache_path()
-        if path is None:
+        if path is None or not cache_writable():
             return pair
-        scratch: Path | None = None
+        serializer = ca.StringSerializer()
+        serializer.pack(self._key)
+        serializer.pack(list(pair))
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.NamedTemporaryFile(dir=path.parent, prefix=path.stem, suffix=".part", delete=False) as handle:
-                scratch = Path(handle.name)
-            serializer = ca.FileSerializer(str(scratch))
-            serializer.pack(list(pair))
-            del serializer   # flushes and closes the file
-            os.replace(scratch, path)
+            with FileSet() as files:
+                files.write_bytes(path, serializer.encode().encode("ascii"))
             prune_derivatives(path.parent)
-        except (OSError, RuntimeError) as error:   # a full disk or a read-only cache: the solve goes on
+        except OSError as error:   # a full disk or a read-only cache: the solve goes on
             LOG.warning("could not cache the interval derivatives in %s: %s", path, error)
-            if scratch is not None:
-                scratch.unlink(missing_ok=True)
         return pair
 
     @property
@@ -247,7 +237,7 @@ def compiled_interval_functions(interval: ca.Function, derive: Callable[[], list
     generated from (the derivatives with their points in lane maps:
     :attr:`IntervalFunctions.derivatives_to_compile`)."""
     lanes = lane_maps.enabled()
-    key = (f"{INTERVAL_DERIVATIVES_VERSION}:{_derivation_source()}:lanes={lane_maps.cache_key()}:"
+    key = (f"{INTERVAL_DERIVATIVES_VERSION}:lanes={lane_maps.cache_key()}:"
            f"{interval.serialize()}")
     names = [interval.name(), f"{interval.name()}_jac", f"{interval.name()}_hess"]
     flags = INTERVAL_COMPILE_FLAGS + (lane_maps.compile_flags() if lanes else ())
