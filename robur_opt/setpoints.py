@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from robur_opt.arguments import real_number, whole_number
+from robur_opt.errors import UserInputError
 from robur_opt.io import FileSet
 from robur_opt.models.linkage import LinkageConfigurationError
 from robur_opt.models.motor import BrushlessMotor
@@ -64,6 +66,22 @@ class Setpoints:
         return path, sidecar_path
 
 
+RATE_RANGE_HZ = (10.0, 100000.0)
+"""The set-point rates allowed [Hz]."""
+PERIODS_RANGE = (1, 1000)
+"""How many periods one export may write."""
+MAX_ROWS = 500_000
+"""The most rows one export writes (rate x period x periods): about 200 MB of CSV and 1 GB of memory while
+it is made; a longer stream is the same period repeated, which the controller can loop."""
+
+
+def check_setpoint_arguments(rate_Hz: Any, periods: Any, names: tuple[str, str] = ("rate_Hz", "periods")) -> None:
+    """Refuse, naming the argument (``names``: how the caller calls them), a rate that is not a finite number
+    in :data:`RATE_RANGE_HZ` and a period count that is not a whole number in :data:`PERIODS_RANGE`."""
+    real_number(rate_Hz, *RATE_RANGE_HZ, names[0], "Hz")
+    whole_number(periods, *PERIODS_RANGE, names[1])
+
+
 def _motor_constants(motor: dict[str, Any]) -> dict[str, Any]:
     """A motor's constants apart from the gearhead (a mechanism solve chooses its own ratio)."""
     return {k: v for k, v in motor.items() if k not in ("gear_ratio", "gear_ratio_range")}
@@ -81,7 +99,8 @@ exact output speeds and accelerations."""
 
 def motor_setpoints(record: dict[str, Any], series: dict[str, np.ndarray], rate_Hz: float = 1000.0,
                     periods: int = 1, motor: BrushlessMotor | None = None, drive: WingDrive | None = None,
-                    force: bool = False, source: str = "") -> Setpoints:
+                    force: bool = False, source: str = "", arguments: tuple[str, str] = ("rate_Hz", "periods")
+                    ) -> Setpoints:
     """The set-points of a solve (its ``solution.json`` record and dense series); raises
     :class:`SetpointsRefused`.
 
@@ -93,6 +112,8 @@ def motor_setpoints(record: dict[str, Any], series: dict[str, np.ndarray], rate_
         model's order) and, for a mechanism-in-the-loop solve, :data:`DRIVE_SERIES`.
     rate_Hz: set-point rate; periods: periods written; motor, drive: default to the embedded TOML files.
     force: write what the status or the limits would refuse; source: where the solve came from.
+    arguments: how the caller names ``rate_Hz`` and ``periods`` in its messages (checked first, by
+        :func:`check_setpoint_arguments`, and against :data:`MAX_ROWS`).
 
     Returns
     -------
@@ -103,10 +124,15 @@ def motor_setpoints(record: dict[str, Any], series: dict[str, np.ndarray], rate_
     (:func:`robur_opt.models.motor_drive.motor_feasibility`) behind the gear ratios it chose.  Any other
     solve goes through the closed-form inverse kinematics and periodic differences, at the motor's ratio.
     """
-    motor = motor or BrushlessMotor.from_config()
-    drive = drive or WingDrive.from_config()
+    check_setpoint_arguments(rate_Hz, periods, arguments)
     period = float(record["period_s"])
     n = max(8, int(round(period * rate_Hz)))
+    if n * periods > MAX_ROWS:
+        raise UserInputError(f"{arguments[0]}={rate_Hz:g} Hz over {arguments[1]}={periods} periods of "
+                             f"{period:.3g} s is {n * periods:,} rows; at most {MAX_ROWS:,} are written at once "
+                             "(lower the rate or the periods: the set-points repeat every period)")
+    motor = motor or BrushlessMotor.from_config()
+    drive = drive or WingDrive.from_config()
     grid = np.arange(n) * period / n
     t = series["t"]
     mechanism = record.get("drive") if isinstance(record.get("drive"), dict) else None

@@ -23,6 +23,7 @@ from robur_opt.errors import EXIT_INTERRUPTED, EXIT_REFUSED, EXIT_USAGE
 from robur_opt.ga.checkpoint import save_checkpoint
 from robur_opt.io import FileSet, RunFolderLock, write_json
 from robur_opt.ocp.solution import FAILED_ATTEMPT_FOLDER
+from robur_opt.ocp.solve_files import DIGEST_KEY, record_digest
 
 EVOLVE = ["evolve", "--speed", "10", "--population", "4", "--generations", "0", "--executor", "inprocess",
           "--set", "flight.duration_s=0.3"]
@@ -158,7 +159,8 @@ def test_export_of_an_unconverged_or_unverified_solve_is_refused(solved, tmp_pat
         folder = tmp_path / field
         shutil.copytree(solved, folder)
         record = json.loads((folder / "solution.json").read_text())
-        record[field] = value
+        record[field] = value   # as a solve that failed would have written it, its digest with it
+        record[DIGEST_KEY]["solution.json"] = record_digest(record)
         (folder / "solution.json").write_text(json.dumps(record))
         out = tmp_path / f"{field}.csv"
         assert main(["export", str(folder), "--out", str(out)]) == EXIT_REFUSED

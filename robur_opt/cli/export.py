@@ -20,12 +20,17 @@ from pathlib import Path
 
 import numpy as np
 
-from robur_opt.cli.checks import finite_number, in_range
+from robur_opt.cli.checks import finite_number
 from robur_opt.errors import EXIT_REFUSED, UserInputError
-from robur_opt.io import output_file, read_json, read_npz
+from robur_opt.io import output_file
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.ocp.solution import SOLUTION_FILES, status_problem
-from robur_opt.setpoints import DRIVE_SERIES, SetpointsRefused, motor_setpoints
+from robur_opt.ocp.solve_files import read_solve_set
+from robur_opt.setpoints import DRIVE_SERIES, SetpointsRefused, check_setpoint_arguments, motor_setpoints
+
+
+CLI_ARGUMENTS = ("--rate", "--periods")
+"""How this command names :func:`robur_opt.setpoints.motor_setpoints`'s ``rate_Hz`` and ``periods``."""
 
 
 def register(subcommands: argparse._SubParsersAction) -> None:
@@ -65,30 +70,20 @@ def check_paths(solution: Path, out: Path, motor: Path | None) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """Export; exit 7 (and write nothing) when infeasible, unconverged or unverified without --force."""
-    in_range(args.rate, 10, 100000, "--rate", "Hz")
-    if not 1 <= args.periods <= 1000:
-        raise UserInputError(f"--periods={args.periods} must lie in [1, 1000]")
+    check_setpoint_arguments(args.rate, args.periods, CLI_ARGUMENTS)
     sidecar_path = check_paths(args.solution, args.out, args.motor)
-    record = read_json(args.solution / "solution.json", "solve output")
-    data = read_npz(args.solution / "trajectory.npz", "solve output", ("t", "q", "tau"))
-    if not isinstance(record, dict) or not isinstance(record.get("period_s"), (int, float)) \
-            or not 0 < record["period_s"] < 100:
-        raise UserInputError(f"{args.solution}/solution.json: key period_s must be a period in (0, 100) s")
-    t_ocp, q_ocp, tau_ocp = data["t"], data["q"], data["tau"]
-    if t_ocp.ndim != 1 or len(t_ocp) < 4 or q_ocp.shape != (len(t_ocp), 4) or tau_ocp.shape != q_ocp.shape \
-            or not (np.all(np.isfinite(q_ocp)) and np.all(np.isfinite(tau_ocp)) and np.all(np.diff(t_ocp) > 0)):
-        raise UserInputError(f"{args.solution}/trajectory.npz: t, q, tau must be finite, t increasing, q and tau "
-                             "n x 4")
-    series = {"t": t_ocp, "q": q_ocp, "tau": tau_ocp}
+    solve = read_solve_set(args.solution, "solve output")
+    record, data = solve.record, solve.trajectory
+    series = {name: data[name] for name in ("t", "q", "tau")}
     for name in DRIVE_SERIES:
         if name in data:
-            if data[name].shape != q_ocp.shape or not np.all(np.isfinite(data[name])):
+            if data[name].shape != data["q"].shape or not np.all(np.isfinite(data[name])):
                 raise UserInputError(f"{args.solution}/trajectory.npz: {name} must be finite, n x 4")
             series[name] = data[name]
     motor = BrushlessMotor.from_config(args.motor)
     try:
         setpoints = motor_setpoints(record, series, args.rate, args.periods, motor, force=args.force,
-                                    source=str(args.solution))
+                                    source=str(args.solution), arguments=CLI_ARGUMENTS)
     except SetpointsRefused as refusal:
         return _refuse(refusal.reason + (" (report above)" if refusal.report else ""), refusal.report,
                        refusal.forceable)

@@ -13,12 +13,13 @@ import numpy as np
 
 from robur_opt import background_build, background_import
 from robur_opt.errors import UserInputError
-from robur_opt.io import first_difference, read_json, read_npz
+from robur_opt.io import first_difference
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.wingbeat import genes_as_dict, stroke_top_time
 from robur_opt.mumps_ordering import mumps_pivot_order
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
+from robur_opt.ocp.solve_files import read_solve_set
 from robur_opt.ocp.solution import OCPSolution, decode, prefetch_wingbeat_png, solution_record, write_solution
 from robur_opt.ocp.solver import WARM_START_MU_STRATEGY, IpoptSettings, solve_transcribed
 from robur_opt.ocp.verification import verify
@@ -144,15 +145,14 @@ def warm_start_identity(ocp: PeriodicFlightOCP) -> dict[str, Any]:
 
 def warm_start_from(folder: Path) -> dict[str, Any]:
     """Primal and dual values saved by a previous solve (``ocp_solution.npz``), with what that solve was
-    (from its ``solution.json``, written in the same set) so that a start from another problem is refused."""
+    (from its ``solution.json``, written in the same set and cross-checked with it:
+    :func:`robur_opt.ocp.solve_files.read_solve_set`) so that a start from another problem is refused."""
     folder = Path(folder)
     if not (folder / "ocp_solution.npz").exists():
         raise UserInputError(f"--warm-start {folder}: no ocp_solution.npz; it must name a robur-opt solve output "
                              "folder")
-    record = read_json(folder / "solution.json", "--warm-start")
-    arrays = read_npz(folder / "ocp_solution.npz", "--warm-start", ("w", "lam_g", "lam_x"))
-    if not isinstance(record, dict):
-        raise UserInputError(f"--warm-start {folder}/solution.json: must be a JSON object")
+    solve = read_solve_set(folder, "--warm-start")
+    record, arrays = solve.record, solve.ocp
     problem = {key: record.get(key) for key in ("mode", "sinusoidal_joints", "free_morphology", "folding",
                                                 "transcription")}
     return {**{k: arrays[k] for k in ("w", "lam_g", "lam_x")}, "problem": problem, "source": str(folder)}

@@ -24,6 +24,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from robur_opt.arguments import whole_number
 from robur_opt.errors import UserInputError
 from robur_opt.figure_renderer import prefetch, render_png
 from robur_opt.models.dynamics import N_BODY, FlightModel
@@ -34,10 +35,13 @@ from robur_opt.mumps_ordering import METIS, ordering_description
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.modes import FlightMode
 from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
+from robur_opt.ocp.solve_files import DIGEST_KEY, set_digests
 from robur_opt.ocp.solver import NlpResult, blas_threads
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 LOG = logging.getLogger(__name__)
+MAX_SAMPLES = 1_000_000
+"""The most points :meth:`OCPSolution.sample` returns for one period."""
 
 
 @dataclass
@@ -95,7 +99,7 @@ class OCPSolution:
         Parameters
         ----------
         points : int
-            Samples over one period, at least 2.
+            Samples over one period, a whole number in [2, :data:`MAX_SAMPLES`].
 
         Returns
         -------
@@ -105,8 +109,7 @@ class OCPSolution:
         """
         from robur_opt.setpoints import resample_periodic
 
-        if points < 2:
-            raise UserInputError(f"points={points} must be >= 2")
+        points = whole_number(points, 2, MAX_SAMPLES, "points")
         tr = self.dense
         t = np.arange(points) * self.period_s / points
         out = {"t": t}
@@ -122,13 +125,13 @@ class OCPSolution:
         Parameters
         ----------
         path : str or Path
-            The CSV file; its JSON sidecar is written beside it.
+            The CSV file (ending in ``.csv``); its JSON sidecar is written beside it.
         rate_Hz : float
-            Set-point rate.
+            Set-point rate [Hz], in :data:`robur_opt.setpoints.RATE_RANGE_HZ`.
         periods : int
-            Beats written.
-        motor : optional
-            The motor to check against (the solve's own when None).
+            Beats written, a whole number in :data:`robur_opt.setpoints.PERIODS_RANGE`.
+        motor : BrushlessMotor, str or Path, optional
+            The motor to check against, or its TOML file (the embedded ``motor.toml`` when None).
         force : bool
             Write an answer the motors or linkage cannot make, or that did not converge or verify.
 
@@ -142,8 +145,19 @@ class OCPSolution:
         robur_opt.setpoints.SetpointsRefused
             For an answer that may not be acted on, unless ``force``.
         """
-        from robur_opt.setpoints import motor_setpoints
+        from robur_opt.io import output_file
+        from robur_opt.models.motor import BrushlessMotor
+        from robur_opt.setpoints import check_setpoint_arguments, motor_setpoints
 
+        check_setpoint_arguments(rate_Hz, periods)
+        if not isinstance(path, (str, Path)) or Path(path).suffix.lower() != ".csv":
+            raise UserInputError(f"path={path!r} must be a file name ending in .csv (the JSON sidecar is written "
+                                 "beside it)")
+        output_file(path, "path")
+        if isinstance(motor, (str, Path)):
+            motor = BrushlessMotor.from_config(motor)
+        elif motor is not None and not isinstance(motor, BrushlessMotor):
+            raise UserInputError(f"motor={motor!r} must be a BrushlessMotor, a motor TOML file's path, or None")
         setpoints = motor_setpoints(self.record, self.dense, rate_Hz, periods, motor, force=force,
                                     source="in-memory solution")
         return setpoints.write(path)[0]
@@ -283,10 +297,14 @@ def write_solution(folder: Path, solution: OCPSolution, record: dict[str, Any], 
     folder.mkdir(parents=True, exist_ok=True)
     r = solution.result
     png = render_png(*wingbeat_figure_job(solution, seed_dense), dpi=WINGBEAT_DPI)
+    ocp_arrays = {"w": np.asarray(r.w), "lam_g": np.asarray(r.lam_g), "lam_x": np.asarray(r.lam_x),
+                  "converged": np.asarray(r.converged)}
+    dense = {name: np.asarray(values) for name, values in solution.dense.items()}
+    record[DIGEST_KEY] = set_digests(record, dense, ocp_arrays)   # read_solve_set checks the set against it
     with FileSet() as files:
         files.write_json(folder / "solution.json", record)
-        files.write_npz(folder / "trajectory.npz", **solution.dense)
-        files.write_npz(folder / "ocp_solution.npz", w=r.w, lam_g=r.lam_g, lam_x=r.lam_x, converged=r.converged)
+        files.write_npz(folder / "trajectory.npz", **dense)
+        files.write_npz(folder / "ocp_solution.npz", **ocp_arrays)
         files.write_bytes(folder / "wingbeat.png", png)
     return [folder / name for name in SOLUTION_FILES]
 

@@ -213,6 +213,18 @@ over speed): :data:`WARM_START_SAME`'s tiny pushes pin the multipliers of the ot
 iterations (docs/measurements.md)."""
 
 
+def _warm_vector(warm_start: dict[str, Any], name: str, size: int, source: str) -> np.ndarray:
+    """The warm start's vector ``name`` as ``size`` finite floats, or one line naming what is wrong."""
+    try:
+        vector = np.asarray(warm_start[name], dtype=float)
+    except (KeyError, TypeError, ValueError):
+        vector = None
+    if vector is None or vector.shape != (size,) or not np.all(np.isfinite(vector)):
+        raise UserInputError(f"--warm-start {source}: {name} must be {size} finite numbers for this problem "
+                             "(a solve with the same mode, N, degree and scheme)")
+    return vector
+
+
 def solve_transcribed(
     problem: TranscribedProblem, objective: Any, settings: IpoptSettings | None = None,
     warm_start: dict[str, np.ndarray] | None = None,
@@ -246,9 +258,10 @@ def solve_transcribed(
     arguments = {"x0": np.concatenate(problem.w_guess) / w_scale, "lbx": np.concatenate(problem.w_lower) / w_scale,
                  "ubx": np.concatenate(problem.w_upper) / w_scale, "lbg": lbg, "ubg": ubg}
     if warm_start is not None:
-        arguments["x0"] = np.asarray(warm_start["w"]) / w_scale
-        arguments["lam_g0"] = np.asarray(warm_start["lam_g"]) * g_scale
-        arguments["lam_x0"] = np.asarray(warm_start["lam_x"]) * w_scale
+        source = warm_start.get("source", "the warm start")
+        arguments["x0"] = _warm_vector(warm_start, "w", len(w_scale), source) / w_scale
+        arguments["lam_g0"] = _warm_vector(warm_start, "lam_g", len(lbg), source) * g_scale
+        arguments["lam_x0"] = _warm_vector(warm_start, "lam_x", len(w_scale), source) * w_scale
         mu, push = WARM_START_NEIGHBOUR if warm_start.get("neighbour") else WARM_START_SAME
         options.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": mu,
                         "ipopt.warm_start_bound_push": push, "ipopt.warm_start_mult_bound_push": push,
