@@ -20,14 +20,17 @@ from typing import Any
 
 import numpy as np
 
-from robur_opt.config_schema import SIMULATION_SPEED_RANGE_M_S
+from robur_opt import environment
+from robur_opt.arguments import real_number, whole_number
+from robur_opt.config_schema import OCP_SPEED_RANGE_M_S, SIMULATION_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
-from robur_opt.ga.executor import make_executor
+from robur_opt.ga.executor import EXECUTORS, make_executor
 from robur_opt.ga.genome import flight_genome_bounds
 from robur_opt.ga.objectives import OBJECTIVE_NAMES, FlightProblemSpec
 from robur_opt.ga.outputs import write_run_outputs
 from robur_opt.ga.run import RunResult, RunSettings
 from robur_opt.ga.run import evolve as run_ga
+from robur_opt.io import output_folder
 from robur_opt.models.dynamics import FlightModel, default_flight_model
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.vehicle import load_vehicle_config
@@ -85,6 +88,9 @@ class GARun:
             Genes, the body pitch (the wingbeat's wind-tunnel trim), source, power, and this run's speed and
             folding setting.
         """
+        if isinstance(pick, (bool, np.bool_)) or not isinstance(pick, (str, int, np.integer)):
+            raise UserInputError(f"pick={pick!r} must be 'min-power', 'knee' or an archive index")
+        real_number(tolerance_m, 0.0, 1e3, "tolerance_m", "m")
         index = pick_member(self.archive, str(pick), tolerance_m)
         genes = np.array(self.result.archive_X[index], float)
         return Seed(genes, trim_pitch(self.model, genes, self.speed_m_s), f"GA archive member {index} ({pick})",
@@ -136,9 +142,20 @@ def evolve(speed_m_s: float, population: int = 40, generations: int = 25, seed: 
     GARun
         The archive and every evaluation, with :meth:`GARun.seed` to start the OCP from.
     """
-    low, high = SIMULATION_SPEED_RANGE_M_S
-    if not low <= speed_m_s <= high:
-        raise UserInputError(f"speed_m_s={speed_m_s} must lie in [{low:g}, {high:g}] m/s")
+    environment.check_all()
+    real_number(speed_m_s, *SIMULATION_SPEED_RANGE_M_S, "speed_m_s", "m/s")
+    if whole_number(population, 4, 10000, "population") % 2:
+        raise UserInputError(f"population={population} must be even (the GA mates pairs)")
+    whole_number(generations, 0, 100000, "generations")
+    whole_number(seed, 0, 2**32 - 1, "seed")
+    if not isinstance(folding, (bool, np.bool_)):
+        raise UserInputError(f"folding={folding!r} must be True or False")
+    if not isinstance(epsilon, (tuple, list)) or len(epsilon) != 2:
+        raise UserInputError(f"epsilon={epsilon!r} must be two box sizes: horizontality [m], power [W/kg]")
+    for name, value in zip(("epsilon[0]", "epsilon[1]"), epsilon):
+        real_number(value, 1e-9, 1e6, name)
+    if executor not in EXECUTORS:
+        raise UserInputError(f"executor={executor!r} must be one of {', '.join(EXECUTORS)}")
     config = load_vehicle_config(config_path)
     spec = FlightProblemSpec(speed_m_s=float(speed_m_s), folding=folding, config_path=config_path,
                              threads=(os.cpu_count() or 1) if executor == "inprocess" else 1)
@@ -205,15 +222,28 @@ def solve(seed: Seed, intervals: int = 25, degree: int = 3, scheme: str = "radau
     SolveFailed
         When IPOPT fails or the re-simulation does not verify the answer (unless ``allow_failure``).
     """
+    environment.check_all()
+    if not isinstance(seed, Seed):
+        raise UserInputError(f"seed={seed!r} must be a Seed (GARun.seed gives one)")
     if free_linkage and not mechanism:
         raise UserInputError("solve: free_linkage designs the mechanisms' lengths: it needs mechanism=True")
     speed = speed_m_s if speed_m_s is not None else seed.speed_m_s
     if speed is None:
         raise UserInputError("solve: the seed does not say its speed; give speed_m_s")
+    real_number(speed, *OCP_SPEED_RANGE_M_S, "speed_m_s", "m/s")
+    transcription = Collocation(intervals, degree, scheme)   # its values checked before any work
+    if motor is not None and not isinstance(motor, BrushlessMotor):
+        raise UserInputError(f"motor={motor!r} must be a BrushlessMotor (BrushlessMotor.from_config(path) reads "
+                             "a TOML file) or None")
+    if model is not None and not isinstance(model, FlightModel):
+        raise UserInputError(f"model={model!r} must be a FlightModel or None")
+    if out is not None:
+        if not isinstance(out, (str, Path)):
+            raise UserInputError(f"out={out!r} must be a folder's path or None")
+        output_folder(out, "out")
     folding = folding if folding is not None else (seed.folding if seed.folding is not None else True)
     model = model or default_flight_model()
     problem = FlightOCPSettings(float(speed), wind_tunnel=wind_tunnel, folding=folding, **settings)
-    transcription = Collocation(intervals, degree, scheme)
     if mechanism:
         solution, _ = solve_mechanism_wingbeat(model, problem, transcription, seed,
                                                MechanismSettings(motor=motor or BrushlessMotor.from_config(),

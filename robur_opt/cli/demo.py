@@ -29,7 +29,7 @@ from robur_opt.ga.genome import flight_genome_bounds
 from robur_opt.ga.objectives import OBJECTIVE_NAMES, FlightProblemSpec
 from robur_opt.ga.outputs import write_run_outputs
 from robur_opt.ga.run import RunSettings, evolve
-from robur_opt.io import FileSet, RunFolderLock, output_folder
+from robur_opt.io import FileSet, RunFolderLock, output_folder, write_json
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.models.wingbeat import GENE_NAMES
 from robur_opt.ocp.collocation import Collocation
@@ -53,7 +53,25 @@ def register(subcommands: argparse._SubParsersAction) -> None:
     parser.add_argument("--mechanism-N", type=int, default=12,
                         help="mechanism-in-the-loop OCP collocation intervals (default 12)")
     parser.add_argument("--rate", type=finite_number, default=1000.0, help="set-point rate [Hz] (default 1000)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="run in a folder that holds files an earlier demo did not make, replacing the demo's "
+                             "own files there (ga/, ocp/, mechanism/, demo.*, motor_angles.*)")
     parser.set_defaults(run=run)
+
+
+DEMO_MARKER = ".robur-opt-demo"
+"""The file a demo leaves in its folder, first of all, so that a later demo knows the folder as a demo's."""
+
+
+def claim_folder(out: Path, overwrite: bool) -> None:
+    """Refuse a folder that holds files no demo made (a user's own GA run or solve would be replaced), unless
+    ``overwrite``; then mark it as a demo's."""
+    foreign = sorted(p.name for p in out.iterdir() if p.name not in (RunFolderLock.NAME, DEMO_MARKER))
+    if foreign and not (out / DEMO_MARKER).exists() and not overwrite:
+        raise UserInputError(f"--out {out} holds files an earlier demo did not make ({', '.join(foreign[:3])}"
+                             f"{', ...' if len(foreign) > 3 else ''}): choose an empty or new folder, or give "
+                             "--overwrite to replace the demo's files there")
+    write_json(out / DEMO_MARKER, {"made_by": "robur-opt demo"})
 
 
 def run(args: argparse.Namespace) -> int:
@@ -72,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
     in_range(args.rate, 10, 100000, "--rate", "Hz")
     out = output_folder(args.out)
     with RunFolderLock(out):
+        claim_folder(out, args.overwrite)
         return _run_demo(args, out, plt)
 
 

@@ -16,7 +16,7 @@ from robur_opt.cli.simulate import add_config_arguments, load_config_from_args
 from robur_opt.codegen import COMPILE_POLICIES
 from robur_opt.config_schema import OCP_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
-from robur_opt.io import FileSet, output_folder
+from robur_opt.io import FileSet, output_folder, speed_label
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.wingbeat import GENE_NAMES
@@ -117,7 +117,6 @@ def register(subcommands: argparse._SubParsersAction) -> None:
 def run_solve(args: argparse.Namespace) -> int:
     """Solve and write; exit 5 when IPOPT did not converge, 6 when the solution failed verification."""
     in_range(args.speed, *OCP_SPEED_RANGE_M_S, "--speed", "m/s")
-    figure_renderer.start()   # matplotlib imported on the other core while this process solves
     folding = not args.no_folding
     settings, transcription, ipopt = make_settings(args, args.speed, folding)
     if args.mechanism and (args.wind_tunnel or args.sinusoidal or args.warm_start is not None):
@@ -125,10 +124,14 @@ def run_solve(args: argparse.Namespace) -> int:
                              "--warm-start")
     if args.free_linkage and not args.mechanism:
         raise UserInputError("--free-linkage designs the mechanisms' lengths: it needs --mechanism")
+    if args.motor is not None and not args.mechanism:
+        raise UserInputError(f"--motor {args.motor}: the motors are in the problem only with --mechanism (export "
+                             "--motor checks a free-joint answer against a motor)")
     motor = BrushlessMotor.from_config(args.motor) if args.mechanism else None
     warm = warm_start_from(args.warm_start) if args.warm_start else None
     config = load_config_from_args(args)
     output_folder(args.out)
+    figure_renderer.start()   # the input is good: matplotlib imported on the other core while this one solves
     model = FlightModel(config)
     seed = make_seed(args, model, args.speed, folding)
     if args.mechanism:
@@ -191,13 +194,13 @@ def run_sweep(args: argparse.Namespace) -> int:
         def problem_at(speed: float, folding: bool = folding) -> SweepProblem:
             settings, transcription, ipopt = make_settings(args, speed, folding)
             seed_args = argparse.Namespace(**vars(args))
-            if args.seed_from and (args.seed_from / f"v{speed:g}").exists():
-                seed_args.seed_from = args.seed_from / f"v{speed:g}"
+            if args.seed_from and (args.seed_from / f"v{speed_label(speed)}").exists():
+                seed_args.seed_from = args.seed_from / f"v{speed_label(speed)}"
             return SweepProblem(settings, transcription, make_seed(seed_args, model, speed, folding), ipopt)
 
         def write_point(point: SweepPoint, folding: bool = folding) -> None:
             speed, seed, record = point.speed_m_s, point.problem.seed, point.record
-            out = args.out / f"v{speed:g}_{'folding' if folding else 'nofolding'}"
+            out = args.out / f"v{speed_label(speed)}_{'folding' if folding else 'nofolding'}"
             write_solution(out, point.solution, record, seed_record(model, seed, speed)[1])
             rows.append([speed, folding, "ga", seed.specific_power_W_per_kg, float(seed.genes[2]),
                          float(seed.genes[0]), float(seed.genes[1]), True, False, "seed"])

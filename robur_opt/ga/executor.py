@@ -107,6 +107,10 @@ class DaskExecutor:
         pass
 
 
+EXECUTORS = ("inprocess", "process", "dask")
+"""The executors :func:`make_executor` makes."""
+
+
 def make_executor(kind: str, factory: ProblemFactory, workers: int | None = None, dask_address: str | None = None):
     """``"inprocess"``, ``"process"`` or ``"dask"`` (a local cluster unless ``dask_address`` is given)."""
     if kind == "inprocess":

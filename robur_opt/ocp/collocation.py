@@ -23,6 +23,7 @@ from typing import Any, Callable
 import casadi as ca
 import numpy as np
 
+from robur_opt.arguments import whole_number
 from robur_opt.errors import UserInputError
 from robur_opt.ocp.interval_assembly import (
     interval_constraint_jacobian,
@@ -46,10 +47,8 @@ class Collocation:
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
             raise UserInputError(f"scheme={self.scheme!r} must be one of {', '.join(SCHEMES)}")
-        if not 1 <= self.degree <= 5:
-            raise UserInputError(f"degree={self.degree} must lie in [1, 5]")
-        if not 2 <= self.intervals <= 2000:
-            raise UserInputError(f"intervals N={self.intervals} must lie in [2, 2000]")
+        whole_number(self.degree, 1, 5, "degree")
+        whole_number(self.intervals, 2, 2000, "intervals N")
 
     @property
     def tau(self) -> np.ndarray:

@@ -19,7 +19,11 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from robur_opt.arguments import real_number, whole_number
+from robur_opt.codegen import COMPILE_POLICIES
+from robur_opt.config_schema import OCP_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
+from robur_opt.io import speed_label
 from robur_opt.models.vehicle import config_fingerprint
 
 STAGES = ("ga", "sinusoid", "ocp", "mechanism")
@@ -48,7 +52,7 @@ class StudyTask:
 
     @property
     def name(self) -> str:
-        return f"v{self.speed_m_s:g}_run{self.run}_{'folding' if self.folding else 'nofolding'}"
+        return f"v{speed_label(self.speed_m_s)}_run{self.run}_{'folding' if self.folding else 'nofolding'}"
 
 
 @dataclass(frozen=True)
@@ -86,6 +90,36 @@ class StudySettings:
     overrides: tuple[tuple[str, Any], ...] = field(default=())
     mechanism_check: bool = False
     compile: str = "auto"
+
+    def __post_init__(self) -> None:
+        """Every field checked against what the stages accept (the API as strict as ``robur-opt study``)."""
+        if not isinstance(self.speeds_m_s, (tuple, list)) or not self.speeds_m_s:
+            raise UserInputError(f"speeds_m_s={self.speeds_m_s!r} must be a non-empty tuple of speeds [m/s]")
+        for speed in self.speeds_m_s:
+            real_number(speed, *OCP_SPEED_RANGE_M_S, "speeds_m_s", "m/s")
+        if len(set(map(float, self.speeds_m_s))) != len(self.speeds_m_s):
+            raise UserInputError(f"speeds_m_s={self.speeds_m_s!r} lists a speed more than once")
+        whole_number(self.runs, 1, 1000, "runs")
+        if not self.folding_settings or not all(isinstance(f, bool) for f in self.folding_settings) \
+                or len(set(self.folding_settings)) != len(self.folding_settings):
+            raise UserInputError(f"folding_settings={self.folding_settings!r} must be (True,), (False,) or "
+                                 "(True, False)")
+        if tuple(self.stages) != STAGES[:len(self.stages)] or not self.stages:
+            raise UserInputError(f"stages={self.stages!r} must be a prefix of {STAGES}")
+        if whole_number(self.population, 4, 10000, "population") % 2:
+            raise UserInputError(f"population={self.population} must be even (the GA mates pairs)")
+        whole_number(self.generations, 0, 100000, "generations")
+        if not isinstance(self.epsilon, (tuple, list)) or len(self.epsilon) != 2:
+            raise UserInputError(f"epsilon={self.epsilon!r} must be two box sizes: horizontality [m], power [W/kg]")
+        for value in self.epsilon:
+            real_number(value, 1e-9, 1e6, "epsilon")
+        real_number(self.horizontality_tolerance_m, 1e-6, 1e3, "horizontality_tolerance_m", "m")
+        whole_number(self.polish_members, 1, 50, "polish_members")
+        whole_number(self.ocp_starts, 1, 20, "ocp_starts")
+        whole_number(self.intervals, 4, 400, "intervals")
+        whole_number(self.mechanism_intervals, 4, 400, "mechanism_intervals")
+        if self.compile not in COMPILE_POLICIES:
+            raise UserInputError(f"compile={self.compile!r} must be one of {', '.join(COMPILE_POLICIES)}")
 
     def tasks(self) -> list[StudyTask]:
         return [StudyTask(float(speed), run, folding) for folding in self.folding_settings
