@@ -90,7 +90,7 @@ REFUSED = [
     ["solve", "--speed", "10", "--warm-start", "MISSING"],
     ["solve", "--speed", "10", "--mechanism", "--wind-tunnel"],
 ]
-ONCE = [
+OTHERS = [
     ["sweep", "--speeds", "10", "--N", "1"],
     ["export", "MISSING", "--out", "OUT/m.csv"],
     ["demo", "--N", "1"],
@@ -106,7 +106,7 @@ def test_every_refused_command_exits_at_once_with_no_child_left(tmp_path):
     """The figure renderer was forked before the input checks, and a SIGTERM that reached it before its own
     handler was set was lost: 3 to 5 refused solves in 10 then waited for it for ever."""
     started = []
-    for k, arguments in enumerate(REFUSED * 2 + ONCE):   # side by side: each takes a second of imports
+    for k, arguments in enumerate((REFUSED + OTHERS) * 2):   # side by side: each takes a second of imports
         arguments = [a.replace("MISSING", str(tmp_path / "missing")).replace("OUT", str(tmp_path)) for a in arguments]
         arguments = arguments + ([] if "--out" in arguments or arguments[0] == "linkage" else
                                  ["--out", str(tmp_path / f"out{k}")])
