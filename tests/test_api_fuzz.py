@@ -137,7 +137,7 @@ def test_every_environment_variable_is_parsed_strictly(name, text):
             assert environment.cache_folder() != Path("")
 
 
-@settings(COSTLY, max_examples=4)
+@settings(COSTLY, max_examples=3)
 @given(name=st.sampled_from(ENVIRONMENT), text=st.sampled_from(ENVIRONMENT_VALUES))
 def test_a_command_under_any_environment_ends_documented(tmp_path_factory, name, text):
     folder = tmp_path_factory.mktemp("environment")

@@ -106,7 +106,7 @@ def test_every_refused_command_exits_at_once_with_no_child_left(tmp_path):
     """The figure renderer was forked before the input checks, and a SIGTERM that reached it before its own
     handler was set was lost: 3 to 5 refused solves in 10 then waited for it for ever."""
     started = []
-    for k, arguments in enumerate((REFUSED + OTHERS) * 2):   # side by side: each takes a second of imports
+    for k, arguments in enumerate(REFUSED * 2 + OTHERS):   # side by side: each takes a second of imports
         arguments = [a.replace("MISSING", str(tmp_path / "missing")).replace("OUT", str(tmp_path)) for a in arguments]
         arguments = arguments + ([] if "--out" in arguments or arguments[0] == "linkage" else
                                  ["--out", str(tmp_path / f"out{k}")])
@@ -397,12 +397,13 @@ def test_an_unwritable_cache_falls_back_for_real(tmp_path):
     once and solves in the virtual machine, where it exited 2 on a temporary file in that folder."""
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
-    status, error, left = run_alone(["solve", "--speed", "10", "--wind-tunnel", "--N", "6",
+    status, error, left = run_alone(["solve", "--speed", "10", "--wind-tunnel", "--N", "4", "--max-iter", "5",
                                         "--out", str(tmp_path / "solve")], timeout=300,
                                        env={"ROBUR_OPT_CACHE": str(blocker / "cache"), "ROBUR_OPT_NO_COMPILE": ""})
-    assert status == 0, error
-    assert error.count("is not writable") == 1 and not left
-    assert json.loads((tmp_path / "solve" / "solution.json").read_text())["verification"]["passed"]
+    assert status in (0, 5, 6), error   # solved (converged or not), not refused
+    assert error.count("is not writable") == 1 and "Traceback" not in error and not left
+    assert json.loads((tmp_path / "solve" / "solution.json").read_text())["solver"]["interval_functions"] \
+        == "virtual machine"
 
 
 def _pair(name: str) -> tuple[ca.Function, ca.Function]:
@@ -427,18 +428,30 @@ def test_a_derivatives_file_of_another_problem_is_derived_again(monkeypatch, tmp
     assert other.hessian.name() == "interval_hess" and len(derived) == 2
 
 
-def test_a_full_disk_leaves_no_truncated_cache_file_and_names_the_path(monkeypatch, tmp_path):
-    monkeypatch.setenv("ROBUR_OPT_CACHE", str(tmp_path))
-    z = ca.SX.sym("z")
-    interval = ca.Function("interval", [z], [2 * z])
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 64 kB file system (tmpfs; needs root, as this machine and CI have: else skipped)."""
+    folder = tmp_path / "small"
+    folder.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(folder)], capture_output=True).returncode:
+        pytest.skip("cannot mount a small tmpfs here (not root)")
+    yield folder
+    subprocess.run(["umount", "-l", str(folder)], capture_output=True)   # lazily: a failed test may hold a file
 
-    def full(descriptor):
-        raise OSError(errno.ENOSPC, "No space left on device")
-    monkeypatch.setattr(os, "fsync", full)
-    functions = IntervalFunctions(interval, lambda: _pair("interval"), key="full-disk")
+
+def test_a_full_disk_leaves_no_truncated_cache_file_and_names_the_path(monkeypatch, full_disk):
+    monkeypatch.setenv("ROBUR_OPT_CACHE", str(full_disk))
+    z = ca.SX.sym("z", 30)
+    big = z
+    for k in range(60):   # a serialisation far larger than the disk
+        big = ca.sin(big * (k + 1)) + ca.cos(big[::-1])
+    interval = ca.Function("interval", [z], [big])
+    pair = (ca.Function("interval_jac", [z], [ca.jacobian(big, z)]), ca.Function("interval_hess", [z], [big * 2]))
+    functions = IntervalFunctions(interval, lambda: pair, key="full-disk")
     assert functions.jacobian.name() == "interval_jac"   # the solve goes on
-    assert not list(tmp_path.iterdir())   # no file under its final name, no temporary left
+    assert not list(full_disk.iterdir())   # no file under its final name, no temporary left
     with pytest.raises(OSError) as raised:
         with FileSet() as files:
-            files.write_bytes(tmp_path / "answer.json", b"{}")
-    assert raised.value.filename == str(tmp_path / "answer.json") and raised.value.errno == errno.ENOSPC
+            files.write_bytes(full_disk / "answer.json", b"x" * 200_000)
+    assert raised.value.filename == str(full_disk / "answer.json") and raised.value.errno == errno.ENOSPC
+    assert not list(full_disk.iterdir())

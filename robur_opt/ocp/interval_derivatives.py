@@ -24,7 +24,6 @@ import numpy as np
 
 from robur_opt import environment, lane_maps
 from robur_opt.codegen import cache_folder, cache_writable, compiled_group
-from robur_opt.io import FileSet
 
 if TYPE_CHECKING:
     from robur_opt.ocp.collocation import Collocation, PointModel
@@ -41,9 +40,9 @@ INTERVAL_DERIVATIVES_VERSION = "point-jacobian-hessian-5-lane-maps"
 (:func:`robur_opt.lane_maps.cache_key`).  Change it whenever the way the Jacobian and Hessian are derived
 from the interval Function changes (this module, :mod:`robur_opt.ocp.interval_assembly`): an explicit
 version, not a digest of source text, so that editing a comment or a check forces no rebuild."""
-DERIVATIVES_FILE_FORMAT = "keyed-string-1"
-"""Part of the name of a ``derivatives_*.casadi`` file: the file holds its key, then the Jacobian and the
-Hessian (CasADi's string serialisation)."""
+DERIVATIVES_FILE_FORMAT = "keyed-1"
+"""Part of the name of a ``derivatives_*.casadi`` file: the file holds its key, the Jacobian and the Hessian,
+and :data:`END_MARK` (CasADi's file serialisation)."""
 
 
 _DERIVED: OrderedDict[str, "IntervalFunctions"] = OrderedDict()
@@ -105,6 +104,20 @@ def prune_derivatives(folder: Path, keep: int = DERIVATIVES_FILES_KEPT) -> list[
     return removed
 
 
+END_MARK = "end of the interval derivatives"
+"""The last entry of a ``derivatives_*.casadi`` file: a file cut short lacks it."""
+
+
+def _read_derivatives(path: Path, key: str | None) -> tuple[ca.Function, ca.Function] | None:
+    """The Jacobian and Hessian stored at ``path`` if the file holds ``key`` and reads whole, else None; a
+    file that does not deserialise raises (CasADi's error)."""
+    stored = ca.FileDeserializer(str(path))
+    if stored.unpack() != key:
+        return None
+    jacobian, hessian = stored.unpack()
+    return (jacobian, hessian) if stored.unpack() == END_MARK else None
+
+
 class IntervalFunctions:
     """An interval Function with its Jacobian and Lagrangian Hessian, derived on first use.
 
@@ -142,14 +155,12 @@ class IntervalFunctions:
         if path is None or not path.exists():
             return None
         try:
-            stored = ca.StringDeserializer(path.read_text(encoding="ascii"))
-            key = stored.unpack()
-            jacobian, hessian = stored.unpack() if key == self._key else (None, None)
-        except Exception as error:   # a damaged or foreign file: derive again (and replace it)
+            stored = _read_derivatives(path, self._key)
+        except Exception as error:   # a damaged file: derive again (and replace it)
             LOG.warning("ignoring the cached interval derivatives %s (%s): deriving them again", path, error)
             return None
         names = (f"{self.function.name()}_jac", f"{self.function.name()}_hess")
-        if jacobian is None or (jacobian.name(), hessian.name()) != names:
+        if stored is None or (stored[0].name(), stored[1].name()) != names:
             LOG.warning("ignoring the cached interval derivatives %s: not this interval's (another problem's "
                         "file under its name): deriving them again", path)
             return None
@@ -157,25 +168,33 @@ class IntervalFunctions:
             os.utime(path)   # recently used: kept by the pruning
         except OSError:
             pass
-        return jacobian, hessian
+        return stored
 
     def _derive_and_store(self) -> tuple[ca.Function, ca.Function]:
-        """Derive the pair and store it with its key (checked on load: a file of another problem under this
-        name is not used), written like every output (a temporary name renamed into place, so a full disk
-        leaves no truncated file under the final name)."""
+        """Derive the pair and store it with its key (checked on load: another problem's file under this name
+        is not used), through a temporary name that is read back whole before it is renamed into place (the
+        serialiser does not report a failed write: a full disk left a truncated file under the final name)."""
         pair = self._derive()
         path = self._cache_path()
         if path is None or not cache_writable():
             return pair
-        serializer = ca.StringSerializer()
-        serializer.pack(self._key)
-        serializer.pack(list(pair))
+        scratch = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         try:
-            with FileSet() as files:
-                files.write_bytes(path, serializer.encode().encode("ascii"))
+            serializer = ca.FileSerializer(str(scratch))
+            serializer.pack(self._key)
+            serializer.pack(list(pair))
+            serializer.pack(END_MARK)
+            del serializer   # flushes and closes the file
+            if _read_derivatives(scratch, self._key) is None:
+                raise OSError(f"{scratch} did not read back whole (a full disk?)")
+            os.replace(scratch, path)
             prune_derivatives(path.parent)
-        except OSError as error:   # a full disk or a read-only cache: the solve goes on
+        except (OSError, RuntimeError) as error:   # a full disk or a read-only cache: the solve goes on
             LOG.warning("could not cache the interval derivatives in %s: %s", path, error)
+            try:
+                scratch.unlink(missing_ok=True)
+            except OSError:
+                pass
         return pair
 
     @property
