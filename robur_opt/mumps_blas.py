@@ -66,6 +66,10 @@ def ensure_mumps_blas() -> str:
                 _state["description"] = f"casadi's OpenBLAS ({reason})"
                 LOG.log(logging.WARNING if reason.bad_setting else logging.INFO,
                         "MUMPS runs on casadi's own OpenBLAS (Core 2 kernels): %s", reason)
+            except Exception as error:   # fail closed: a shim that breaks (a renamed casadi file) never fails a solve
+                _state["description"] = f"casadi's OpenBLAS (the shim failed: {type(error).__name__}: {error})"
+                LOG.warning("MUMPS runs on casadi's own OpenBLAS: the shim failed (%s: %s)",
+                            type(error).__name__, error)
         return _state["description"]
 
 

@@ -117,6 +117,12 @@ def ensure_mumps_ordering() -> str:
                 _state["description"] = f"METIS, IPOPT's MUMPS controls ({reason})"
                 LOG.log(logging.WARNING if reason.bad_setting else logging.INFO,
                         "MUMPS orders by METIS with IPOPT's own controls: %s", reason)
+            except Exception as error:   # fail closed: a shim that breaks never fails a solve
+                _state.pop("library", None)
+                _state["description"] = (f"METIS, IPOPT's MUMPS controls (the shim failed: {type(error).__name__}: "
+                                         f"{error})")
+                LOG.warning("MUMPS orders by METIS with IPOPT's own controls: the shim failed (%s: %s)",
+                            type(error).__name__, error)
         return str(_state["description"])
 
 
@@ -132,12 +138,19 @@ def mumps_pivot_order(compressed: bool = True) -> int:
     return AMF if compressed and compressed_ordering() else METIS
 
 
-def ordering_description(pivot_order: int) -> str:
-    """How MUMPS ordered a solve told ``mumps_pivot_order = pivot_order`` (recorded beside it)."""
+def ordering_description(pivot_order: int, analyses: int | None = None) -> str:
+    """How MUMPS ordered a solve told ``mumps_pivot_order = pivot_order`` (recorded beside it); ``analyses``:
+    how many of the solve's MUMPS analyses the library ordered (:func:`analyses_ordered` after the solve
+    less before), so that the record says what happened, not what was asked for."""
     description = ensure_mumps_ordering()
-    if not compressed_ordering() or pivot_order == AMF:
+    if not compressed_ordering():
         return description
-    return f"IPOPT's MUMPS controls, mumps_pivot_order {pivot_order} (the problem's choice)"
+    if pivot_order != AMF:
+        return f"IPOPT's MUMPS controls, mumps_pivot_order {pivot_order} (the problem's choice)"
+    if analyses == 0:
+        return ("AMF, IPOPT's MUMPS controls (the compressed-graph library was loaded but ordered none of this "
+                "solve's analyses)")
+    return description
 
 
 def analyses_ordered() -> int:

@@ -120,6 +120,16 @@ def test_an_unknown_choice_names_the_variable_and_the_choices(fresh_choice, fall
     assert "ROBUR_OPT_MUMPS_BLAS='mkl'" in description and "openblas-haswell, casadi" in description
 
 
+def test_a_shim_that_breaks_falls_back_and_never_fails_the_solve(fresh_choice, fallback):
+    """A casadi release that renames a plugin library made ``open()`` raise outside the fallback: every solve
+    failed.  Any exception inside the shim is now the fallback, one warning line."""
+    def renamed(library, prefix=""):
+        raise FileNotFoundError(2, "No such file or directory", str(library))
+    fresh_choice.setattr(mumps_blas, "scipy_openblas_library", lambda: (Path("/nonexistent/libscipy_openblas.so"), "0"))
+    fresh_choice.setattr(mumps_blas, "exported_functions", renamed)
+    assert "the shim failed: FileNotFoundError" in fallback(logging.WARNING)
+
+
 def test_casadi_blas_without_avx2(fresh_choice, fallback):
     fresh_choice.setattr(mumps_blas, "cpu_has_avx2_fma", lambda: False)
     assert fallback() == "casadi's OpenBLAS (the processor lacks AVX2 or FMA)"

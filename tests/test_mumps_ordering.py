@@ -35,6 +35,7 @@ maps = open("/proc/self/maps").read()
 print(json.dumps({"ordering": record["solver"]["mumps_ordering"], "power": record["mean_power_W"],
                   "iterations": record["iterations"], "converged": record["converged"],
                   "analyses": mumps_ordering.analyses_ordered(),
+                  "recorded_analyses": record["solver"]["mumps_analyses_ordered"],
                   "library_mapped": "mumps_ordering_" in maps, "wheel_mapped": "libcoinmumps.so" in maps}))
 """
 
@@ -59,7 +60,7 @@ def test_mumps_orders_the_compressed_graph_by_default_and_the_solve_ends_at_the_
     compressed, printed = _solve()
     assert compressed["ordering"].startswith("AMF on the compressed graph")
     assert compressed["library_mapped"] and compressed["wheel_mapped"]   # one calls the other
-    assert compressed["analyses"] >= 1
+    assert compressed["analyses"] >= 1 and compressed["recorded_analyses"] == compressed["analyses"]
     assert _mumps_says(printed, "Ordering compressed/constrained (ICNTL(12))") == {"2"}
     assert " Ordering based on AMF" in printed and " Ordering based on METIS" not in printed
     own, printed = _solve(ROBUR_OPT_MUMPS_ORDERING="ipopt")
@@ -106,6 +107,26 @@ def fallback(one_log_line):
         assert mumps_ordering.mumps_pivot_order() == mumps_ordering.METIS
         return value
     return description
+
+
+def test_the_record_says_what_the_library_did_not_only_what_was_asked(monkeypatch):
+    """Loaded, the library recorded "compressed graph" even for a solve whose analyses it never ordered: the
+    record now follows the library's own count of the solve's analyses."""
+    monkeypatch.setattr(mumps_ordering, "ensure_mumps_blas", lambda: "a BLAS")
+    monkeypatch.setattr(mumps_ordering, "_state", {"library": object(), "description": "AMF on the compressed graph"})
+    assert mumps_ordering.ordering_description(mumps_ordering.AMF, 4) == "AMF on the compressed graph"
+    assert "ordered none of this solve's analyses" in mumps_ordering.ordering_description(mumps_ordering.AMF, 0)
+    assert "the problem's choice" in mumps_ordering.ordering_description(mumps_ordering.METIS, 0)
+
+
+def test_a_shim_that_breaks_falls_back_and_never_fails_the_solve(fresh_choice, one_log_line):
+    def broken():
+        raise FileNotFoundError(2, "No such file or directory", "libcoinmumps.so")
+    fresh_choice.setattr(mumps_ordering, "_load_ordering_library", broken)
+    description = one_log_line("robur_opt.mumps_ordering", mumps_ordering.ensure_mumps_ordering, "the shim failed",
+                               logging.WARNING)
+    assert description.startswith("METIS") and "FileNotFoundError" in description
+    assert mumps_ordering.mumps_pivot_order() == mumps_ordering.METIS
 
 
 def test_ipopts_ordering_on_request(fresh_choice, fallback):

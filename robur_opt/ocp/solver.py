@@ -32,7 +32,7 @@ import numpy as np
 
 from robur_opt.codegen import COMPILE_POLICIES
 from robur_opt.errors import UserInputError
-from robur_opt.mumps_ordering import ensure_mumps_ordering, mumps_pivot_order
+from robur_opt.mumps_ordering import analyses_ordered, ensure_mumps_ordering, mumps_pivot_order
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 LOG = logging.getLogger(__name__)
@@ -202,6 +202,7 @@ class NlpResult:
     interval_threads: int = 1   # threads the interval functions were mapped on
     ipopt_timings_s: dict[str, float] = field(default_factory=dict)   # IPOPT's t_wall_* statistics: total and
                                                                        # each callback's (nlp_f, nlp_jac_g, ...)
+    analyses_ordered: int | None = None   # MUMPS analyses the compressed-ordering library ordered in this solve
 
 
 WARM_START_SAME = (1e-5, 1e-8)
@@ -271,10 +272,10 @@ def solve_transcribed(
     ensure_mumps_ordering()   # before the IPOPT plugin is loaded: it binds MUMPS to this BLAS and ordering
     solver = ca.nlpsol("periodic_ocp", "ipopt", nlp, options)
     build_time = time.perf_counter() - build_start
-    start = time.perf_counter()
+    start, ordered = time.perf_counter(), analyses_ordered()
     with _interruptible(watch):
         out = solver(**arguments)
-    solve_time = time.perf_counter() - start
+    solve_time, ordered = time.perf_counter() - start, analyses_ordered() - ordered
     stats = solver.stats()
     g_scaled = np.asarray(out["g"]).ravel()
     return NlpResult(
@@ -285,6 +286,7 @@ def solve_transcribed(
         linear_solver=linear_solver, violations=constraint_violations(problem, g_scaled, lbg, ubg),
         compiled=problem.compiled, interval_threads=problem.threads,
         ipopt_timings_s={k[len('t_wall_'):]: float(v) for k, v in stats.items() if k.startswith('t_wall_')},
+        analyses_ordered=ordered,
     )
 
 
