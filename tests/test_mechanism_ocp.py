@@ -16,6 +16,7 @@ from robur_opt.models.dynamics import default_flight_model
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.mechanism_report import what_widens
 from robur_opt.ocp.mechanism_settings import MechanismSettings
 from robur_opt.ocp.modes.mechanism import MechanismDrive
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
@@ -72,6 +73,8 @@ def test_mechanism_in_the_loop_converges_and_meets_its_limits_on_resimulation(me
         assert low * (1 - 1e-6) <= drive["gear_ratio"] <= high * (1 + 1e-6)   # IPOPT relaxes bounds by 1e-8
         assert drive["crank_mode"] == "oscillating"
     assert isinstance(saved["binding_limits"], list) and saved["motor"] == "embedded motor.toml"
+    for limit in saved["binding_limits"]:   # each binding limit is told with what sets it, none by the fallback
+        assert what_widens(limit).startswith(limit + ": ") and "a limit of the mechanism" not in what_widens(limit)
     assert saved["electrical_specific_power_W_per_kg"] == pytest.approx(saved["specific_power_W_per_kg"])
 
 

@@ -33,6 +33,7 @@ from robur_opt.io import FileSet, RunFolderLock, output_folder, write_json
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.models.wingbeat import GENE_NAMES
 from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.mechanism_report import what_widens
 from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
 from robur_opt.ocp.periodic_flight import FlightOCPSettings
 from robur_opt.ocp.run import solve_wingbeat
@@ -164,18 +165,19 @@ def _run_demo(args: argparse.Namespace, out: Path, plt) -> int:
     axes[1, 0].set_xlabel("phase t / T")
     axes[1, 0].set_ylabel("power [W]")
     axes[1, 0].legend(fontsize=8)
-    for name in ("u1_rad", "u2_rad", "u3_rad", "u4_rad"):
-        axes[1, 1].plot(columns["t_s"] / drive.period_s, np.degrees(np.unwrap(columns[name])), label=name)
+    for k, mechanism in ((1, "front"), (2, "front"), (3, "rear"), (4, "rear")):
+        axes[1, 1].plot(columns["t_s"] / drive.period_s, np.degrees(np.unwrap(columns[f"u{k}_rad"])),
+                        label=f"u{k} ({mechanism} mechanism) [deg]")
     axes[1, 1].set_xlabel("phase t / T")
     axes[1, 1].set_ylabel("motor angle [deg]")
     axes[1, 1].legend(fontsize=8)
     for axis in axes.ravel():
         axis.grid(True, alpha=0.3)
     figure.suptitle(f"robur-opt demo at {args.speed:g} m/s: GA seed {seed.specific_power_W_per_kg:.1f} W/kg -> OCP "
-                    f"{record['specific_power_W_per_kg']:.1f} W/kg mechanical at {record['frequency_Hz']:.2f} Hz -> "
-                    f"mechanism {drive_record['specific_power_W_per_kg']:.1f} W/kg electrical at "
-                    f"{drive_record['frequency_Hz']:.2f} Hz (verified, within the motor limits)")
-    figure.tight_layout()
+                    f"{record['specific_power_W_per_kg']:.1f} W/kg mechanical at {record['frequency_Hz']:.2f} Hz\n"
+                    f"-> mechanism {drive_record['specific_power_W_per_kg']:.1f} W/kg electrical at "
+                    f"{drive_record['frequency_Hz']:.2f} Hz (verified, within the motor limits)", fontsize=11)
+    figure.tight_layout(rect=(0, 0, 1, 0.94))   # the two-line title stays inside the figure
     try:
         with FileSet() as files:
             setpoints.stage(files, out / "motor_angles.csv")
@@ -184,6 +186,8 @@ def _run_demo(args: argparse.Namespace, out: Path, plt) -> int:
     finally:
         plt.close(figure)
     ratios = ", ".join(f"{name} {d['crank_mode']} {d['gear_ratio']:.1f}:1" for name, d in drive_record["drive"].items())
+    for limit in drive_record["binding_limits"]:   # what holds the answer, and what would widen it
+        print(f"binding: {what_widens(limit)}")
     print(f"GA: {result.evaluations} flights in {ga_time:.0f} s, seed {seed.specific_power_W_per_kg:.2f} W/kg; "
           f"OCP: {record['specific_power_W_per_kg']:.2f} W/kg mechanical at {record['frequency_Hz']:.2f} Hz; "
           f"mechanism: {drive_record['specific_power_W_per_kg']:.2f} W/kg electrical ({ratios}; binding: "

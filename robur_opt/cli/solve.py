@@ -21,6 +21,7 @@ from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.wingbeat import GENE_NAMES
 from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.mechanism_report import what_widens
 from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
 from robur_opt.ocp.mechanism_settings import DEFAULT_LINKAGE_BOUNDS, MechanismSettings
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
@@ -155,6 +156,8 @@ def run_solve(args: argparse.Namespace) -> int:
                              if args.free_linkage else "") for name, d in drive.items())
               + f"; binding: {', '.join(record['binding_limits']) or 'none'}; motor limits met on re-simulation: "
               f"{record['verification'].get('motor_limits_met')}")
+        for limit in record["binding_limits"]:   # what holds the answer, and what would widen it
+            print(f"binding: {what_widens(limit)}")
     else:
         solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, warm, args.out)
     print(f"{record['status']}: {record['iterations']} iterations, build {record['build_time_s']:.1f} s, "

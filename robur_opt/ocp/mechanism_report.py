@@ -87,6 +87,29 @@ def binding_limits(mode: MechanismDrive, beat: CollocatedBeat, margins: dict[str
     return binding
 
 
+WIDENED_BY = (
+    ("gear ratio at its", "the motor file's gear_ratio_range bounds it (robur_opt/data/motor.toml; a copy with a "
+                          "wider range, given to solve --mechanism --motor FILE, widens it)"),
+    ("current", "the motor's max_current_A (motor.toml): a stronger motor (robur-opt size finds one) or --motor FILE"),
+    ("speed", "the motor's max_motor_speed_rad_s over the gear ratio (motor.toml): a faster motor or a lower ratio"),
+    ("electrical_power", "the motor's max_electrical_power_W (motor.toml): a stronger motor or --motor FILE"),
+    ("rod condition", "the rod condition L > sqrt(2) b of the parallel linkage (a physical limit: the linkage "
+                      "jams beyond it)"),
+    (" mm", "the lengths a --free-linkage design may take (mechanism_settings.DEFAULT_LINKAGE_BOUNDS)"),
+    ("singularity margin", "the linkage's distance from its parallel singularity (mechanism_settings: "
+                           "min_motor_jacobian)"),
+    ("lever sine", "the lever's largest angle from its mid-position (mechanism_settings: max_lever_sine)"),
+)
+"""What sets each kind of binding limit, and what widens it (matched on the limit's text, first match)."""
+
+
+def what_widens(limit: str) -> str:
+    """A sentence for a user on one of :func:`binding_limits`'s entries: what sets that bound and how to widen
+    it (the motor file, a stronger motor, the linkage's settings)."""
+    reason = next((text for key, text in WIDENED_BY if key in limit), "a limit of the mechanism or the motors")
+    return f"{limit}: {reason}"
+
+
 def at_bounds(labels: list[str], values: Any, bounds: Any, describe: Any) -> list[str]:
     """``"<label> at its lower|upper bound <describe(bound)>"`` for each value within 0.1 % of a bound of its
     (lower, upper) range (a fixed value, equal bounds, is never reported)."""
