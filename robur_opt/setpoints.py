@@ -19,7 +19,7 @@ import numpy as np
 
 from robur_opt.arguments import real_number, whole_number
 from robur_opt.errors import UserInputError
-from robur_opt.io import FileSet
+from robur_opt.io import FileSet, output_file
 from robur_opt.models.linkage import LinkageConfigurationError
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.motor_drive import crank_motion_feasibility, drive_wingbeat, mechanism_motors, turns_per_period
@@ -80,6 +80,16 @@ def check_setpoint_arguments(rate_Hz: Any, periods: Any, names: tuple[str, str] 
     in :data:`RATE_RANGE_HZ` and a period count that is not a whole number in :data:`PERIODS_RANGE`."""
     real_number(rate_Hz, *RATE_RANGE_HZ, names[0], "Hz")
     whole_number(periods, *PERIODS_RANGE, names[1])
+
+
+def csv_target(path: Any, argument: str = "path") -> Path:
+    """``path`` as where set-points go: a file name ending in ``.csv`` (its JSON sidecar is written beside
+    it) in a usable folder (:func:`robur_opt.io.output_file`), or one line naming ``argument``."""
+    if not isinstance(path, (str, Path)) or Path(path).suffix.lower() != ".csv":
+        shown = path if isinstance(path, (str, Path)) else repr(path)
+        raise UserInputError(f"{argument} {shown} must be a file name ending in .csv (the JSON sidecar is written "
+                             "beside it with .json)")
+    return output_file(path, argument)
 
 
 def _motor_constants(motor: dict[str, Any]) -> dict[str, Any]:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robur_opt.cli.checks import finite_number, in_range
+from robur_opt.cli.checks import finite_number
 from robur_opt.errors import EXIT_NOT_VERIFIED, EXIT_REFUSED, EXIT_SOLVE_FAILED, UserInputError
 from robur_opt.ga.executor import InProcessExecutor
 from robur_opt.ga.genome import flight_genome_bounds
@@ -39,7 +39,7 @@ from robur_opt.ocp.periodic_flight import FlightOCPSettings
 from robur_opt.ocp.run import solve_wingbeat
 from robur_opt.ocp.solution import is_verified, status_problem
 from robur_opt.pipeline import GARun
-from robur_opt.setpoints import SetpointsRefused, motor_setpoints
+from robur_opt.setpoints import SetpointsRefused, check_setpoint_arguments, motor_setpoints
 
 
 def register(subcommands: argparse._SubParsersAction) -> None:
@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
             or not 3 <= args.speed <= 25:
         raise UserInputError("--generations in [0, 100], --N and --mechanism-N in [4, 200] and --speed in "
                              "[3, 25] m/s")
-    in_range(args.rate, 10, 100000, "--rate", "Hz")
+    check_setpoint_arguments(args.rate, 1, ("--rate", "--periods"))
     out = output_folder(args.out)
     with RunFolderLock(out):
         claim_folder(out, args.overwrite)

@@ -22,11 +22,10 @@ import numpy as np
 
 from robur_opt.cli.checks import finite_number
 from robur_opt.errors import EXIT_REFUSED, UserInputError
-from robur_opt.io import output_file
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.ocp.solution import SOLUTION_FILES, status_problem
 from robur_opt.ocp.solve_files import read_solve_set
-from robur_opt.setpoints import DRIVE_SERIES, SetpointsRefused, check_setpoint_arguments, motor_setpoints
+from robur_opt.setpoints import DRIVE_SERIES, SetpointsRefused, check_setpoint_arguments, csv_target, motor_setpoints
 
 
 CLI_ARGUMENTS = ("--rate", "--periods")
@@ -56,9 +55,7 @@ def _refuse(reason: str, report: dict | None = None, forceable: bool = True) -> 
 
 def check_paths(solution: Path, out: Path, motor: Path | None) -> Path:
     """The sidecar path; refuses an ``--out`` that would collide with its own sidecar or with an input."""
-    if out.suffix.lower() != ".csv":
-        raise UserInputError(f"--out {out} must end in .csv (the JSON sidecar is written beside it with .json)")
-    output_file(out)
+    csv_target(out, "--out")
     sidecar = out.with_suffix(".json")
     inputs = [solution / name for name in SOLUTION_FILES] + ([motor] if motor is not None else [])
     for target in (out, sidecar):

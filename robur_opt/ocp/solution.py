@@ -145,15 +145,11 @@ class OCPSolution:
         robur_opt.setpoints.SetpointsRefused
             For an answer that may not be acted on, unless ``force``.
         """
-        from robur_opt.io import output_file
         from robur_opt.models.motor import BrushlessMotor
-        from robur_opt.setpoints import check_setpoint_arguments, motor_setpoints
+        from robur_opt.setpoints import check_setpoint_arguments, csv_target, motor_setpoints
 
         check_setpoint_arguments(rate_Hz, periods)
-        if not isinstance(path, (str, Path)) or Path(path).suffix.lower() != ".csv":
-            raise UserInputError(f"path={path!r} must be a file name ending in .csv (the JSON sidecar is written "
-                                 "beside it)")
-        output_file(path, "path")
+        csv_target(path, "path")
         if isinstance(motor, (str, Path)):
             motor = BrushlessMotor.from_config(motor)
         elif motor is not None and not isinstance(motor, BrushlessMotor):
