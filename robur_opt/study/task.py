@@ -53,8 +53,8 @@ def _check_answer(path: Path, answer: Any, stage: str) -> None:
     """What every later stage and the tables read from an answer (a file written before the digests were,
     or one whose digest was recomputed by hand, still gets these checks): one line naming the key."""
     def refuse(key: str, allowed: str) -> None:
-        raise UserInputError(f"{path}: key answer.{key} must be {allowed} (remove the file to compute the stage "
-                             "again)")
+        raise UserInputError(f"{path}: key {'.'.join(('answer', key) if key else ('answer',))} must be {allowed} "
+                             "(remove the file to compute the stage again)")
     if not isinstance(answer, dict):
         refuse("", "a JSON object")
     if answer.get("stage") != stage:
