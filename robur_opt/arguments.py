@@ -19,6 +19,23 @@ def whole_number(value: Any, low: int, high: int, name: str) -> int:
     return int(value)
 
 
+def ga_budget(population: Any, generations: Any, epsilon: Any,
+              names: tuple[str, str, str] = ("population", "generations", "epsilon")) -> None:
+    """The GA's budget and archive boxes, as every caller (``evolve``, ``study``, ``ro.evolve``,
+    ``StudySettings``) allows them: an even population in [4, 10000], generations in [0, 100000], and two
+    positive finite box sizes (horizontality [m], power [W/kg]; ``None``: checked by the caller, as the command
+    line's ``--epsilon`` is); ``names``: how the caller calls them."""
+    if whole_number(population, 4, 10000, names[0]) % 2:
+        raise UserInputError(f"{names[0]}={population} must be even (the GA mates pairs)")
+    whole_number(generations, 0, 100000, names[1])
+    if epsilon is None:
+        return
+    if not isinstance(epsilon, (tuple, list)) or len(epsilon) != 2:
+        raise UserInputError(f"{names[2]}={epsilon!r} must be two box sizes: horizontality [m], power [W/kg]")
+    for value in epsilon:
+        real_number(value, 1e-9, 1e6, names[2])
+
+
 def real_number(value: Any, low: float, high: float, name: str, unit: str = "") -> float:
     """``value`` as a float if it is a finite real number (not a bool) in ``[low, high]``."""
     suffix = f" {unit}" if unit else ""

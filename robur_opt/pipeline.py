@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from robur_opt import environment
-from robur_opt.arguments import real_number, whole_number
+from robur_opt.arguments import ga_budget, real_number, whole_number
 from robur_opt.config_schema import OCP_SPEED_RANGE_M_S, SIMULATION_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
 from robur_opt.ga.executor import EXECUTORS, make_executor
@@ -144,16 +144,10 @@ def evolve(speed_m_s: float, population: int = 40, generations: int = 25, seed: 
     """
     environment.check_all()
     real_number(speed_m_s, *SIMULATION_SPEED_RANGE_M_S, "speed_m_s", "m/s")
-    if whole_number(population, 4, 10000, "population") % 2:
-        raise UserInputError(f"population={population} must be even (the GA mates pairs)")
-    whole_number(generations, 0, 100000, "generations")
+    ga_budget(population, generations, epsilon)
     whole_number(seed, 0, 2**32 - 1, "seed")
     if not isinstance(folding, (bool, np.bool_)):
         raise UserInputError(f"folding={folding!r} must be True or False")
-    if not isinstance(epsilon, (tuple, list)) or len(epsilon) != 2:
-        raise UserInputError(f"epsilon={epsilon!r} must be two box sizes: horizontality [m], power [W/kg]")
-    for name, value in zip(("epsilon[0]", "epsilon[1]"), epsilon):
-        real_number(value, 1e-9, 1e6, name)
     if executor not in EXECUTORS:
         raise UserInputError(f"executor={executor!r} must be one of {', '.join(EXECUTORS)}")
     config = load_vehicle_config(config_path)

@@ -10,6 +10,7 @@ from typing import Any
 from robur_opt.cli.checks import finite_number, in_range
 from robur_opt.cli.simulate import add_config_arguments, parse_assignments
 from robur_opt.config_schema import SIMULATION_SPEED_RANGE_M_S
+from robur_opt.arguments import ga_budget
 from robur_opt.errors import UserInputError
 from robur_opt.ga.executor import make_executor
 from robur_opt.ga.genome import flight_genome_bounds
@@ -46,10 +47,7 @@ def problem_spec(args: argparse.Namespace, speed: float, folding: bool) -> Fligh
 
 def check_budget(args: argparse.Namespace) -> None:
     """Reject a budget outside its range, naming the argument."""
-    if args.population < 4 or args.population % 2 or args.population > 10000:
-        raise UserInputError(f"--population={args.population} must be even and in [4, 10000]")
-    if not 0 <= args.generations <= 100000:
-        raise UserInputError(f"--generations={args.generations} must lie in [0, 100000]")
+    ga_budget(args.population, args.generations, None, ("--population", "--generations", "--epsilon"))
     if args.workers is not None and not 1 <= args.workers <= 256:
         raise UserInputError(f"--workers={args.workers} must lie in [1, 256]")
     if any(e <= 0 for e in args.epsilon):

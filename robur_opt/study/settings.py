@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from robur_opt.arguments import real_number, whole_number
+from robur_opt.arguments import ga_budget, real_number, whole_number
 from robur_opt.codegen import COMPILE_POLICIES
 from robur_opt.config_schema import OCP_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
@@ -106,13 +106,7 @@ class StudySettings:
                                  "(True, False)")
         if tuple(self.stages) != STAGES[:len(self.stages)] or not self.stages:
             raise UserInputError(f"stages={self.stages!r} must be a prefix of {STAGES}")
-        if whole_number(self.population, 4, 10000, "population") % 2:
-            raise UserInputError(f"population={self.population} must be even (the GA mates pairs)")
-        whole_number(self.generations, 0, 100000, "generations")
-        if not isinstance(self.epsilon, (tuple, list)) or len(self.epsilon) != 2:
-            raise UserInputError(f"epsilon={self.epsilon!r} must be two box sizes: horizontality [m], power [W/kg]")
-        for value in self.epsilon:
-            real_number(value, 1e-9, 1e6, "epsilon")
+        ga_budget(self.population, self.generations, self.epsilon)
         real_number(self.horizontality_tolerance_m, 1e-6, 1e3, "horizontality_tolerance_m", "m")
         whole_number(self.polish_members, 1, 50, "polish_members")
         whole_number(self.ocp_starts, 1, 20, "ocp_starts")
