@@ -23,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from robur_opt import background_build
+from robur_opt.runtime import background_build
 
 
 def run_solve(cache: Path, out: Path, speed: float, intervals: int, compile_policy: str = "auto"

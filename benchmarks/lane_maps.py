@@ -1,4 +1,4 @@
-"""The compiled interval derivatives with their point functions in SIMD lanes (``robur_opt.lane_maps``)
+"""The compiled interval derivatives with their point functions in SIMD lanes (``robur_opt.runtime.lane_maps``)
 against CasADi's scalar C: the time to build each library (its C and gcc), and the time of one call of the interval Jacobian
 and Hessian (best of ``--repeats`` runs of ``--calls`` calls, the two libraries alternated), with the check
 that both give the same values bit for bit.

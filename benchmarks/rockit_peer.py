@@ -29,8 +29,8 @@ import numpy as np
 
 from robur_opt.models.dynamics import N_BODY, N_COORDINATES, default_flight_model
 from robur_opt.models.wingbeat import joint_motion, stroke_top_time
-from robur_opt.mumps_blas import ensure_mumps_blas
-from robur_opt.mumps_ordering import ensure_mumps_ordering
+from robur_opt.runtime.mumps_blas import ensure_mumps_blas
+from robur_opt.runtime.mumps_ordering import ensure_mumps_ordering
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
 from robur_opt.ocp.run import problem_ipopt_settings, solve_wingbeat

@@ -80,3 +80,8 @@ class FourierSeries:
             cosine=tuple(float(2.0 * spectrum[k].real) for k in range(1, count + 1)),
             sine=tuple(float(-2.0 * spectrum[k].imag) for k in range(1, count + 1)),
         )
+
+
+def resample_periodic(t: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Columns of ``values`` (n x k, over one period ``t`` with both ends) linearly interpolated at ``grid``."""
+    return np.column_stack([np.interp(grid, t, values[:, k]) for k in range(values.shape[1])])

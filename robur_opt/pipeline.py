@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from robur_opt import environment
+from robur_opt.runtime import check_settings
 from robur_opt.arguments import ga_budget, real_number, whole_number
 from robur_opt.config_schema import OCP_SPEED_RANGE_M_S, SIMULATION_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
@@ -142,7 +142,7 @@ def evolve(speed_m_s: float, population: int = 40, generations: int = 25, seed: 
     GARun
         The archive and every evaluation, with :meth:`GARun.seed` to start the OCP from.
     """
-    environment.check_all()
+    check_settings()
     real_number(speed_m_s, *SIMULATION_SPEED_RANGE_M_S, "speed_m_s", "m/s")
     ga_budget(population, generations, epsilon)
     whole_number(seed, 0, 2**32 - 1, "seed")
@@ -216,7 +216,7 @@ def solve(seed: Seed, intervals: int = 25, degree: int = 3, scheme: str = "radau
     SolveFailed
         When IPOPT fails or the re-simulation does not verify the answer (unless ``allow_failure``).
     """
-    environment.check_all()
+    check_settings()
     if not isinstance(seed, Seed):
         raise UserInputError(f"seed={seed!r} must be a Seed (GARun.seed gives one)")
     if free_linkage and not mechanism:

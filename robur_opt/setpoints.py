@@ -24,7 +24,8 @@ from robur_opt.models.linkage import LinkageConfigurationError
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.motor_drive import crank_motion_feasibility, drive_wingbeat, mechanism_motors, turns_per_period
 from robur_opt.models.wing_drive import WingDrive
-from robur_opt.ocp.solution import status_problem
+from robur_opt.ocp.answer_status import status_problem
+from robur_opt.periodic_signal import resample_periodic
 
 UNITS = {"t_s": "s", "uN_rad": "rad", "uN_rad_s": "rad/s", "uN_N_m": "N m (gearbox output)",
          "uN_current_A": "A", "uN_electrical_W": "W"}
@@ -95,11 +96,6 @@ def csv_target(path: Any, argument: str = "path") -> Path:
 def _motor_constants(motor: dict[str, Any]) -> dict[str, Any]:
     """A motor's constants apart from the gearhead (a mechanism solve chooses its own ratio)."""
     return {k: v for k, v in motor.items() if k not in ("gear_ratio", "gear_ratio_range")}
-
-
-def resample_periodic(t: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Columns of ``values`` (n x k, over one period ``t`` with both ends) linearly interpolated at ``grid``."""
-    return np.column_stack([np.interp(grid, t, values[:, k]) for k in range(values.shape[1])])
 
 
 DRIVE_SERIES = ("drive_coordinates", "motor_speed_rad_s", "motor_acceleration_rad_s2")

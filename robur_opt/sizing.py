@@ -20,7 +20,7 @@ import logging
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-from robur_opt.forked_tasks import run_forked
+from robur_opt.runtime import run_forked
 from robur_opt.models.dynamics import FlightModel, default_flight_model
 from robur_opt.models.motor import BrushlessMotor, CatalogueEntry, motor_catalogue
 from robur_opt.ocp.collocation import Collocation
@@ -61,7 +61,7 @@ def size_drive(speeds: list[float], catalogue: list[CatalogueEntry] | None = Non
                settings: SizingSettings | None = None, model: FlightModel | None = None,
                progress: Callable[[str], None] = LOG.info) -> list[dict[str, Any]]:
     """The rows of ``size.csv`` (see the module docstring), speed by speed (the speeds side by side, see
-    :mod:`robur_opt.forked_tasks`).
+    :mod:`robur_opt.runtime.forked_tasks`).
 
     Parameters
     ----------

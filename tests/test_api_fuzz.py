@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import robur_opt as ro
-from robur_opt import environment
+from robur_opt.runtime import settings as runtime_settings
 from robur_opt.errors import EXIT_CODES, EXIT_INTERNAL, UserInputError
 from robur_opt.pipeline import SolveFailed
 from robur_opt.setpoints import SetpointsRefused
@@ -130,11 +130,11 @@ def test_every_environment_variable_is_parsed_strictly(name, text):
     with pytest.MonkeyPatch.context() as patch:   # one variable at a time: each example starts clean
         patch.setenv(name, text)
         try:
-            environment.check_all()
+            runtime_settings.check_all()
         except UserInputError as error:
             assert name in str(error) and "\n" not in str(error)
         else:
-            assert environment.cache_folder() != Path("")
+            assert runtime_settings.cache_folder() != Path("")
 
 
 @settings(COSTLY, max_examples=3)

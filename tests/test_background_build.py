@@ -13,14 +13,14 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from robur_opt import background_build, codegen
+from robur_opt.runtime import background_build, codegen, compiler
 
 needs_compiler = pytest.mark.skipif(not codegen.compilation_enabled(), reason="no C compiler")
 
 PROBE = """
 import sys
 import casadi as ca
-from robur_opt import codegen
+from robur_opt.runtime import codegen
 x = ca.SX.sym("x", 2)
 f = ca.Function("robur_background_probe", [x], [ca.vertcat(x[0] * x[1], ca.exp(x[1]))])
 out = codegen.compiled_group("robur_background_probe", [f], "background-probe", sys.argv[1])[0]
@@ -50,7 +50,7 @@ def test_a_miss_runs_the_virtual_machine_and_leaves_the_library_for_the_next_run
     assert "in the background" in first.stderr
     library = _library(cache)
     assert background_build.wait_for(library, timeout_s=120)
-    assert codegen.library_intact(library)
+    assert compiler.library_intact(library)
     assert not background_build.lock_path(library).exists()
     assert not list(cache.glob(".build-*")), "the builder removes its scratch folder"
     second = _probe(cache, "background")
@@ -76,7 +76,7 @@ def test_a_live_builder_stops_a_second_one_and_a_dead_ones_lock_is_taken_over(tm
     result = _probe(cache, "background")
     assert "in the background" in result.stderr
     assert not scratch.exists(), "the dead builder's scratch folder is removed"
-    assert background_build.wait_for(library, timeout_s=120) and codegen.library_intact(library)
+    assert background_build.wait_for(library, timeout_s=120) and compiler.library_intact(library)
 
 
 @needs_compiler
@@ -120,7 +120,7 @@ def test_a_build_deferred_to_the_end_of_the_solve_holds_the_lock_until_then(tmp_
         os._exit(background_build.start_pending())
     assert os.waitpid(child, 0)[1] == 0 and json.loads(lock.read_text())["pid"] == os.getpid()
     assert background_build.start_pending() == 1 and background_build.start_pending() == 0
-    assert background_build.wait_for(library, timeout_s=120) and codegen.library_intact(library)
+    assert background_build.wait_for(library, timeout_s=120) and compiler.library_intact(library)
     assert not lock.exists() and not list(cache.glob(".build-*"))
     loaded = codegen.compiled_group("robur_background_deferred", [f], "deferred", "cached")[0]
     assert loaded is not f and float(loaded(0.5)) == pytest.approx(float(np.sin(0.5) * 0.5), rel=1e-15)

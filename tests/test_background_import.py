@@ -1,6 +1,6 @@
 """The background import: the module is imported on the second thread, a module that cannot be imported
 costs nothing there (the step that needs it reports the error), and a process about to fork waits for the
-thread, so that the fork is still allowed (:func:`robur_opt.forked_tasks.may_fork`).  Run in a fresh
+thread, so that the fork is still allowed (:func:`robur_opt.runtime.forked_tasks.may_fork`).  Run in a fresh
 interpreter, where no other thread runs and scipy.integrate is not imported yet."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import sys
 
 SCRIPT = """
 import sys, threading
-from robur_opt import background_import, forked_tasks
+from robur_opt.runtime import background_import, forked_tasks
 assert "scipy.integrate" not in sys.modules
 assert background_import.start("scipy.integrate", "robur_opt_no_such_module")
 assert threading.active_count() == 2 or "scipy.integrate" in sys.modules

@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from robur_opt import codegen, direct_call
+from robur_opt.runtime import codegen, compiled_call
 from robur_opt.models.dynamics import default_flight_model
 
 
@@ -15,7 +15,7 @@ from robur_opt.models.dynamics import default_flight_model
 def test_direct_call_equals_the_function_call():
     model = default_flight_model()
     direct = model.body_acceleration
-    assert isinstance(direct, direct_call.DirectCall)
+    assert isinstance(direct, compiled_call.DirectCall)
     rng = np.random.default_rng(2)
     for _ in range(10):
         arguments = [rng.normal(size=7), rng.normal(size=7), rng.normal(size=4), np.array([0.25, 7.0])]
@@ -27,8 +27,8 @@ def test_direct_call_falls_back_to_the_function_without_a_compiler(monkeypatch):
     monkeypatch.setenv("ROBUR_OPT_NO_COMPILE", "1")
     x = ca.SX.sym("x", 2)
     function = ca.Function("direct_probe", [x], [ca.vertcat(ca.sin(x[0]) * x[1], x[0] ** 2), x[1]])
-    call = direct_call.direct_call(function)
-    assert not isinstance(call, direct_call.DirectCall)
+    call = compiled_call.direct_call(function)
+    assert not isinstance(call, compiled_call.DirectCall)
     first, second = call(np.array([0.5, 2.0]))
     np.testing.assert_array_equal(first, [np.sin(0.5) * 2.0, 0.25])
     np.testing.assert_array_equal(second, [2.0])

@@ -1,4 +1,4 @@
-"""A library compiled beside the caller (:func:`robur_opt.codegen.compile_beside`): compiled once, on a
+"""A library compiled beside the caller (:func:`robur_opt.runtime.codegen.compile_beside`): compiled once, on a
 thread, into the same cache entry the later request finds; a compiler failure there is not retried, and an
 unwritable cache is one warning, not a traceback; a process about to fork waits for the thread; a solve
 starts the verification's right-hand side this way.
@@ -12,7 +12,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from robur_opt import codegen, direct_call, forked_tasks
+from robur_opt.runtime import codegen, compiled_call, forked_tasks
 
 pytestmark = pytest.mark.skipif(not codegen.compilation_enabled(), reason="no C compiler")
 
@@ -42,8 +42,8 @@ def test_compiled_once_on_a_thread_and_found_by_the_later_call(builds):
     function = _probe("beside_probe")
     assert codegen.compile_beside(function)
     assert not codegen.compile_beside(function), "a second thread started for the library being compiled"
-    call = direct_call.direct_call(function)   # waits for the thread, then loads what it built
-    assert isinstance(call, direct_call.DirectCall)
+    call = compiled_call.direct_call(function)   # waits for the thread, then loads what it built
+    assert isinstance(call, compiled_call.DirectCall)
     assert len(builds) == 1 and builds[0][1] == "robur-opt-compile-beside_probe"
     x = np.array([0.3, -1.7, 2.5])
     np.testing.assert_allclose(call(x)[0], np.array(function(x)).ravel(), rtol=1e-15, atol=0)
@@ -57,8 +57,8 @@ def test_a_failed_compile_is_not_tried_again(monkeypatch, builds):
     assert codegen.compile_beside(function)
     assert codegen.compiled_library(function) is None
     assert len(builds) == 1, "the foreground compiled again what the thread failed to compile"
-    call = direct_call.direct_call(function)   # the Function itself behind the same interface
-    assert not isinstance(call, direct_call.DirectCall)
+    call = compiled_call.direct_call(function)   # the Function itself behind the same interface
+    assert not isinstance(call, compiled_call.DirectCall)
     assert len(builds) == 1
 
 
@@ -70,8 +70,8 @@ def test_an_unwritable_cache_is_one_warning_and_the_function_itself(monkeypatch,
     monkeypatch.setattr(codegen, "build_library", refused)
     function = _probe("beside_unwritable_probe")
     assert codegen.compile_beside(function)
-    call = direct_call.direct_call(function)
-    assert not isinstance(call, direct_call.DirectCall) and len(builds) == 1
+    call = compiled_call.direct_call(function)
+    assert not isinstance(call, compiled_call.DirectCall) and len(builds) == 1
     warnings = [r for r in caplog.records if "could not compile beside_unwritable_probe" in r.getMessage()]
     assert len(warnings) == 1 and "Permission denied" in warnings[0].getMessage()
     np.testing.assert_array_equal(call(np.array([0.5, 2.0, 0.0]))[0], np.array(function([0.5, 2.0, 0.0])).ravel())
@@ -91,6 +91,6 @@ def test_a_solve_compiles_the_verifications_right_hand_side_beside(builds):
 
     model = FlightModel()   # its own: the shared default model may have made its right-hand side already
     assert model.compile_body_acceleration_beside()
-    assert isinstance(model.body_acceleration, direct_call.DirectCall)
+    assert isinstance(model.body_acceleration, compiled_call.DirectCall)
     assert [name for name, _ in builds if name.startswith("flight_body_acceleration")] == \
         [builds[0][0]] and builds[0][1] == "robur-opt-compile-flight_body_acceleration"

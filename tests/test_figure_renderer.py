@@ -11,7 +11,7 @@ import sys
 COMMON = """
 import os
 import numpy as np
-from robur_opt import figure_renderer
+from robur_opt.runtime import figure_renderer
 
 def draw(values, title):
     import matplotlib

@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from robur_opt import codegen, lane_maps
+from robur_opt.runtime import codegen, lane_maps
 from robur_opt.ocp.interval_assembly import symmetric_from_upper
 from robur_opt.ocp.interval_derivatives import IntervalFunctions
 

@@ -10,7 +10,7 @@ import logging
 import numpy as np
 import pytest
 
-from robur_opt import lane_maps
+from robur_opt.runtime import lane_maps
 from robur_opt.cli.main import main
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.models.motor import BrushlessMotor

@@ -1,4 +1,4 @@
-"""MUMPS's BLAS (robur_opt.mumps_blas): the jump library computes what OpenBLAS computes, IPOPT binds to it
+"""MUMPS's BLAS (robur_opt.runtime.mumps_blas): the jump library computes what OpenBLAS computes, IPOPT binds to it
 instead of the casadi wheel's own library, a periodic solve ends at the same optimum as on casadi's BLAS, and
 every reason to keep casadi's BLAS is one line, never an error."""
 
@@ -14,10 +14,10 @@ from pathlib import Path
 import casadi as ca
 import pytest
 
-from robur_opt import mumps_blas
+from robur_opt.runtime import mumps_blas
 
 CASADI_FOLDER = Path(ca.__file__).parent
-FAST = mumps_blas.cpu_has_avx2_fma() and sys.platform == "linux"
+FAST = mumps_blas.has_avx2_fma() and sys.platform == "linux"
 
 
 def _run(code: str, **environment: str) -> dict:
@@ -33,7 +33,7 @@ BOUND = """
 import ctypes, json
 import numpy as np
 from robur_opt.ocp.solver import linear_solver_available
-from robur_opt import mumps_blas
+from robur_opt.runtime import mumps_blas
 linear_solver_available("ma27")   # makes an IPOPT solver: the plugin and its BLAS are loaded now
 maps = open("/proc/self/maps").read()
 jumps = next(line.split()[-1] for line in maps.splitlines() if "mumps_blas_" in line)
@@ -94,7 +94,7 @@ def fresh_choice(monkeypatch):
     """A process that has not chosen its BLAS yet (the choice of this one is restored afterwards)."""
     monkeypatch.setattr(mumps_blas, "_state", {})
     monkeypatch.setattr(mumps_blas, "casadi_blas_loaded", lambda: False)
-    monkeypatch.setattr(mumps_blas, "cpu_has_avx2_fma", lambda: True)
+    monkeypatch.setattr(mumps_blas, "has_avx2_fma", lambda: True)
     monkeypatch.setattr(mumps_blas.platform, "system", lambda: "Linux")
     monkeypatch.setattr(mumps_blas.platform, "machine", lambda: "x86_64")
     monkeypatch.delenv(mumps_blas.CHOICE_VARIABLE, raising=False)
@@ -105,7 +105,7 @@ def fresh_choice(monkeypatch):
 def fallback(one_log_line):
     """``level -> the description``, after checking that the choice was one log line at ``level``."""
     def description(level: int = logging.INFO) -> str:
-        return one_log_line("robur_opt.mumps_blas", mumps_blas.ensure_mumps_blas, "casadi's own OpenBLAS", level)
+        return one_log_line("robur_opt.runtime.mumps_blas", mumps_blas.ensure_mumps_blas, "casadi's own OpenBLAS", level)
     return description
 
 
@@ -131,7 +131,7 @@ def test_a_shim_that_breaks_falls_back_and_never_fails_the_solve(fresh_choice, f
 
 
 def test_casadi_blas_without_avx2(fresh_choice, fallback):
-    fresh_choice.setattr(mumps_blas, "cpu_has_avx2_fma", lambda: False)
+    fresh_choice.setattr(mumps_blas, "has_avx2_fma", lambda: False)
     assert fallback() == "casadi's OpenBLAS (the processor lacks AVX2 or FMA)"
 
 
@@ -165,7 +165,7 @@ def test_casadi_blas_without_a_compiler(fresh_choice, fallback, tmp_path):
 
 RESOLVED = """
 import ctypes, json, sys
-from robur_opt import mumps_blas
+from robur_opt.runtime import mumps_blas
 blas = sys.argv[1]
 exported = mumps_blas.exported_functions(blas)
 handle = ctypes.CDLL(blas, mode=ctypes.RTLD_LOCAL)

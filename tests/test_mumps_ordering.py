@@ -1,4 +1,4 @@
-"""MUMPS's ordering (robur_opt.mumps_ordering): by default IPOPT's MUMPS analyses its KKT systems with the
+"""MUMPS's ordering (robur_opt.runtime.mumps_ordering): by default IPOPT's MUMPS analyses its KKT systems with the
 compressed ordering (MUMPS says so itself), a periodic solve ends at the same optimum as with IPOPT's own
 controls, a solve told to order by METIS is left alone bit for bit, and every reason to keep IPOPT's controls
 (``ipopt`` asked for among them) is one line, never an error."""
@@ -13,13 +13,13 @@ import sys
 
 import pytest
 
-from robur_opt import mumps_ordering
+from robur_opt.runtime import mumps_ordering
 
 LINUX = sys.platform == "linux"
 
 SOLVE = """
 import json, os
-from robur_opt import mumps_ordering
+from robur_opt.runtime import mumps_ordering
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings
@@ -102,7 +102,7 @@ def fresh_choice(monkeypatch):
 def fallback(one_log_line):
     """``level -> the description``, after checking that the choice was one log line at ``level``."""
     def description(level: int = logging.INFO) -> str:
-        value = one_log_line("robur_opt.mumps_ordering", mumps_ordering.ensure_mumps_ordering,
+        value = one_log_line("robur_opt.runtime.mumps_ordering", mumps_ordering.ensure_mumps_ordering,
                              "IPOPT's own controls", level)
         assert mumps_ordering.mumps_pivot_order() == mumps_ordering.METIS
         return value
@@ -123,7 +123,7 @@ def test_a_shim_that_breaks_falls_back_and_never_fails_the_solve(fresh_choice, o
     def broken():
         raise FileNotFoundError(2, "No such file or directory", "libcoinmumps.so")
     fresh_choice.setattr(mumps_ordering, "_load_ordering_library", broken)
-    description = one_log_line("robur_opt.mumps_ordering", mumps_ordering.ensure_mumps_ordering, "the shim failed",
+    description = one_log_line("robur_opt.runtime.mumps_ordering", mumps_ordering.ensure_mumps_ordering, "the shim failed",
                                logging.WARNING)
     assert description.startswith("METIS") and "FileNotFoundError" in description
     assert mumps_ordering.mumps_pivot_order() == mumps_ordering.METIS

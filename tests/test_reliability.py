@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from robur_opt import codegen
+from robur_opt.runtime import codegen, compiler
 from robur_opt.cli.main import main
 from robur_opt.errors import EXIT_INTERRUPTED, EXIT_REFUSED, EXIT_USAGE
 from robur_opt.ga.checkpoint import save_checkpoint
@@ -175,7 +175,7 @@ def test_export_of_an_unconverged_or_unverified_solve_is_refused(solved, tmp_pat
 CACHE_PROBE = """
 import logging, sys
 import casadi as ca, numpy as np
-from robur_opt import codegen
+from robur_opt.runtime import codegen
 logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(message)s")
 x = ca.SX.sym("x", 2)
 f = ca.Function("robur_cache_probe", [x], [ca.vertcat(x[0] * x[1], ca.sin(x[0]))])
@@ -206,7 +206,7 @@ def test_the_compile_cache_loads_only_what_it_built(tmp_path):
     expected = f"{0.3 * 2.0!r} {float(np.sin(0.3))!r}"
     assert probe("single").stdout.split("\n")[0] == expected
     (library,) = (tmp_path / "cache").glob("robur_cache_probe_*.so")
-    assert codegen.library_intact(library)
+    assert compiler.library_intact(library)
     x = ca.SX.sym("x", 2)
     generator = ca.CodeGenerator("other.c", {"with_header": False})
     generator.add(ca.Function("robur_cache_probe", [x], [ca.vertcat(x[0] + x[1], ca.cos(x[0]))]))
@@ -220,7 +220,7 @@ def test_the_compile_cache_loads_only_what_it_built(tmp_path):
         library.write_bytes(replacement)
         result = probe("single")
         assert "digest" in result.stderr and result.stdout.split("\n")[0] == expected, (damage, result)
-        assert codegen.library_intact(library)
+        assert compiler.library_intact(library)
     assert probe("group", "always").stdout.startswith("compiled")
     group = codegen.group_library("robur_group_probe", "probe-group", codegen.COMPILE_FLAGS)
     group = tmp_path / "cache" / group.name

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import robur_opt as ro
-from robur_opt import codegen, environment
+from robur_opt.runtime import codegen, settings
 from robur_opt.cli.main import main
 from robur_opt.errors import EXIT_INTERRUPTED, EXIT_USAGE, UserInputError
 from robur_opt.io import FileSet, speed_label
@@ -144,7 +144,7 @@ def test_sigterm_stops_a_study_on_the_process_pool_at_once(tmp_path):
 
 def test_a_killed_background_builder_takes_its_compilers_with_it(tmp_path, monkeypatch):
     """``kill -9`` of the detached builder left its gcc children running (1.37 GB, 85 s more)."""
-    from robur_opt import background_build
+    from robur_opt.runtime import background_build
 
     monkeypatch.setenv("ROBUR_OPT_CACHE", str(tmp_path))
     x = ca.SX.sym("x", 40)
@@ -374,7 +374,7 @@ def test_solve_evolve_seed_and_study_refuse_bad_arguments_before_any_work(api_so
 def test_a_bad_environment_variable_is_one_line_before_any_work(name, bad, monkeypatch, capsys, tmp_path):
     monkeypatch.setenv(name, bad)
     with pytest.raises(UserInputError, match=f"{name}='{bad}'"):
-        environment.check_all()
+        settings.check_all()
     assert main(["solve", "--speed", "10", "--wind-tunnel", "--N", "4", "--out", str(tmp_path / "s")]) == EXIT_USAGE
     error = capsys.readouterr().err
     assert name in error and error.count("\n") == 1 and not (tmp_path / "s" / "solution.json").exists()
@@ -385,11 +385,11 @@ def test_an_empty_environment_variable_means_unset(monkeypatch, tmp_path):
     for name in ("ROBUR_OPT_CACHE", "ROBUR_OPT_THREADS", "ROBUR_OPT_WORKERS", "ROBUR_OPT_NO_COMPILE",
                  "ROBUR_OPT_POINT_LANES", "ROBUR_OPT_MAP", "ROBUR_OPT_CFLAGS"):
         monkeypatch.setenv(name, "")
-    environment.check_all()
+    settings.check_all()
     assert codegen.cache_folder() == Path.home() / ".cache" / "robur-opt"   # not the working folder
-    assert environment.interval_threads() is None and environment.workers() is None
-    assert not environment.no_compile() and environment.point_lanes() and environment.population_map() == "thread"
-    assert environment.flags("ROBUR_OPT_CFLAGS", "-O2") == ("-O2",)
+    assert settings.interval_threads() is None and settings.workers() is None
+    assert not settings.no_compile() and settings.point_lanes() and settings.population_map() == "thread"
+    assert settings.flags("ROBUR_OPT_CFLAGS", "-O2") == ("-O2",)
 
 
 def test_an_unwritable_cache_falls_back_for_real(tmp_path):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from robur_opt.root_finding import NoRootBracketed, bracketed_root
+from robur_opt.runtime.root_finding import NoRootBracketed, bracketed_root
 
 FUNCTIONS = {
     "cubic": (lambda x: x**3 - 2.0 * x - 5.0, 2.0, 3.0),

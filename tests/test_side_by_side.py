@@ -1,6 +1,6 @@
 """Independent solves side by side in forked processes give the answers they give one after the other.
 
-Only a single-threaded process is forked (:mod:`robur_opt.forked_tasks`), and a test session may have
+Only a single-threaded process is forked (:mod:`robur_opt.runtime.forked_tasks`), and a test session may have
 started threads (Dask's, in the study tests), so the side-by-side runs are checked in a fresh interpreter.
 """
 
@@ -14,7 +14,7 @@ import textwrap
 import pytest
 
 from robur_opt.errors import UserInputError
-from robur_opt.forked_tasks import WORKERS_VARIABLE, forked_workers
+from robur_opt.runtime.forked_tasks import WORKERS_VARIABLE, forked_workers
 
 
 def _in_a_fresh_interpreter(script: str) -> None:
@@ -27,7 +27,7 @@ def _in_a_fresh_interpreter(script: str) -> None:
 def test_solves_side_by_side_are_the_solves_one_after_the_other_bit_for_bit():
     _in_a_fresh_interpreter("""
         import numpy as np
-        from robur_opt.forked_tasks import forked_workers
+        from robur_opt.runtime.forked_tasks import forked_workers
         from robur_opt.models.dynamics import default_flight_model
         from robur_opt.ocp.collocation import Collocation
         from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP
@@ -63,7 +63,7 @@ def test_a_worker_that_dies_is_one_error_naming_the_way_out_not_a_result():
     _in_a_fresh_interpreter("""
         import os
         import pytest
-        from robur_opt.forked_tasks import WORKERS_VARIABLE, WorkerDied, run_forked
+        from robur_opt.runtime.forked_tasks import WORKERS_VARIABLE, WorkerDied, run_forked
 
         def task(index):
             if index == 1:

@@ -10,12 +10,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from robur_opt.codegen import compilation_enabled, compiled_source
+from robur_opt.runtime.codegen import compilation_enabled, compiled_source
 from robur_opt.models.dynamics import default_flight_model
 from robur_opt.models.wingbeat import N_GENES, default_genes, gene_bounds
 from robur_opt.simulation.flight import FlightSimulator
-from robur_opt.simulation.lanes import VECTOR_MATH_HEADER, UnsupportedOperation, lane_source
-from robur_opt.simulation.vectorised import has_avx2
+from robur_opt.runtime.lanes import VECTOR_MATH_HEADER, UnsupportedOperation, lane_source
+from robur_opt.runtime.vectorised import has_avx2
 
 MODEL = default_flight_model()
 needs_compiler = pytest.mark.skipif(not compilation_enabled(), reason="no C compiler")

@@ -37,7 +37,7 @@ from robur_opt.ocp.mechanism_report import what_widens
 from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
 from robur_opt.ocp.periodic_flight import FlightOCPSettings
 from robur_opt.ocp.run import solve_wingbeat
-from robur_opt.ocp.solution import is_verified, status_problem
+from robur_opt.ocp.answer_status import is_verified, status_problem
 from robur_opt.pipeline import GARun
 from robur_opt.setpoints import SetpointsRefused, check_setpoint_arguments, motor_setpoints
 

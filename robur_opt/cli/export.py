@@ -23,7 +23,8 @@ import numpy as np
 from robur_opt.cli.checks import finite_number
 from robur_opt.errors import EXIT_REFUSED, UserInputError
 from robur_opt.models.motor import BrushlessMotor
-from robur_opt.ocp.solution import SOLUTION_FILES, status_problem
+from robur_opt.ocp.answer_status import status_problem
+from robur_opt.ocp.solution import SOLUTION_FILES
 from robur_opt.ocp.solve_files import read_solve_set
 from robur_opt.setpoints import DRIVE_SERIES, SetpointsRefused, check_setpoint_arguments, csv_target, motor_setpoints
 

@@ -14,7 +14,7 @@ import sys
 import traceback
 from collections.abc import Sequence
 
-from robur_opt import environment, figure_renderer
+from robur_opt.runtime import check_settings, stop_figure_renderer
 from robur_opt.cli import demo, evolve, export, linkage, simulate, size, solve, study
 from robur_opt.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_USAGE, UserInputError
 
@@ -61,7 +61,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError:   # not the main thread: leave SIGTERM alone
         previous = None
     try:
-        environment.check_all()
+        check_settings()
         return int(args.run(args) or 0)
     except UserInputError as error:
         print(f"robur-opt {args.command}: error: {error}", file=sys.stderr)
@@ -80,7 +80,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         traceback.print_exc()
         return EXIT_INTERNAL
     finally:
-        figure_renderer.stop()   # every exit path ends the helper processes this command started
+        stop_figure_renderer()   # every exit path ends the helper processes this command started
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
 

@@ -10,10 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from robur_opt import figure_renderer
 from robur_opt.cli.checks import finite_number, in_range, speed_list
 from robur_opt.cli.simulate import add_config_arguments, load_config_from_args
-from robur_opt.codegen import COMPILE_POLICIES
+from robur_opt.runtime import COMPILE_POLICIES, start_figure_renderer
 from robur_opt.config_schema import OCP_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
 from robur_opt.io import FileSet, output_folder, speed_label
@@ -27,7 +26,8 @@ from robur_opt.ocp.mechanism_settings import DEFAULT_LINKAGE_BOUNDS, MechanismSe
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
 from robur_opt.ocp.run import seed_record, solve_wingbeat, warm_start_from
 from robur_opt.ocp.seed import default_seed, seed_from_archive
-from robur_opt.ocp.solution import FAILED_ATTEMPT_FOLDER, holds_verified_solution, is_verified, write_solution
+from robur_opt.ocp.answer_status import holds_verified_solution, is_verified
+from robur_opt.ocp.solution import FAILED_ATTEMPT_FOLDER, write_solution
 from robur_opt.ocp.solver import IpoptSettings
 from robur_opt.ocp.sweep import SweepPoint, SweepProblem, speed_sweep
 
@@ -132,7 +132,7 @@ def run_solve(args: argparse.Namespace) -> int:
     warm = warm_start_from(args.warm_start) if args.warm_start else None
     config = load_config_from_args(args)
     output_folder(args.out)
-    figure_renderer.start()   # the input is good: matplotlib imported on the other core while this one solves
+    start_figure_renderer()   # the input is good: matplotlib imported on the other core while this one solves
     model = FlightModel(config)
     seed = make_seed(args, model, args.speed, folding)
     if args.mechanism:

@@ -9,7 +9,7 @@ from pathlib import Path
 from robur_opt.cli.checks import finite_number, in_range, speed_list
 from robur_opt.cli.evolve import add_ga_arguments, check_budget
 from robur_opt.cli.simulate import parse_assignments
-from robur_opt.codegen import COMPILE_POLICIES
+from robur_opt.runtime import COMPILE_POLICIES
 from robur_opt.config_schema import OCP_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
 from robur_opt.io import RunFolderLock, output_folder

@@ -17,7 +17,7 @@ import numpy as np
 
 from robur_opt.errors import UserInputError
 from robur_opt.ga.problem import Evaluation, Problem, ProblemFactory
-from robur_opt.worker_process import start_worker
+from robur_opt.runtime import start_worker
 
 _WORKER_PROBLEMS: dict[int, Problem] = {}
 

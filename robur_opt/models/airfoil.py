@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import inspect
 import json
 import math
 import tomllib
@@ -50,7 +49,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from robur_opt.root_finding import bracketed_root
+from robur_opt.runtime import bracketed_root
 
 
 def _smooth_step(x: Any) -> Any:
@@ -212,16 +211,21 @@ def s4083() -> AirfoilModel:
     )
 
 
+S4083_FIT_VERSION = 1
+"""The version of :func:`s4083`'s fit (its residual, start and bounds), part of the cached fit's key with the
+polar's data and scipy's and numpy's versions: raise it whenever the fit changes."""
+
+
 def _cached_fit(fit: Callable[[], np.ndarray], size: int) -> np.ndarray:
     """The S4083 fit's parameters: from the cache folder when a fit of the same data, code and scipy was
     saved there (JSON, exact floats), else fitted (seconds) and saved atomically."""
     import scipy
 
-    from robur_opt.codegen import cache_folder
+    from robur_opt.runtime import cache_folder
     from robur_opt.io import write_json
 
     key = hashlib.sha256((resources.files("robur_opt.data").joinpath("s4083.toml").read_text()
-                          + inspect.getsource(s4083) + scipy.__version__ + np.__version__).encode()).hexdigest()[:20]
+                          + f"fit v{S4083_FIT_VERSION}" + scipy.__version__ + np.__version__).encode()).hexdigest()[:20]
     path = cache_folder() / f"s4083_fit_{key}.json"
     try:
         values = np.array(json.loads(path.read_text())["x"], float)

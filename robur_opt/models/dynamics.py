@@ -28,8 +28,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from robur_opt.codegen import compile_beside
-from robur_opt.direct_call import direct_call
+from robur_opt.runtime import compile_beside, direct_call
 from robur_opt.models.airfoil import AirfoilModel, flat_plate, s4083
 from robur_opt.models.strip_aero import StripAir, centre_of_pressure, strip_force
 from robur_opt.models.vehicle import WingGeometry, load_vehicle_config, tail_area, tail_mass, total_mass, wing_mass
@@ -274,14 +273,14 @@ class FlightModel:
     @functools.cached_property
     def body_acceleration(self) -> Callable[..., list[np.ndarray]]:
         """``(Q, Qdot, joint_acceleration, morphology) -> [body_acceleration]`` (numpy), the first output of
-        :attr:`dynamics` alone, compiled and called directly (:func:`robur_opt.direct_call.direct_call`): the
+        :attr:`dynamics` alone, compiled and called directly (:func:`robur_opt.runtime.compiled_call.direct_call`): the
         right-hand side an adaptive integrator evaluates tens of thousands of times, one point at a time
         (the OCP's verification).  Not thread-safe."""
         return direct_call(self._body_acceleration_function)
 
     def compile_body_acceleration_beside(self) -> bool:
         """Start compiling :attr:`body_acceleration`'s library on a thread, unless it is cached
-        (:func:`robur_opt.codegen.compile_beside`: 2 s of gcc on first use, which a solve spends inside IPOPT
+        (:func:`robur_opt.runtime.codegen.compile_beside`: 2 s of gcc on first use, which a solve spends inside IPOPT
         instead of before its verification).  Returns whether a thread was started."""
         return compile_beside(self._body_acceleration_function)
 

@@ -4,7 +4,7 @@ Of an interval's equations only the model terms are nonlinear, and each involves
 state, point variables and the parameters) or one between-point check (the interpolated state and slope):
 the interval's Jacobian and Hessian are sums of small point Jacobians and Hessians placed by constant maps.
 Each point Function is derived once; it is called at every point, one call at a time (what CasADi's virtual
-machine runs), or in lane maps (what is compiled: :mod:`robur_opt.lane_maps`), with the same sums in the same
+machine runs), or in lane maps (what is compiled: :mod:`robur_opt.runtime.lane_maps`), with the same sums in the same
 order.
 
 The point derivatives are not passed through ``ca.cse``: the model Functions they differentiate are
@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
-from robur_opt.lane_maps import call_in_lanes
+from robur_opt.runtime import call_in_lanes
 
 if TYPE_CHECKING:
     from robur_opt.ocp.collocation import Collocation, PointModel
@@ -78,7 +78,7 @@ def interval_lagrangian_hessian(model: PointModel, collocation: Collocation, lay
 def interval_hessian_in_lanes(hessian: ca.Function, model: PointModel, collocation: Collocation,
                               layout: ScaleLayout, interval: IntervalLayout) -> ca.Function:
     """The same Hessian as ``hessian`` (:func:`interval_lagrangian_hessian`'s) with its point Hessians
-    called through maps of :data:`robur_opt.lane_maps.LANES` points (:func:`robur_opt.lane_maps.call_in_lanes`),
+    called through maps of :data:`robur_opt.runtime.lane_maps.LANES` points (:func:`robur_opt.runtime.lane_maps.call_in_lanes`),
     which a compiled library evaluates in SIMD lanes: what is compiled.  The virtual machine runs
     ``hessian`` itself (a map evaluates its padding lane too)."""
     point_hessian = hessian.find_function("collocation_point_hess")
@@ -210,7 +210,7 @@ def _check_point_hessian(model: PointModel, layout: ScaleLayout) -> ca.Function:
     CasADi's Hessian is symmetric node for node (entry ``(j, i)`` is the expression of ``(i, j)``), so the
     triangle holds every value, and :func:`symmetric_from_upper` rebuilds the matrix bit for bit.  Written as
     the full matrix, column by column, the Function needed five times the work array (the mechanism's check:
-    26,941 values against 5,343), too large for SIMD lanes (:data:`robur_opt.lane_maps.WORK_BYTES_LIMIT`):
+    26,941 values against 5,343), too large for SIMD lanes (:data:`robur_opt.runtime.lane_maps.WORK_BYTES_LIMIT`):
     each column's entries below the diagonal reach into every other column's derivative at once."""
     (xs, ds, ps, sigma, sc), values = _check_terms(model, layout)
     mu = ca.SX.sym("mu", model.n_check)

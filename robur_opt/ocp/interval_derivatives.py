@@ -22,22 +22,21 @@ from typing import TYPE_CHECKING, Any, Callable
 import casadi as ca
 import numpy as np
 
-from robur_opt import environment, lane_maps
-from robur_opt.codegen import cache_folder, cache_writable, compiled_group
+from robur_opt.runtime import (cache_folder, cache_writable, compiled_group, lane_cache_key, lane_compile_flags,
+                               lanes_enabled, ocp_compile_flags)
 
 if TYPE_CHECKING:
     from robur_opt.ocp.collocation import Collocation, PointModel
 
 LOG = logging.getLogger(__name__)
 
-INTERVAL_COMPILE_FLAGS = environment.flags("ROBUR_OPT_OCP_CFLAGS", "-Og") + ("-fPIC", "-shared")
-"""gcc flags for the interval functions: -Og, as fast a library as -O1 (the same iterates, bit for bit) for
-two thirds of gcc's time, the best trade of those measured (docs/measurements.md);
-``$ROBUR_OPT_OCP_CFLAGS`` overrides it."""
+INTERVAL_LINK_FLAGS = ("-fPIC", "-shared")
+"""gcc flags for the interval functions after the optimisation flags (``$ROBUR_OPT_OCP_CFLAGS``, default -Og:
+as fast a library as -O1, the same iterates bit for bit, for two thirds of gcc's time; docs/measurements.md)."""
 INTERVAL_DERIVATIVES_VERSION = "point-jacobian-hessian-5-lane-maps"
 """Part of the cache key of compiled interval functions, with the serialisation of the interval Function
 (which holds the model and the transcription's expressions) and the lane code's key
-(:func:`robur_opt.lane_maps.cache_key`).  Change it whenever the way the Jacobian and Hessian are derived
+(:func:`robur_opt.runtime.lane_maps.cache_key`).  Change it whenever the way the Jacobian and Hessian are derived
 from the interval Function changes (this module, :mod:`robur_opt.ocp.interval_assembly`): an explicit
 version, not a digest of source text, so that editing a comment or a check forces no rebuild."""
 DERIVATIVES_FILE_FORMAT = "keyed-1"
@@ -217,8 +216,8 @@ class IntervalFunctions:
         """The Jacobian and Hessian a compiled library is generated from: :attr:`jacobian` and
         :attr:`hessian` with their point functions called through lane maps (``in_lanes``:
         :func:`interval_jacobian_in_lanes`, :func:`interval_hessian_in_lanes`), unless lanes are off
-        (:func:`robur_opt.lane_maps.enabled`) or no ``in_lanes`` was given."""
-        if self._in_lanes is None or not lane_maps.enabled():
+        (:func:`robur_opt.runtime.lane_maps.enabled`) or no ``in_lanes`` was given."""
+        if self._in_lanes is None or not lanes_enabled():
             return self.jacobian, self.hessian
         return self._in_lanes(self.jacobian, self.hessian)
 
@@ -252,12 +251,12 @@ def compiled_interval_functions(interval: ca.Function, derive: Callable[[], list
     ``<interval>_jac`` and ``<interval>_hess``, called only when the library must be generated or the
     policy runs the virtual machine) as one compiled library, cached under the interval Function's
     serialisation (which determines the other two), by ``policy`` (``never`` | ``cached`` | ``always``, see
-    :data:`robur_opt.codegen.COMPILE_POLICIES`).  ``to_compile(derived)``: the same three as the library is
+    :data:`robur_opt.runtime.codegen.COMPILE_POLICIES`).  ``to_compile(derived)``: the same three as the library is
     generated from (the derivatives with their points in lane maps:
     :attr:`IntervalFunctions.derivatives_to_compile`)."""
-    lanes = lane_maps.enabled()
-    key = (f"{INTERVAL_DERIVATIVES_VERSION}:lanes={lane_maps.cache_key()}:"
+    lanes = lanes_enabled()
+    key = (f"{INTERVAL_DERIVATIVES_VERSION}:lanes={lane_cache_key()}:"
            f"{interval.serialize()}")
     names = [interval.name(), f"{interval.name()}_jac", f"{interval.name()}_hess"]
-    flags = INTERVAL_COMPILE_FLAGS + (lane_maps.compile_flags() if lanes else ())
+    flags = ocp_compile_flags() + INTERVAL_LINK_FLAGS + (lane_compile_flags() if lanes else ())
     return compiled_group(interval.name(), derive, key, policy, flags, names, to_compile)

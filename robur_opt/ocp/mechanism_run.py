@@ -24,7 +24,7 @@ from typing import Any, Callable
 import numpy as np
 
 from robur_opt.errors import UserInputError
-from robur_opt.forked_tasks import forked_workers
+from robur_opt.runtime import forked_workers
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.motor_drive import drive_wingbeat
 from robur_opt.models.wingbeat import gene_bounds
@@ -36,7 +36,7 @@ from robur_opt.ocp.run import NOT_YET_VERIFIED, seed_record, solve_wingbeat, ver
 from robur_opt.ocp.side_by_side import solve_side_by_side
 from robur_opt.ocp.solution import OCPSolution, is_verified, prefetch_wingbeat_png, write_solution
 from robur_opt.ocp.solver import IpoptSettings
-from robur_opt.setpoints import resample_periodic
+from robur_opt.periodic_signal import resample_periodic
 
 LOG = logging.getLogger(__name__)
 

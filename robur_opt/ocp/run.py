@@ -11,12 +11,11 @@ from typing import Any
 
 import numpy as np
 
-from robur_opt import background_build, background_import
 from robur_opt.errors import UserInputError
 from robur_opt.io import first_difference
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.wingbeat import genes_as_dict, stroke_top_time
-from robur_opt.mumps_ordering import mumps_pivot_order
+from robur_opt.runtime import import_beside, mumps_pivot_order, start_pending_builds
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
 from robur_opt.ocp.solve_files import read_solve_set
@@ -73,7 +72,7 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
         raise UserInputError(f"warm start has {len(warm_start['w'])} variables but this problem has {problem.size}: "
                              "it must come from a solve with the same mode, N, degree and scheme")
     if verify_solution:   # what the verification integrates with, imported and compiled beside IPOPT
-        background_import.start("scipy.integrate")
+        import_beside("scipy.integrate")
         if ocp.mode.body_is_free:
             model.compile_body_acceleration_beside()
     result = solve_transcribed(problem, objective, ipopt, warm_start)
@@ -100,7 +99,7 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
                     result.status, ", ".join(record["violated_groups"]) or "none above 1e-4")
     if out is not None:
         write_solution(Path(out), solution, record, seed_series)
-    background_build.start_pending()   # a library this solve's first use asked for: built from now on
+    start_pending_builds()   # a library this solve's first use asked for: built from now on
     return solution, record
 
 

@@ -18,7 +18,7 @@ from robur_opt.errors import UserInputError
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.wingbeat import GENE_NAMES, check_genes, default_genes
 from robur_opt.ocp.flight_settings import Seed
-from robur_opt.root_finding import NoRootBracketed, bracketed_root
+from robur_opt.runtime import NoRootBracketed, bracketed_root
 from robur_opt.simulation.flight import FlightSimulator
 from robur_opt.simulation.wind_tunnel import wind_tunnel
 

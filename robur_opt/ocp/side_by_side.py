@@ -1,4 +1,4 @@
-"""Independent periodic solves side by side, one forked process each (:mod:`robur_opt.forked_tasks`).
+"""Independent periodic solves side by side, one forked process each (:mod:`robur_opt.runtime.forked_tasks`).
 
 A solve runs IPOPT and its interval functions on one core (compiled; MUMPS's BLAS on one thread), and MUMPS
 cannot run two solves in one process at once, so independent problems (the crank-mode combinations of a
@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from robur_opt.forked_tasks import forked_workers, run_forked
+from robur_opt.runtime import forked_workers, run_forked
 from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
 from robur_opt.ocp.run import solve_ocp
 from robur_opt.ocp.solution import OCPSolution
@@ -30,7 +30,7 @@ def solve_side_by_side(ocps: Sequence[PeriodicFlightOCP],
                        workers: int | None = None) -> list[OCPSolution]:
     """Solve each of ``ocps`` (built, solved and decoded, not verified: see
     :func:`robur_opt.ocp.run.verify_record`), side by side on at most ``workers`` processes (and at most
-    :func:`robur_opt.forked_tasks.forked_workers`).
+    :func:`robur_opt.runtime.forked_tasks.forked_workers`).
 
     Parameters
     ----------

@@ -15,7 +15,6 @@ mechanism) and more; ``DIR/trajectory.npz`` with ``t`` (one period), ``q``,
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 from dataclasses import dataclass, field
@@ -26,17 +25,17 @@ import numpy as np
 
 from robur_opt.arguments import whole_number
 from robur_opt.errors import UserInputError
-from robur_opt.figure_renderer import prefetch, render_png
 from robur_opt.models.dynamics import N_BODY, FlightModel
 from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
-from robur_opt.mumps_blas import ensure_mumps_blas
-from robur_opt.mumps_ordering import METIS, ordering_description
 from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.modes import FlightMode
 from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
 from robur_opt.ocp.solve_files import DIGEST_KEY, set_digests
-from robur_opt.ocp.solver import NlpResult, blas_threads
+from robur_opt.ocp.answer_status import holds_verified_solution, is_verified
+from robur_opt.ocp.solver import NlpResult
+from robur_opt.periodic_signal import resample_periodic
+from robur_opt.runtime import METIS, prefetch_figure, render_png, solve_provenance
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 LOG = logging.getLogger(__name__)
@@ -107,8 +106,6 @@ class OCPSolution:
             ``t`` [s], ``q``, ``qdot``, ``tau`` (points x 4: rad, rad/s, N m for one wing) and ``power_abs_W``
             (both wings), interpolated from the dense series.
         """
-        from robur_opt.setpoints import resample_periodic
-
         points = whole_number(points, 2, MAX_SAMPLES, "points")
         tr = self.dense
         t = np.arange(points) * self.period_s / points
@@ -234,11 +231,8 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
         "transcription": {"scheme": col.scheme, "degree": col.degree, "intervals": col.intervals},
         "solver": {**solver_settings, "linear_solver_used": r.linear_solver,
                    "interval_functions": "compiled" if r.compiled else "virtual machine",
-                   "blas": ensure_mumps_blas(),
-                   "mumps_ordering": ordering_description(solver_settings.get("mumps_pivot_order", METIS),
-                                                          r.analyses_ordered),
-                   "mumps_analyses_ordered": r.analyses_ordered,
-                   "blas_threads": blas_threads(), "interval_threads": r.interval_threads},
+                   **solve_provenance(solver_settings.get("mumps_pivot_order", METIS), r.analyses_ordered),
+                   "mumps_analyses_ordered": r.analyses_ordered, "interval_threads": r.interval_threads},
         "constraint_violations": r.violations,
         "violated_groups": [g for g, v in r.violations.items() if v > 1e-4],
         "seed": seed_info,
@@ -250,30 +244,6 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
 
 SOLUTION_FILES = ("solution.json", "trajectory.npz", "ocp_solution.npz", "wingbeat.png")
 FAILED_ATTEMPT_FOLDER = "failed_attempt"
-
-
-def status_problem(record: dict[str, Any]) -> str | None:
-    """Why a solve's answer may not be acted on (unconverged or unverified), or None."""
-    if not record.get("converged"):
-        return f"an unconverged solve (IPOPT status {record.get('status')!r})"
-    verification = record.get("verification")
-    if not isinstance(verification, dict) or not verification.get("passed"):
-        message = verification.get("message", "") if isinstance(verification, dict) else ""
-        return "a solve that failed verification" + (f" ({message})" if message else "")
-    return None
-
-
-def is_verified(record: dict[str, Any]) -> bool:
-    """A record of a converged solve whose re-simulation verified it: an answer a user may act on."""
-    return status_problem(record) is None
-
-
-def holds_verified_solution(folder: Path) -> bool:
-    """Whether ``folder`` already holds a verified solve (its solution.json says converged and verified)."""
-    try:
-        return is_verified(json.loads((Path(folder) / "solution.json").read_text()))
-    except (OSError, ValueError, AttributeError):
-        return False
 
 
 def write_solution(folder: Path, solution: OCPSolution, record: dict[str, Any], seed_dense: dict[str, np.ndarray] | None
@@ -327,7 +297,7 @@ def prefetch_wingbeat_png(solution: OCPSolution, seed_dense: dict[str, np.ndarra
     """Send ``wingbeat.png`` of ``solution`` to the figure renderer ahead of :func:`write_solution` (the
     figure needs the decoded answer only, not its verification): drawn on the other core while this
     process re-simulates.  Returns whether it was sent."""
-    return prefetch(*wingbeat_figure_job(solution, seed_dense), dpi=WINGBEAT_DPI)
+    return prefetch_figure(*wingbeat_figure_job(solution, seed_dense), dpi=WINGBEAT_DPI)
 
 
 def wingbeat_figure(tr: dict[str, np.ndarray], period_s: float, seed_dense: dict[str, np.ndarray] | None,

@@ -15,12 +15,9 @@ the next iteration by an ``iteration_callback`` that asks IPOPT to stop; the sol
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import functools
 import logging
-import os
 import signal
-import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -30,56 +27,17 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from robur_opt.codegen import COMPILE_POLICIES
 from robur_opt.errors import UserInputError
-from robur_opt.mumps_ordering import analyses_ordered, ensure_mumps_ordering, mumps_pivot_order
+from robur_opt.runtime import COMPILE_POLICIES, analyses_ordered, mumps_pivot_order, prepare_solve
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 LOG = logging.getLogger(__name__)
-
-BLAS_THREADS_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
-if not any(name in os.environ for name in BLAS_THREADS_VARIABLES):
-    # MUMPS's BLAS (robur_opt.mumps_blas, loaded before the IPOPT plugin at the first solve, so this takes
-    # effect) on one thread: as fast at half the CPU, and the answer no longer depends on the machine's
-    # core count (docs/measurements.md).  A user's setting is kept.
-    os.environ["OPENBLAS_NUM_THREADS"] = "1"
-
-
-MALLOC_VARIABLES = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")
-MALLOC_KEEP_BYTES = (512 * 2**20, 2**30)
-"""glibc's ``M_MMAP_THRESHOLD`` and ``M_TRIM_THRESHOLD``, set for the whole process at its first solve:
-MUMPS allocates its work arrays (ten times its estimate, tens of MB here) afresh at every factorisation;
-above glibc's default thresholds each one is a new ``mmap`` whose pages the kernel faults in and zeroes,
-about a tenth of a compiled solve.  Kept in the heap, the same memory is reused: free flight at N = 50 solves
-13 % faster with the same iterates bit for bit (docs/measurements.md).  Freed memory up to the second figure
-is kept rather than returned to the system."""
-
-
-@functools.lru_cache(maxsize=1)
-def keep_freed_memory() -> bool:
-    """Set :data:`MALLOC_KEEP_BYTES` with glibc's ``mallopt`` (once; not where the user set either
-    ``MALLOC_*`` variable, nor outside glibc); True when they took effect."""
-    if any(name in os.environ for name in MALLOC_VARIABLES) or not sys.platform.startswith("linux"):
-        return False
-    try:
-        libc = ctypes.CDLL("libc.so.6")
-    except OSError:   # another C library (musl): leave its allocator alone
-        return False
-    m_trim_threshold, m_mmap_threshold = -1, -3
-    mmap_bytes, trim_bytes = MALLOC_KEEP_BYTES
-    return bool(libc.mallopt(m_mmap_threshold, mmap_bytes)) and bool(libc.mallopt(m_trim_threshold, trim_bytes))
-
-
-def blas_threads() -> str:
-    """The BLAS thread setting IPOPT's MUMPS runs with (recorded beside each solve)."""
-    return next((f"{name}={os.environ[name]}" for name in BLAS_THREADS_VARIABLES if name in os.environ), "default")
-
 
 @dataclass(frozen=True)
 class IpoptSettings:
     """IPOPT options exposed to users (``extra`` is passed through as ``ipopt.<key>``; ``mu_strategy`` None
     leaves the barrier strategy to the problem, :data:`MU_STRATEGIES`), and ``compile``: how
-    the interval functions run (:data:`robur_opt.codegen.COMPILE_POLICIES`; ``auto``, the default, compiles
+    the interval functions run (:data:`robur_opt.runtime.codegen.COMPILE_POLICIES`; ``auto``, the default, compiles
     the free-joint, sinusoid and wind-tunnel problems once each, in the background from their first use,
     and runs the mechanism in the loop in CasADi's virtual machine unless its library is cached)."""
 
@@ -123,7 +81,7 @@ def linear_solver_available(name: str) -> bool:
     """True when IPOPT can load ``name`` (MUMPS always; HSL ma27/ma57/ma77/ma86/ma97 only if installed)."""
     if name == "mumps":
         return True
-    ensure_mumps_ordering()   # MUMPS's BLAS and ordering: before the IPOPT plugin is loaded
+    prepare_solve()   # MUMPS's BLAS and ordering: before the IPOPT plugin is loaded
     x = ca.SX.sym("x")
     try:
         solver = ca.nlpsol("probe", "ipopt", {"x": x, "f": (x - 1) ** 2},
@@ -233,7 +191,7 @@ def solve_transcribed(
     """Solve; ``warm_start`` may hold ``w``, ``lam_g``, ``lam_x`` of a previous solution (physical units), and
     ``neighbour`` (true when that solution is of another problem: see :data:`WARM_START_NEIGHBOUR`)."""
     settings = settings or IpoptSettings()
-    keep_freed_memory()
+    prepare_solve()   # BLAS threads, allocator, MUMPS's BLAS and ordering: before the IPOPT plugin loads
     build_start = time.perf_counter()
     w_scale = np.concatenate(problem.w_scale)
     lbg, ubg = problem.scaled_bounds()
@@ -254,7 +212,7 @@ def solve_transcribed(
     }
     if linear_solver == "mumps":
         options["ipopt.mumps_pivot_order"] = mumps_pivot_order()   # AMF on MUMPS's compressed graph, else
-        # METIS (robur_opt.mumps_ordering); IpoptSettings(extra={"mumps_pivot_order": ...}) overrides it
+        # METIS (robur_opt.runtime.mumps_ordering); IpoptSettings(extra={"mumps_pivot_order": ...}) overrides it
     options.update({f"ipopt.{k}": v for k, v in settings.extra.items()})
     arguments = {"x0": np.concatenate(problem.w_guess) / w_scale, "lbx": np.concatenate(problem.w_lower) / w_scale,
                  "ubx": np.concatenate(problem.w_upper) / w_scale, "lbg": lbg, "ubg": ubg}
@@ -269,7 +227,6 @@ def solve_transcribed(
                         "ipopt.warm_start_slack_bound_push": push})
     watch = _InterruptWatch({"x": len(w_scale), "f": 1, "g": len(lbg), "lam_x": len(w_scale), "lam_g": len(lbg)})
     options["iteration_callback"] = watch
-    ensure_mumps_ordering()   # before the IPOPT plugin is loaded: it binds MUMPS to this BLAS and ordering
     solver = ca.nlpsol("periodic_ocp", "ipopt", nlp, options)
     build_time = time.perf_counter() - build_start
     start, ordered = time.perf_counter(), analyses_ordered()

@@ -15,7 +15,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from robur_opt import environment
+from robur_opt.runtime import interval_threads_setting
 from robur_opt.ocp.interval_derivatives import IntervalFunctions, compiled_interval_functions
 
 
@@ -42,14 +42,11 @@ class LocalBlock:
         return self.derivatives.hessian
 
 
-INTERVAL_THREADS_VARIABLE = "ROBUR_OPT_THREADS"
-
-
 def interval_threads(compiled: bool) -> int:
     """Threads the interval functions are mapped on: ``$ROBUR_OPT_THREADS`` when set, else two (at most the
     machine's cores) in CasADi's virtual machine, where two threads nearly halve the callbacks' time with the
     same iterates, and one when compiled, where they gained nothing (docs/measurements.md)."""
-    threads = environment.interval_threads()
+    threads = interval_threads_setting()
     if threads is not None:
         return threads
     return 1 if compiled else min(2, os.cpu_count() or 1)

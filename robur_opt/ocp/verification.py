@@ -49,7 +49,7 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
                        residual, power, solution, residual_tolerance, power_tolerance, 1)
 
     # here, not at the top: scipy.integrate takes most of a second to import, and a solve imports it on a
-    # second thread while IPOPT runs (robur_opt.background_import)
+    # second thread while IPOPT runs (robur_opt.runtime.background_import)
     from scipy.integrate import solve_ivp
 
     col = beat.transcription

@@ -38,16 +38,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from robur_opt import environment
-from robur_opt.codegen import compilation_enabled, compiled
+from robur_opt.runtime import UnsupportedOperation, VectorisedChunk, compilation_enabled, compiled, population_map
 from robur_opt.config_schema import SIMULATION_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.power import power_expressions
 from robur_opt.models.vehicle import total_mass
 from robur_opt.models.wingbeat import N_GENES, check_genes, joint_motion, sample_joint_motion
-from robur_opt.simulation.lanes import UnsupportedOperation
-from robur_opt.simulation.vectorised import VectorisedChunk
 
 LOG = logging.getLogger(__name__)
 N_STATE = 11
@@ -109,7 +106,7 @@ class FlightSimulator:
     chunk_steps: steps between divergence checks.
     compile_to_c: compile the chunk Function to C (cached); False runs CasADi's virtual machine.
     threads: worker threads of the population map (default: the machine's cores).
-    vectorised: with ``compile_to_c``, run the chunk of :mod:`robur_opt.simulation.vectorised` (several
+    vectorised: with ``compile_to_c``, run the chunk of :mod:`robur_opt.runtime.vectorised` (several
         individuals per SIMD instruction, libmvec's transcendentals: the same flights to about 1e-12, several
         times faster per thread, see benchmarks/simulator_speed.py); False, or no working compiler, runs
         CasADi's mapped chunk.
@@ -202,7 +199,7 @@ class FlightSimulator:
     def _population_chunk(self, population: int) -> ca.Function:
         if population == 1:
             return self._chunk
-        return self._chunk.map(population, environment.population_map(), min(self.threads, population))
+        return self._chunk.map(population, population_map(), min(self.threads, population))
 
     def _check(self, states: np.ndarray, speed: float) -> list[str]:
         """Divergence reason per individual ('' when fine), from the last state of a chunk (N_STATE x P)."""

@@ -18,7 +18,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from robur_opt import environment
 from robur_opt.errors import UserInputError
 from robur_opt.io import FileSet
 from robur_opt.study.figures import power_figure, wingbeat_figure
@@ -33,7 +32,7 @@ from robur_opt.study.table import (
     study_row,
 )
 from robur_opt.study.task import run_task
-from robur_opt.worker_process import start_worker
+from robur_opt.runtime import check_settings, start_worker
 
 EXECUTORS = ("process", "inprocess", "dask")
 
@@ -67,7 +66,7 @@ def run_study(settings: StudySettings, out: str | Path, executor: str = "process
     message of runs that raised), ``paths`` (the files written), ``wall_time_s`` and ``stage_wall_time_s``
     (compute time per stage summed over the runs, as recorded when each stage was computed).
     """
-    environment.check_all()
+    check_settings()
     if executor not in EXECUTORS:
         raise UserInputError(f"executor={executor!r} must be one of {', '.join(EXECUTORS)}")
     out = Path(out)

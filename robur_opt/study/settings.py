@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from robur_opt.arguments import ga_budget, real_number, whole_number
-from robur_opt.codegen import COMPILE_POLICIES
+from robur_opt.runtime import COMPILE_POLICIES
 from robur_opt.config_schema import OCP_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
 from robur_opt.io import speed_label

@@ -91,7 +91,7 @@ class FlightMode(ABC):
     ``joints_are_states`` (the joint angles are collocated states, not derived), ``body_is_free`` (the body
     moves: verification re-simulates it; else the wind tunnel's cycle means are checked), ``n_integrands``,
     ``mumps_compressed_ordering`` (whether MUMPS orders the KKT systems on the compressed graph of 2x2
-    pivots, :mod:`robur_opt.mumps_ordering`, or by METIS with IPOPT's controls), ``cold_start_mu_strategy``
+    pivots, :mod:`robur_opt.runtime.mumps_ordering`, or by METIS with IPOPT's controls), ``cold_start_mu_strategy``
     (IPOPT's barrier strategy from a seed, where the settings leave it to the problem)."""
 
     record_mode = "free_flight"

@@ -42,7 +42,7 @@ from typing import Any, Callable
 import casadi as ca
 import numpy as np
 
-from robur_opt.direct_call import direct_call
+from robur_opt.runtime import direct_call
 from robur_opt.errors import UserInputError
 from robur_opt.models.drive_model import drive_kinematics, motor_loads
 from robur_opt.models.dynamics import N_BODY, FlightModel
@@ -328,7 +328,7 @@ class MechanismDrive(FlightMode):
     @functools.cached_property
     def _joint_motion_at_point(self) -> Callable[..., list[np.ndarray]]:
         """The joints of one point's drive coordinates, compiled and called directly
-        (:func:`robur_opt.direct_call.direct_call`: about 5 us a call against 140 us for the Function's, which
+        (:func:`robur_opt.runtime.compiled_call.direct_call`: about 5 us a call against 140 us for the Function's, which
         held a mechanism's re-simulation to 0.2 ms a right-hand side).  Not thread-safe."""
         return direct_call(self._joint_motion)
 

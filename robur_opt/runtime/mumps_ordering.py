@@ -25,7 +25,7 @@ The compressed ordering is the default (``ROBUR_OPT_MUMPS_ORDERING`` unset or ``
 :data:`CHOICES`).  IPOPT's own ordering (METIS, :func:`mumps_pivot_order`) stays, with one line in the log
 saying why, when the variable is ``ipopt``, the platform is not Linux, no C compiler works, the wheel's
 MUMPS is missing or does not load, or it is loaded already (an IPOPT solver was made first).  Load after
-:func:`robur_opt.mumps_blas.ensure_mumps_blas`: the wheel's MUMPS binds its BLAS as it loads
+:func:`robur_opt.runtime.mumps_blas.ensure_mumps_blas`: the wheel's MUMPS binds its BLAS as it loads
 (:func:`ensure_mumps_ordering` calls it first).
 """
 
@@ -41,12 +41,13 @@ from pathlib import Path
 
 import casadi as ca
 
-from robur_opt import codegen
-from robur_opt.mumps_blas import NotUsed, ensure_mumps_blas
+from robur_opt.errors import UserInputError
+from robur_opt.runtime import codegen, settings
+from robur_opt.runtime.mumps_blas import NotUsed, ensure_mumps_blas
 
 LOG = logging.getLogger(__name__)
 CHOICE_VARIABLE = "ROBUR_OPT_MUMPS_ORDERING"
-CHOICES = ("compressed-amf", "ipopt")
+CHOICES = settings.MUMPS_ORDERING_CHOICES
 """``compressed-amf`` (the default, also when the variable is unset): the compressed ordering for the
 problems that ask for it.  ``ipopt``: IPOPT's MUMPS controls, METIS, the library not loaded (every solve as
 before the library, bit for bit: to reproduce an earlier answer)."""
@@ -160,9 +161,10 @@ def analyses_ordered() -> int:
 
 
 def _load_ordering_library() -> ctypes.CDLL:
-    choice = os.environ.get(CHOICE_VARIABLE, CHOICES[0])
-    if choice not in CHOICES:
-        raise NotUsed(f"{CHOICE_VARIABLE}={choice!r} is not one of {', '.join(CHOICES)}", bad_setting=True)
+    try:
+        choice = settings.mumps_ordering()
+    except UserInputError as bad:   # a script that skipped check_settings: the fallback, warned of
+        raise NotUsed(str(bad), bad_setting=True) from None
     if choice == "ipopt":
         raise NotUsed(f"{CHOICE_VARIABLE}=ipopt")
     if platform.system() != "Linux":

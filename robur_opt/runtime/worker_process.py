@@ -11,7 +11,7 @@ import signal
 import threading
 import time
 
-from robur_opt.ocp.structured_nlp import INTERVAL_THREADS_VARIABLE
+from robur_opt.runtime.settings import INTERVAL_THREADS_VARIABLE
 
 PARENT_CHECK_INTERVAL_S = 1.0
 

@@ -6,7 +6,7 @@ dicts), which come back.  Used where MUMPS's one-solve-per-process rule and the 
 callbacks leave cores idle: a mechanism solve's crank-mode combinations, a sweep's starts from the seeds,
 ``size``'s speeds.
 
-Workers start as every pool's do (:func:`robur_opt.worker_process.start_worker`: Ctrl-C ignored between
+Workers start as every pool's do (:func:`robur_opt.runtime.worker_process.start_worker`: Ctrl-C ignored between
 solves, a solve's own handler stopping it at its next iteration; one interval thread; they end once their
 parent died).  On an interrupt or a task's error the other tasks are stopped and none is taken for a
 result.  Where ``fork`` is not available, inside another pool's worker, in a process that runs other threads
@@ -26,9 +26,9 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
 
-from robur_opt import background_import, environment
-from robur_opt.codegen import wait_for_beside_builds
-from robur_opt.worker_process import start_worker
+from robur_opt.runtime import background_import, settings
+from robur_opt.runtime.codegen import wait_for_beside_builds
+from robur_opt.runtime.worker_process import start_worker
 
 WORKERS_VARIABLE = "ROBUR_OPT_WORKERS"
 """Environment variable: at most this many tasks side by side (default: the cores this process may use)."""
@@ -49,7 +49,7 @@ def forked_workers(tasks: int) -> int:
     use; one where ``fork`` is not available, inside a worker process of another pool (a study's or a GA's:
     that pool already shares the cores), and where this process runs other threads (only a single-threaded
     process is forked)."""
-    limit = environment.workers()
+    limit = settings.workers()
     if limit is None:
         limit = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     return max(1, min(tasks, limit)) if may_fork() else 1
@@ -58,8 +58,8 @@ def forked_workers(tasks: int) -> int:
 def may_fork() -> bool:
     """Whether this process may fork a helper: ``fork`` is available, this is no worker process of a pool
     (that pool already shares the cores), and no other thread runs here (a lock a thread holds at the fork
-    would stay held in the child; an import begun on :mod:`robur_opt.background_import`'s thread, and a
-    library begun by :func:`robur_opt.codegen.compile_beside`, are waited for)."""
+    would stay held in the child; an import begun on :mod:`robur_opt.runtime.background_import`'s thread, and a
+    library begun by :func:`robur_opt.runtime.codegen.compile_beside`, are waited for)."""
     if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.parent_process() is not None:
         return False
     background_import.wait()

@@ -1,6 +1,6 @@
 """The simulator's RK4 chunk vectorised across the population: SIMD lanes in C, one thread per core.
 
-The right-hand side (an SX Function) is written by :func:`robur_opt.simulation.lanes.lane_source` to
+The right-hand side (an SX Function) is written by :func:`robur_opt.runtime.lanes.lane_source` to
 evaluate ``LANES`` individuals at once; a small C driver runs the RK4 steps of a chunk over blocks of
 ``LANES`` individuals (the last block padded with copies of its last individual), with the RK4 combination
 written in the order of :class:`~robur_opt.simulation.flight.FlightSimulator`'s MX step, so each individual's
@@ -14,15 +14,14 @@ from __future__ import annotations
 
 import concurrent.futures
 import ctypes
-import functools
 import logging
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from robur_opt.codegen import compiled_source
-from robur_opt.simulation.lanes import VECTOR_MATH_HEADER, UnsupportedOperation, lane_source
+from robur_opt.runtime.codegen import compiled_source
+from robur_opt.runtime.cpu import has_avx2
+from robur_opt.runtime.lanes import VECTOR_MATH_HEADER, UnsupportedOperation, lane_source
 
 LOG = logging.getLogger(__name__)
 
@@ -76,15 +75,6 @@ int robur_flight_chunk(int n, int steps, double* state, const double* genes, con
   return 0;
 }}
 """
-
-
-@functools.lru_cache(maxsize=1)
-def has_avx2() -> bool:
-    """Whether this processor runs AVX2 code (Linux: the flags in /proc/cpuinfo)."""
-    try:
-        return " avx2 " in f" {Path('/proc/cpuinfo').read_text()} ".replace("\n", " ")
-    except OSError:
-        return False
 
 
 class VectorisedChunk:

@@ -19,6 +19,7 @@ SIGTERM that did was lost, and the parent then waited for it for ever at exit).
 from __future__ import annotations
 
 import atexit
+import functools
 import io
 import logging
 import multiprocessing
@@ -30,7 +31,7 @@ from dataclasses import dataclass
 from multiprocessing.reduction import ForkingPickler
 from typing import Any, Callable
 
-from robur_opt.forked_tasks import may_fork
+from robur_opt.runtime.forked_tasks import may_fork
 
 LOG = logging.getLogger(__name__)
 
@@ -59,7 +60,7 @@ second)."""
 
 def start() -> bool:
     """Start the renderer unless one this process started runs already, where this process may fork
-    (:func:`robur_opt.forked_tasks.may_fork`).  Returns whether a renderer runs."""
+    (:func:`robur_opt.runtime.forked_tasks.may_fork`).  Returns whether a renderer runs."""
     global _RENDERER
     if _RENDERER is not None and _RENDERER.owner == os.getpid() and _RENDERER.process.is_alive():
         return True
@@ -76,7 +77,15 @@ def start() -> bool:
         signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
     theirs.close()
     _RENDERER = _Renderer(process, ours, os.getpid(), threading.Lock())
+    _stop_at_exit()
     return True
+
+
+@functools.lru_cache(maxsize=1)
+def _stop_at_exit() -> None:
+    """Register :func:`stop` as an exit hook, once, when the first renderer starts (never at import): it runs
+    before multiprocessing's own hook (registered earlier), which would wait for the renderer."""
+    atexit.register(stop)
 
 
 _HELD_SIGNALS = {signal.SIGINT, signal.SIGTERM}
@@ -93,8 +102,6 @@ def stop() -> None:
             renderer.process.kill()
             renderer.process.join(timeout=1.0)
 
-
-atexit.register(stop)   # runs before multiprocessing's own exit hook (registered earlier), which would wait
 
 def prefetch(draw: Draw, args: tuple[Any, ...], **savefig_kwargs: Any) -> bool:
     """Send the figure of ``draw(*args)`` to the renderer now, to be drawn while this process goes on; the
@@ -191,7 +198,7 @@ def _png(draw: Draw, args: tuple[Any, ...], savefig_kwargs: dict[str, Any]) -> b
 def _serve(connection: Any, parents_end: Any, parent: int) -> None:
     """The renderer: import matplotlib, then draw what is sent until the pipe closes (``parents_end``, the
     copy of the other end the fork gave this process, closed first: else the pipe never closes)."""
-    from robur_opt.worker_process import exit_with_parent
+    from robur_opt.runtime.worker_process import exit_with_parent
 
     parents_end.close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)

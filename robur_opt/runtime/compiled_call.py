@@ -13,7 +13,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from robur_opt.codegen import compiled_library
+from robur_opt.runtime.codegen import compiled_library
 
 LOG = logging.getLogger(__name__)
 

@@ -5,21 +5,19 @@ empty value means unset.  A value outside what is allowed is one :class:`~robur_
 line naming the variable and what it takes (the command line prints it and exits 2), never a silent
 default nor a traceback.  The variables (their measured effects: docs/measurements.md):
 
-========================  ==========================================================================
-``ROBUR_OPT_CACHE``        the compile cache's folder (default ``~/.cache/robur-opt``)
-``ROBUR_OPT_NO_COMPILE``   ``1``/``true``/``yes``/``on``: CasADi's virtual machine only, no C compiler;
-                           ``0``/``false``/``no``/``off``: compile (the default)
-``ROBUR_OPT_THREADS``      threads an OCP's interval functions are mapped on, 1 to 64
-``ROBUR_OPT_WORKERS``      forked processes side by side at most, 1 to 256
-``ROBUR_OPT_MAP``          how the simulator's population is mapped: ``serial``, ``thread``, ``openmp``
-``ROBUR_OPT_POINT_LANES``  ``0``: the interval libraries without SIMD lane code (a flag as above)
-``ROBUR_OPT_CFLAGS``       gcc's optimisation flags for the small libraries (default ``-O2``)
-``ROBUR_OPT_OCP_CFLAGS``   gcc's flags for the interval libraries (default ``-Og``)
-========================  ==========================================================================
-
-``ROBUR_OPT_MUMPS_BLAS`` and ``ROBUR_OPT_MUMPS_ORDERING`` are read by their shims
-(:mod:`robur_opt.mumps_blas`, :mod:`robur_opt.mumps_ordering`), which fall back with a warning on a value
-they do not know.
+============================  ==========================================================================
+``ROBUR_OPT_CACHE``           the compile cache's folder (default ``~/.cache/robur-opt``)
+``ROBUR_OPT_NO_COMPILE``      ``1``/``true``/``yes``/``on``: CasADi's virtual machine only, no C compiler;
+                              ``0``/``false``/``no``/``off``: compile (the default)
+``ROBUR_OPT_THREADS``         threads an OCP's interval functions are mapped on, 1 to 64
+``ROBUR_OPT_WORKERS``         forked processes side by side at most, 1 to 256
+``ROBUR_OPT_MAP``             how the simulator's population is mapped: ``serial``, ``thread``, ``openmp``
+``ROBUR_OPT_POINT_LANES``     ``0``: the interval libraries without SIMD lane code (a flag as above)
+``ROBUR_OPT_CFLAGS``          gcc's optimisation flags for the small libraries (default ``-O2``)
+``ROBUR_OPT_OCP_CFLAGS``      gcc's flags for the interval libraries (default ``-Og``)
+``ROBUR_OPT_MUMPS_BLAS``      MUMPS's BLAS: ``openblas-haswell`` (the default) or ``casadi``
+``ROBUR_OPT_MUMPS_ORDERING``  MUMPS's ordering: ``compressed-amf`` (the default) or ``ipopt``
+============================  ==========================================================================
 """
 
 from __future__ import annotations
@@ -92,6 +90,8 @@ def check_all() -> None:
     workers()
     population_map()
     point_lanes()
+    mumps_blas()
+    mumps_ordering()
 
 
 def cache_folder() -> Path:
@@ -105,9 +105,12 @@ def no_compile() -> bool:
     return flag("ROBUR_OPT_NO_COMPILE", False)
 
 
+INTERVAL_THREADS_VARIABLE = "ROBUR_OPT_THREADS"
+
+
 def interval_threads() -> int | None:
     """``$ROBUR_OPT_THREADS``, or None when unset."""
-    return whole("ROBUR_OPT_THREADS", 1, 64, "threads")
+    return whole(INTERVAL_THREADS_VARIABLE, 1, 64, "threads")
 
 
 def workers() -> int | None:
@@ -123,3 +126,22 @@ def population_map() -> str:
 def point_lanes() -> bool:
     """``$ROBUR_OPT_POINT_LANES``: whether compiled interval libraries use SIMD lane code (default yes)."""
     return flag("ROBUR_OPT_POINT_LANES", True)
+
+
+MUMPS_BLAS_CHOICES = ("openblas-haswell", "casadi")
+MUMPS_ORDERING_CHOICES = ("compressed-amf", "ipopt")
+
+
+def mumps_blas() -> str:
+    """``$ROBUR_OPT_MUMPS_BLAS``: the BLAS MUMPS is bound to (:mod:`robur_opt.runtime.mumps_blas`)."""
+    return choice("ROBUR_OPT_MUMPS_BLAS", MUMPS_BLAS_CHOICES, MUMPS_BLAS_CHOICES[0])
+
+
+def mumps_ordering() -> str:
+    """``$ROBUR_OPT_MUMPS_ORDERING``: how MUMPS orders (:mod:`robur_opt.runtime.mumps_ordering`)."""
+    return choice("ROBUR_OPT_MUMPS_ORDERING", MUMPS_ORDERING_CHOICES, MUMPS_ORDERING_CHOICES[0])
+
+
+def ocp_compile_flags() -> tuple[str, ...]:
+    """``$ROBUR_OPT_OCP_CFLAGS``: gcc's optimisation flags for the interval libraries (default ``-Og``)."""
+    return flags("ROBUR_OPT_OCP_CFLAGS", "-Og")

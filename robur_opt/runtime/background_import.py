@@ -5,7 +5,7 @@ the next step needs: ``scipy.integrate`` (for the verification's DOP853; most of
 the ``scipy.optimize``, ``scipy.special`` and ``scipy.linalg`` it brings) is imported beside the solve
 instead of after it.  An import that fails here is left for the step that needs the module: it imports it
 again and reports the error where it belongs.  :func:`wait` ends the thread; a process forks only once it
-has ended (:func:`robur_opt.forked_tasks.may_fork`), since an import lock held at a fork stays held in the
+has ended (:func:`robur_opt.runtime.forked_tasks.may_fork`), since an import lock held at a fork stays held in the
 child.
 """
 

@@ -1,6 +1,6 @@
 """A compiled library built behind the command that first needs it.
 
-On a cache miss under the ``background`` compile policy (:data:`robur_opt.codegen.COMPILE_POLICIES`, the
+On a cache miss under the ``background`` compile policy (:data:`robur_opt.runtime.codegen.COMPILE_POLICIES`, the
 default for the free-joint, sinusoid and wind-tunnel problems), the command takes the library's lock, goes
 on in CasADi's virtual machine and, once that solve has ended (:func:`start_after_this_solve`), saves the
 Functions (CasADi's own serialisation: 0.3 s for free flight, where generating their C takes 0.8 s) and
@@ -13,17 +13,18 @@ The builder is one process per library: a lock file beside the library (``NAME.s
 builder's process id and its scratch folder, or the id of the command that will start it) keeps a second
 command from starting another; a lock whose process is gone (killed, the machine rebooted) is taken over,
 its scratch folder removed.  The builder writes the library like any other
-(:func:`robur_opt.codegen.build_library`: a temporary name renamed into place, digest first), removes its
+(:func:`robur_opt.runtime.compiler.build_library`: a temporary name renamed into place, digest first), removes its
 scratch folder and its lock, and on failure leaves ``NAME.so.failed`` with the compiler's message, so later commands do not retry in the background (``compile='always'`` does, in the
 foreground).  It ends on its own even when the command that started it has ended or was interrupted.
 
-    python -m robur_opt.background_build SCRATCH LIBRARY LABEL FLAG...   (what the command starts: SCRATCH
+    python -m robur_opt.runtime.background_build SCRATCH LIBRARY LABEL FLAG...   (what the command starts: SCRATCH
                                                                         holds the saved Functions)
 """
 
 from __future__ import annotations
 
 import atexit
+import functools
 import json
 import logging
 import os
@@ -37,6 +38,8 @@ from pathlib import Path
 from typing import Sequence
 
 import casadi as ca
+
+from robur_opt.runtime import compiler
 
 LOG = logging.getLogger(__name__)
 
@@ -141,7 +144,15 @@ def start_after_this_solve(library: Path, functions: Sequence[ca.Function], flag
         return False
     _write_lock(library, {"pid": os.getpid(), "scratch": None})
     _PENDING.append((os.getpid(), library, list(functions), tuple(flags), label))
+    _start_pending_at_exit()
     return True
+
+
+@functools.lru_cache(maxsize=1)
+def _start_pending_at_exit() -> None:
+    """Register :func:`start_pending` as an exit hook, once, when a first build is deferred (never at
+    import): what a process deferred and did not start itself is started as it exits."""
+    atexit.register(start_pending)
 
 
 _PENDING: list[tuple[int, Path, list[ca.Function], tuple[str, ...], str]] = []
@@ -162,8 +173,6 @@ def start_pending() -> int:
             LOG.warning("the background compilation of %s did not start: %s", library.name, error)
     return started
 
-
-atexit.register(start_pending)   # what a process deferred and did not start itself (nothing, most often)
 
 
 def _may_claim(library: Path, label: str) -> bool:
@@ -188,7 +197,7 @@ def _launch(library: Path, functions: Sequence[ca.Function], flags: Sequence[str
         for k, function in enumerate(functions):   # numbered: the library's order
             function.save(str(scratch / f"{k:03d}_{function.name()}.casadi"))
         with open(scratch / "build.log", "w") as log:
-            process = subprocess.Popen([sys.executable, "-m", "robur_opt.background_build", str(scratch),
+            process = subprocess.Popen([sys.executable, "-m", "robur_opt.runtime.background_build", str(scratch),
                                         str(library), label, *flags], stdin=subprocess.DEVNULL, stdout=log,
                                        stderr=log, start_new_session=True, cwd=scratch)
     except BaseException:
@@ -209,8 +218,6 @@ def _write_lock(library: Path, content: dict[str, object]) -> None:
 def main(argv: Sequence[str]) -> int:
     """The builder: generate the C of the Functions saved in ``SCRATCH``, compile and link it into
     ``LIBRARY``, then clean up."""
-    from robur_opt import codegen
-
     scratch, library, label, flags = Path(argv[0]), Path(argv[1]), argv[2], list(argv[3:])
     try:
         os.nice(19)
@@ -220,7 +227,7 @@ def main(argv: Sequence[str]) -> int:
     built = False
     try:
         functions = [ca.Function.load(str(path)) for path in sorted(scratch.glob("*.casadi"))]
-        built = codegen.build_library(codegen.write_sources(functions, scratch), library, flags, label)
+        built = compiler.build_library(compiler.write_sources(functions, scratch), library, flags, label)
     finally:
         if not built:
             message = (scratch / "build.log").read_text()[-2000:] if (scratch / "build.log").exists() else ""

@@ -36,11 +36,13 @@ from pathlib import Path
 
 import casadi as ca
 
-from robur_opt import codegen
+from robur_opt.errors import UserInputError
+from robur_opt.runtime import codegen, settings
+from robur_opt.runtime.cpu import has_avx2_fma
 
 LOG = logging.getLogger(__name__)
 CHOICE_VARIABLE = "ROBUR_OPT_MUMPS_BLAS"
-CHOICES = ("openblas-haswell", "casadi")
+CHOICES = settings.MUMPS_BLAS_CHOICES
 CASADI_BLAS = "libcasadi-tp-openblas.so.0"
 """The SONAME the casadi wheel's IPOPT and MUMPS ask for."""
 PLUGIN_LIBRARIES = ("libcoinmumps.so", "libipopt.so")
@@ -75,7 +77,7 @@ def ensure_mumps_blas() -> str:
 
 class NotUsed(Exception):
     """Why the casadi wheel's own library or controls stay (a message for the log and the record; also
-    :mod:`robur_opt.mumps_ordering`'s); ``bad_setting``: the user's setting is not one of the allowed
+    :mod:`robur_opt.runtime.mumps_ordering`'s); ``bad_setting``: the user's setting is not one of the allowed
     choices (a warning, not an information)."""
 
     def __init__(self, message: str, bad_setting: bool = False) -> None:
@@ -84,14 +86,15 @@ class NotUsed(Exception):
 
 
 def _load_fast_blas() -> str:
-    choice = os.environ.get(CHOICE_VARIABLE, CHOICES[0])
-    if choice not in CHOICES:
-        raise NotUsed(f"{CHOICE_VARIABLE}={choice!r} is not one of {', '.join(CHOICES)}", bad_setting=True)
+    try:
+        choice = settings.mumps_blas()
+    except UserInputError as bad:   # a script that skipped check_settings: the fallback, warned of
+        raise NotUsed(str(bad), bad_setting=True) from None
     if choice == "casadi":
         raise NotUsed(f"{CHOICE_VARIABLE}=casadi")
     if platform.system() != "Linux" or platform.machine() != "x86_64":
         raise NotUsed(f"not Linux on x86-64 ({platform.system()} {platform.machine()})")
-    if not cpu_has_avx2_fma():
+    if not has_avx2_fma():
         raise NotUsed("the processor lacks AVX2 or FMA")
     if casadi_blas_loaded():
         raise NotUsed("casadi's library was loaded before robur-opt could replace it")
@@ -147,19 +150,6 @@ def jump_source(names: list[str]) -> str:
         lines += [f".globl {name}", f".type {name},@function", f"{name}:", f"    jmp {PREFIX}{name}@PLT"]
     lines.append('.section .note.GNU-stack,"",@progbits')
     return "\n".join(lines) + "\n"
-
-
-def cpu_has_avx2_fma() -> bool:
-    """Whether this processor has AVX2 and FMA (``/proc/cpuinfo``'s flags)."""
-    try:
-        with open("/proc/cpuinfo") as handle:
-            for line in handle:
-                if line.startswith("flags"):
-                    flags = set(line.split(":", 1)[1].split())
-                    return {"avx2", "fma"} <= flags
-    except OSError:
-        pass
-    return False
 
 
 def casadi_blas_loaded() -> bool:

@@ -5,7 +5,7 @@ at degree 3) and, in the mechanism, of one check Function at its four check poin
 of operations on different values.  :func:`call_in_lanes` writes those calls as one CasADi map over
 :data:`LANES` points (the last point repeated to fill the lanes), named ``<point>_lanes``; CasADi's virtual
 machine and its C code evaluate that map point after point.  :func:`rewrite_source` then replaces, in the C
-CasADi generated, the map's body by a call of :func:`robur_opt.simulation.lanes.lane_source`'s code, which
+CasADi generated, the map's body by a call of :func:`robur_opt.runtime.lanes.lane_source`'s code, which
 runs the point Function on all the lanes at once (four doubles per AVX2 instruction), written in a file of
 its own and in parts that gcc compiles in reasonable time, and removes the scalar point Function's body that
 nothing calls any more.
@@ -17,19 +17,16 @@ virtual machine's point-by-point evaluation, only faster.
 
 from __future__ import annotations
 
-import functools
-import hashlib
-import inspect
 import logging
 import re
-import sys
 from pathlib import Path
 from typing import Any, Sequence
 
 import casadi as ca
 
-from robur_opt import environment
-from robur_opt.simulation.lanes import UnsupportedOperation, lane_source
+from robur_opt.runtime import settings
+from robur_opt.runtime.cpu import has_avx2
+from robur_opt.runtime.lanes import UnsupportedOperation, lane_source
 
 LOG = logging.getLogger(__name__)
 
@@ -63,27 +60,23 @@ must round as the scalar code does); :func:`compile_flags` adds ``-mavx2`` where
 def enabled() -> bool:
     """Whether compiled libraries evaluate point maps in lanes (``ROBUR_OPT_POINT_LANES=0`` turns it off, and
     with it back to CasADi's scalar C)."""
-    return environment.point_lanes()
+    return settings.point_lanes()
+
+
+LANE_CODE_VERSION = 1
+"""The version of the lane code this module and :mod:`robur_opt.runtime.lanes` write, part of every
+interval library's cache key: raise it whenever the C they generate changes (a comment or a docstring
+edited does not rebuild anything)."""
 
 
 def cache_key() -> str:
-    """What a compiled library's cache key takes from here: ``off``, or the digest of the code that writes
-    the lane code (this module's and :mod:`robur_opt.simulation.lanes`'), so that changing it rebuilds."""
-    return _lane_code_digest() if enabled() else "off"
-
-
-@functools.lru_cache(maxsize=1)
-def _lane_code_digest() -> str:
-    from robur_opt.simulation import lanes
-
-    return hashlib.sha256((inspect.getsource(sys.modules[__name__]) + inspect.getsource(lanes)).encode()).hexdigest()
+    """What a compiled library's cache key takes from here: ``off``, or the lane code's version."""
+    return f"v{LANE_CODE_VERSION}" if enabled() else "off"
 
 
 def compile_flags() -> tuple[str, ...]:
     """:data:`CFLAGS`, with ``-mavx2`` where this processor runs AVX2 code (it changes no value: there is no
     fused multiply-add without ``-mfma``)."""
-    from robur_opt.simulation.vectorised import has_avx2
-
     return CFLAGS + (("-mavx2",) if has_avx2() else ())
 
 
