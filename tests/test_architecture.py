@@ -143,3 +143,38 @@ def test_importing_any_module_sets_nothing() -> None:
     result = subprocess.run([sys.executable, "-c", IMPORT_EVERYTHING], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.split("\n")[0] == "0 []"
+
+
+PREPARE = """
+import os, json
+import robur_opt.runtime as runtime
+import robur_opt.ocp.run, robur_opt.pipeline   # importing the solve's modules sets nothing
+before = os.environ.get("OPENBLAS_NUM_THREADS")
+runtime.prepare_solve()
+runtime.prepare_solve()   # once only
+print(json.dumps({"before": before, "after": os.environ.get("OPENBLAS_NUM_THREADS"),
+                  "record": runtime.solve_provenance(runtime.METIS, None)}))
+"""
+
+
+def _prepared(**variables: str) -> dict:
+    import json
+    import os
+
+    environment = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    result = subprocess.run([sys.executable, "-c", PREPARE], capture_output=True, text=True, timeout=120,
+                            env={**environment, **variables})
+    assert result.returncode == 0, result.stderr[-2000:]
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def test_prepare_solve_sets_one_blas_thread_and_records_it() -> None:
+    own = _prepared()
+    assert own["before"] is None and own["after"] == "1"
+    assert own["record"]["blas_threads"] == "OPENBLAS_NUM_THREADS=1"
+    assert own["record"]["blas"] and own["record"]["mumps_ordering"]
+
+
+def test_prepare_solve_keeps_the_users_threads() -> None:
+    users = _prepared(OMP_NUM_THREADS="2")
+    assert users["after"] is None and users["record"]["blas_threads"] == "OMP_NUM_THREADS=2"

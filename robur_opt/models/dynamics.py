@@ -270,6 +270,12 @@ class FlightModel:
             ["body_reaction", "joint_torque", "aero_joint_torque", "aero_generalised_force"],
         )
 
+    def body_reaction_and_torque(self, Q: Any, Qdot: Any, Qddot: Any, morphology: Any) -> tuple[Any, Any]:
+        """:attr:`inverse_dynamics`' ``body_reaction`` and ``joint_torque`` (one wing) for a prescribed motion
+        (symbolic or numeric): what every OCP mode's point model constrains."""
+        out = self.inverse_dynamics(Q=Q, Qdot=Qdot, Qddot=Qddot, morphology=morphology)
+        return out["body_reaction"], out["joint_torque"]
+
     @functools.cached_property
     def body_acceleration(self) -> Callable[..., list[np.ndarray]]:
         """``(Q, Qdot, joint_acceleration, morphology) -> [body_acceleration]`` (numpy), the first output of
@@ -286,9 +292,10 @@ class FlightModel:
 
     @functools.cached_property
     def _body_acceleration_function(self) -> ca.Function:
-        inputs = self.dynamics.sx_in()
-        return ca.Function("flight_body_acceleration", inputs, [self.dynamics(*inputs)[0]],
-                           ["Q", "Qdot", "joint_acceleration", "morphology"], ["body_acceleration"])
+        names = self.dynamics.name_in()
+        inputs = dict(zip(names, self.dynamics.sx_in()))
+        return ca.Function("flight_body_acceleration", list(inputs.values()),
+                           [self.dynamics(**inputs)["body_acceleration"]], names, ["body_acceleration"])
 
     def total_mass(self, wing_area: float) -> float:
         """Body + tail + both wings [kg]."""

@@ -16,6 +16,7 @@ the singularity and lever-reach margins it always holds (docs/linkage.md derives
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from robur_opt.errors import UserInputError
 from robur_opt.models.motor import BrushlessMotor
@@ -29,6 +30,14 @@ DEFAULT_LINKAGE_BOUNDS = {name: {"a_m": (0.015, 0.030), "b_m": (0.010, 0.030), "
 fuselage about 60 mm wide) and at least 15 mm, the crank ``b`` 10-30 mm (a motor horn), the rod ``L``
 20-80 mm (the fuselage's length); ``mechanism.toml``'s 20/18/45 mm lie inside."""
 
+
+
+class MotorLimits(NamedTuple):
+    """The current [A], rotor speed [rad/s] and electrical power [W] the mechanism OCP holds each motor to."""
+
+    current_A: float
+    rotor_speed_rad_s: float
+    electrical_power_W: float
 
 @dataclass(frozen=True)
 class MechanismSettings:
@@ -81,8 +90,9 @@ class MechanismSettings:
         """Whether the linkage lengths are design variables."""
         return self.linkage_bounds is not None
 
-    def limits(self) -> tuple[float, float, float]:
-        """Current [A], rotor speed [rad/s] and electrical power [W] the OCP holds the motors to."""
+    def limits(self) -> MotorLimits:
+        """What the OCP holds each motor to: its ratings less :attr:`limit_margin`."""
         keep = 1.0 - self.limit_margin
-        return (keep * self.motor.max_current_A, keep * self.motor.max_motor_speed_rad_s,
-                keep * self.motor.max_electrical_power_W)
+        return MotorLimits(current_A=keep * self.motor.max_current_A,
+                           rotor_speed_rad_s=keep * self.motor.max_motor_speed_rad_s,
+                           electrical_power_W=keep * self.motor.max_electrical_power_W)

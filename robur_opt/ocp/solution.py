@@ -190,8 +190,8 @@ def decode(ocp: PeriodicFlightOCP, problem: TranscribedProblem, result: NlpResul
     solution = OCPSolution(mode, result, beat, mean_power_W=float(integrals[0]), regularisation_W=float(integrals[1]))
     s = np.linspace(0.0, 1.0, N * dense_per_interval + 1)
     Q, Qd, Qdd = solution.coordinates(s)
-    reaction, tau, tau_aero, _ = (np.asarray(v) for v in mode.model.inverse_dynamics.map(len(s))(
-        Q.T, Qd.T, Qdd.T, morphology))
+    out = mode.model.inverse_dynamics.map(len(s))(Q=Q.T, Qdot=Qd.T, Qddot=Qdd.T, morphology=morphology)
+    reaction, tau, tau_aero = (np.asarray(out[name]) for name in ("body_reaction", "joint_torque", "aero_joint_torque"))
     powers = power_series(tau.T, tau_aero.T, Qd[:, N_BODY:])
     solution.dense = {**mode.extra_series(beat, s, tau.T),
         "t": s * period, "x": Q[:, 0], "z": Q[:, 1], "pitch": Q[:, 2],

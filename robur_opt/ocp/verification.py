@@ -40,8 +40,9 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
     if not mode.body_is_free:
         s = np.linspace(0.0, 1.0, 4001)
         Q, Qd, Qdd = solution.coordinates(s)
-        reaction, tau, tau_aero, _ = (np.asarray(v) for v in model.inverse_dynamics.map(len(s))(Q.T, Qd.T, Qdd.T,
-                                                                                                   morphology))
+        out = model.inverse_dynamics.map(len(s))(Q=Q.T, Qdot=Qd.T, Qddot=Qdd.T, morphology=morphology)
+        reaction, tau, tau_aero = (np.asarray(out[name]) for name in ("body_reaction", "joint_torque",
+                                                                      "aero_joint_torque"))
         mean_reaction = np.trapezoid(reaction, s, axis=1)
         power = np.trapezoid(power_series(tau.T, tau_aero.T, Qd[:, N_BODY:])["abs"], s)
         residual = float(np.max(np.abs(mean_reaction) / body_reaction_scale(solution.total_mass_kg * model.gravity)))
@@ -134,8 +135,8 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         Qs, Qds, Qdds = zip(*(joints(ti, p) for ti, p in zip(t, pieces)))
         Q = np.column_stack([states[:, :3], np.array(Qs)])
         Qd = np.column_stack([states[:, 3:6], np.array(Qds)])
-        _, tau, tau_aero, _, _ = (np.asarray(v) for v in model.dynamics.map(len(t))(Q.T, Qd.T, np.array(Qdds).T,
-                                                                                      morphology))
+        out = model.dynamics.map(len(t))(Q=Q.T, Qdot=Qd.T, joint_acceleration=np.array(Qdds).T, morphology=morphology)
+        tau, tau_aero = np.asarray(out["joint_torque"]), np.asarray(out["aero_joint_torque"])
         return s, Qd, tau, mode.instantaneous_power(beat, s, Qd, tau.T, tau_aero.T)
 
     s_eval, Qd, tau, instantaneous = sampled_power(t_eval, piece, y)

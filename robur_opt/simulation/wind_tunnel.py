@@ -69,7 +69,10 @@ def wind_tunnel(
     q = np.vstack([speed * t[None, :], np.zeros((1, n)), np.full((1, n), pitch_rad), q_joint])
     qd = np.vstack([np.full((1, n), speed), np.zeros((2, n)), qd_joint])
     qdd = np.vstack([np.zeros((3, n)), qdd_joint])
-    reaction, tau, tau_aero, aero = (np.asarray(v) for v in model.inverse_dynamics.map(n)(q, qd, qdd, genes[0:2]))
+    out = {name: np.asarray(value) for name, value in
+           model.inverse_dynamics.map(n)(Q=q, Qdot=qd, Qddot=qdd, morphology=genes[0:2]).items()}
+    reaction, tau, tau_aero, aero = (out[name] for name in ("body_reaction", "joint_torque", "aero_joint_torque",
+                                                            "aero_generalised_force"))
     powers = power_series(tau.T, tau_aero.T, qd_joint.T)
     mass = float(total_mass(model.config, genes[0]))
     return WindTunnelResult(

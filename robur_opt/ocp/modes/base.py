@@ -160,7 +160,7 @@ class FlightMode(ABC):
         at the origin (the torques do not depend on where it is)."""
         Q, Qd, Qdd = self.seed_coordinates(s)
         Q[:, 0] = 0.0
-        _, tau, _, _ = self.model.inverse_dynamics.map(len(s))(Q.T, Qd.T, Qdd.T, self.seed.genes[0:2])
+        tau = self.model.inverse_dynamics.map(len(s))(Q=Q.T, Qdot=Qd.T, Qddot=Qdd.T, morphology=self.seed.genes[0:2])["joint_torque"]
         power = np.asarray(tau).T * Qd[:, N_BODY:]
         return np.maximum(power, 0.0), np.maximum(-power, 0.0)
 

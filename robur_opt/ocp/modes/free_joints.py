@@ -78,7 +78,7 @@ class FreeJoints(FlightMode):
         x, u, t, P = ca.SX.sym("x", S.size), ca.SX.sym("u", U.size), ca.SX.sym("t"), ca.SX.sym("P", parameters.size)
         Q, Qd = ca.vertcat(x[S["body"]], x[S["joints"]]), ca.vertcat(x[S["body_rates"]], x[S["joint_rates"]])
         Qdd = ca.vertcat(u[U["body_acc"]], u[U["joint_acc"]])
-        reaction, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, P[parameters["morphology"]])
+        reaction, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]])
         p_plus, p_minus = u[U["power_plus"]], u[U["power_minus"]]
         path = stack_rows({
             "body reaction": (reaction, 0.0, 0.0, self.reaction_scale),

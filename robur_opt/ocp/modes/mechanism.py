@@ -152,7 +152,7 @@ class MechanismDrive(FlightMode):
         splits = ("wrist_plus", "wrist_minus", "output_plus", "output_minus", "electrical_plus", "electrical_minus")
         lower = U.assemble(body_acc=-np.inf, drive_acc=-np.inf, wrist_acc=-np.inf, **dict.fromkeys(splits, 0.0))
         upper = np.full(U.size, np.inf)
-        upper[U["electrical_plus"]] = self.mechanism.limits()[2]
+        upper[U["electrical_plus"]] = self.mechanism.limits().electrical_power_W
         if not self.settings.folding:
             lower[U.index("wrist_acc", 0)] = upper[U.index("wrist_acc", 0)] = 0.0   # the wrist sweep's
         scale = U.assemble(body_acc=[omega, omega, omega**2 * 0.1], drive_acc=omega**2, wrist_acc=omega**2,
@@ -172,13 +172,14 @@ class MechanismDrive(FlightMode):
         n = len(s)
         gear = self._gear_ratio_guess()
         lengths = linkage_guess(self.mechanism)
-        motion = self._motion.map(n)(c.T, cd.T, cdd.T, np.zeros((2, n)), gear, lengths)
-        q, qd, qdd = (np.asarray(v).T for v in motion[:3])
+        motion = self._motion.map(n)(c=c.T, cd=cd.T, cdd=cdd.T, tau=np.zeros((2, n)), gear_ratios=gear,
+                                     linkage_lengths=lengths)
+        q, qd, qdd = (np.asarray(motion[name]).T for name in ("q", "qd", "qdd"))
         Qf = np.hstack([Q[:, :N_BODY], q, Q[:, WRIST_JOINTS]])
         Qdf = np.hstack([Qd[:, :N_BODY], qd, Qd[:, WRIST_JOINTS]])
         Qddf = np.hstack([Qdd[:, :N_BODY], qdd, Qdd[:, WRIST_JOINTS]])
-        _, tau, _, _ = self.model.inverse_dynamics.map(n)(Qf.T, Qdf.T, Qddf.T, self.seed.genes[0:2])
-        tau = np.asarray(tau).T
+        tau = np.asarray(self.model.inverse_dynamics.map(n)(Q=Qf.T, Qdot=Qdf.T, Qddot=Qddf.T,
+                                                             morphology=self.seed.genes[0:2])["joint_torque"]).T
         loads = self._motion.map(n)(c=c.T, cd=cd.T, cdd=cdd.T, tau=tau[:, :2].T, gear_ratios=gear,
                                     linkage_lengths=lengths)
         output_power = np.asarray(loads["tau_u"]).T * np.asarray(loads["ud"]).T
@@ -203,7 +204,7 @@ class MechanismDrive(FlightMode):
     def _limit_rows(self, loads: dict[str, Any], kin: dict[str, Any], Q: Any) -> dict[str, tuple[Any, Any, Any, Any]]:
         """The motor current and rotor speed, the linkage margins and the driven joints' ranges as named rows."""
         mech = self.mechanism
-        current, rotor_speed, _ = mech.limits()
+        current, rotor_speed = mech.limits().current_A, mech.limits().rotor_speed_rad_s
         ranges = self.joint_ranges[:2]
         rows = {"motor current": (loads["current"], -current, current, current),
                 "rotor speed": (loads["rotor_speed"], -rotor_speed, rotor_speed, rotor_speed),
@@ -223,7 +224,7 @@ class MechanismDrive(FlightMode):
         gear = P[parameters[GEAR_RATIOS]]
         acc = ca.vertcat(*(u[U[name]] for name in self.ACCELERATIONS))
         Q, Qd, Qdd, kin = self._joint_coordinates(x, acc, self._lengths(P, parameters))
-        reaction, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, P[parameters["morphology"]])
+        reaction, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]])
         loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], u[U["output_plus"]], u[U["output_minus"]],
                             gear)
         limits = self._limit_rows(loads, kin, Q)
@@ -252,10 +253,10 @@ class MechanismDrive(FlightMode):
         P = ca.SX.sym("P", parameters.size)
         xdot = dxds / P[parameters.index("T")]
         Q, Qd, Qdd, kin = self._joint_coordinates(x, xdot[S["body_rates"].start:], self._lengths(P, parameters))
-        _, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, P[parameters["morphology"]])
+        _, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]])
         loads = self._complementary_loads(kin, tau, P[parameters[GEAR_RATIOS]])
         limits = self._limit_rows(loads, kin, Q)
-        power = self.mechanism.limits()[2]
+        power = self.mechanism.limits().electrical_power_W
         checked = stack_rows({"motor current": limits.pop("motor current"), "rotor speed": limits.pop("rotor speed"),
                               "electrical power": (loads["electrical_power"], -np.inf, power, power), **limits})
         return ca.Function("mechanism_limits", [x, dxds, t, P], [checked.expression]), checked
@@ -319,7 +320,8 @@ class MechanismDrive(FlightMode):
         if len(s) == 1:   # a re-simulation's right-hand side: one point at a time, called directly
             q, qd, qdd = (v[None, :] for v in self._joint_motion_at_point(c[0], cd[0], cdd[0], lengths))
         else:
-            q, qd, qdd = (np.asarray(v).T for v in self._joint_motion.map(len(s))(c.T, cd.T, cdd.T, lengths))
+            out = self._joint_motion.map(len(s))(c=c.T, cd=cd.T, cdd=cdd.T, linkage_lengths=lengths)
+            q, qd, qdd = (np.asarray(out[name]).T for name in ("q", "qd", "qdd"))
         Q = np.hstack([x[:, S["body"]], q, x[:, S["wrist"]]])
         Qd = np.hstack([x[:, S["body_rates"]], qd, x[:, S["wrist_rates"]]])
         Qdd = np.hstack([xdot[:, S["body_rates"]], qdd, xdot[:, S["wrist_rates"]]])
@@ -336,9 +338,10 @@ class MechanismDrive(FlightMode):
         """Motor angles, speeds, accelerations, output torques, currents (driving reflection, as in the OCP)
         and electrical powers at normalised times ``s`` for one-wing joint torques ``tau`` (n x 4)."""
         c, cd, cdd = self._drive_of(beat, s)
-        out = self._motion.map(len(s))(c.T, cd.T, cdd.T, tau[:, :2].T, beat.design[GEAR_RATIOS], self._lengths_of(beat))
+        out = self._motion.map(len(s))(c=c.T, cd=cd.T, cdd=cdd.T, tau=tau[:, :2].T, gear_ratios=beat.design[GEAR_RATIOS],
+                                       linkage_lengths=self._lengths_of(beat))
         names = ("u", "ud", "udd", "tau_u", "current", "electrical_power", "motor_jacobian", "lever")
-        values = dict(zip(names, (np.asarray(v).T for v in out[3:])))
+        values = {name: np.asarray(out[name]).T for name in names}
         values["c"] = c
         return values
 

@@ -64,7 +64,7 @@ class SinusoidalJoints(FreeJointsSubset):
         q_j, qd_j, qdd_j = harmonic_motion(t + stroke_top_time(period), 1.0 / period, harmonic)
         Q, Qd = ca.vertcat(x[S["body"]], q_j), ca.vertcat(x[S["body_rates"]], qd_j)
         Qdd = ca.vertcat(u[U["body_acc"]], qdd_j)
-        reaction, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, P[parameters["morphology"]])
+        reaction, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]])
         p_plus, p_minus = u[U["power_plus"]], u[U["power_minus"]]
         # each incidence's amplitude hypot(c, s) within its gene bound (global constraints must be linear, so
         # it is a path constraint: the same at every point); the box alone would allow sqrt(2) times it

@@ -59,7 +59,7 @@ class WindTunnel(FreeJointsSubset):
         Q = ca.vertcat(0.0, 0.0, pitch, x[S["joints"]])
         Qd = ca.vertcat(speed, 0.0, 0.0, x[S["joint_rates"]])
         Qdd = ca.vertcat(0.0, 0.0, 0.0, u[U["joint_acc"]])
-        reaction, tau, _, _ = self.model.inverse_dynamics(Q, Qd, Qdd, P[parameters["morphology"]])
+        reaction, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]])
         p_plus, p_minus = u[U["power_plus"]], u[U["power_minus"]]
         path = stack_rows({
             "power split": (p_plus - p_minus - tau * x[S["joint_rates"]], 0.0, 0.0, POWER_SCALE_W)})
