@@ -68,7 +68,12 @@ def compiled_library(function: ca.Function, with_jacobians: bool = False) -> Pat
     is off or fails."""
     if not compilation_enabled():
         return None
-    return compiled_source(function.name(), _function_source(function, with_jacobians), OPTIMISATION_FLAGS)
+    try:
+        return compiled_source(function.name(), _function_source(function, with_jacobians), OPTIMISATION_FLAGS)
+    except Exception as error:   # fail closed: the virtual machine, one line
+        LOG.warning("compiling %s failed (%s: %s): using CasADi's virtual machine", function.name(),
+                    type(error).__name__, error)
+        return None
 
 
 _BESIDE: dict[Path, threading.Thread] = {}
@@ -92,7 +97,7 @@ def compile_beside(function: ca.Function) -> bool:
     def build() -> None:
         try:
             built = compiled_source(name, source, OPTIMISATION_FLAGS) is not None
-        except OSError as error:   # a full disk, a read-only cache: one line here, the virtual machine later
+        except Exception as error:   # fail closed (a full disk, a read-only cache, a broken compiler): one line
             LOG.warning("could not compile %s into %s: %s", name, library.parent, error)
             built = False
         if not built:
@@ -188,17 +193,32 @@ def compiled_group(name: str, functions: Sequence[ca.Function] | Callable[[], Se
         derived = list(derive())
         if [function.name() for function in derived] != list(names):
             raise ValueError(f"compiled_group: derived {[f.name() for f in derived]}, named {list(names)}")
-        generated = list(to_compile(derived)) if to_compile is not None else derived
-        if policy == "background":
-            if background_build.start_after_this_solve(library, generated, flags, name):
-                print(f"robur-opt: compiling {name} in the background once this solve ends, for the next runs "
-                      f"(once, cached in {library.parent}); this run uses CasADi's virtual machine",
-                      file=sys.stderr, flush=True)
-            return derived
-        library.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory() as scratch:
-            if not build_library(write_sources(generated, Path(scratch)), library, flags, name):
+        try:
+            if not _build_or_defer(library, derived, to_compile, flags, name, policy):
                 return derived
-        background_build.failure_path(library).unlink(missing_ok=True)
+        except Exception as error:   # fail closed: a builder that breaks never fails a solve
+            LOG.warning("compiling %s failed (%s: %s): using CasADi's virtual machine", name, type(error).__name__,
+                        error)
+            return derived
     loaded = _load(list(names), library)
     return list(derive()) if loaded is None else loaded
+
+
+def _build_or_defer(library: Path, derived: list[ca.Function],
+                    to_compile: Callable[[list[ca.Function]], list[ca.Function]] | None, flags: Sequence[str],
+                    name: str, policy: str) -> bool:
+    """Build ``library`` now (``always``), or defer it to a background builder (``background``: False, this
+    run uses the virtual machine); whether the library is there to load."""
+    generated = list(to_compile(derived)) if to_compile is not None else derived
+    if policy == "background":
+        if background_build.start_after_this_solve(library, generated, flags, name):
+            print(f"robur-opt: compiling {name} in the background once this solve ends, for the next runs "
+                  f"(once, cached in {library.parent}); this run uses CasADi's virtual machine",
+                  file=sys.stderr, flush=True)
+        return False
+    library.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as scratch:
+        if not build_library(write_sources(generated, Path(scratch)), library, flags, name):
+            return False
+    background_build.failure_path(library).unlink(missing_ok=True)
+    return True

@@ -102,7 +102,7 @@ def _load(names: Sequence[str], library: Path) -> list[ca.Function] | None:
     """The Functions of a verified library, or None (warned) if CasADi cannot load them."""
     try:
         return [ca.external(name, str(library)) for name in names]
-    except RuntimeError as error:
+    except Exception as error:
         LOG.warning("cached library %s cannot be loaded (%s): using CasADi's virtual machine",
                     library, str(error).splitlines()[0] if str(error) else "unknown error")
         return None
