@@ -104,7 +104,8 @@ def test_energy_balance_over_a_flapping_interval():
     q = np.vstack([states[:, 0:3].T, q_joint])
     qd = np.vstack([states[:, 3:6].T, qd_joint])
     dynamics = MODEL.dynamics.map(len(t))
-    _, torque, _, aero, energy = (np.asarray(v) for v in dynamics(q, qd, qdd_joint, np.array(genes[0:2])))
+    _, torque, _, aero, energy = (np.asarray(v) for v in dynamics(q, qd, qdd_joint, np.array(genes[0:2]),
+                                                                          MODEL.parameter_values))
     joint_power = 2.0 * np.sum(torque * qd_joint, axis=0)      # both wings
     aero_power = np.sum(aero * qd, axis=0)
     work = simpson(joint_power + aero_power, x=t)

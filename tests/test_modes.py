@@ -67,7 +67,7 @@ def test_each_modes_guess_satisfies_its_own_power_splits(name):
     x, u = mode.state_guess(s), mode.point_guess(s)
     assert x.shape == (7, mode.states.size) and u.shape == (7, mode.points.size)
     for k, sk in enumerate(s):
-        _, path, _ = model.function(x[k], u[k], sk / SEED.genes[2], P)
+        _, path, _ = model.function(x[k], u[k], sk / SEED.genes[2], P, model.constants)
         path = np.asarray(path).ravel()
         for row in SPLITS[name]:
             np.testing.assert_allclose(path[model.path_rows[row]], 0.0, atol=1e-9, err_msg=f"{name}: {row} at s={sk}")

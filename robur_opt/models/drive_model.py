@@ -31,6 +31,7 @@ from typing import Any
 
 import casadi as ca
 
+from robur_opt.models.drive_parameters import DriveConstants
 from robur_opt.models.linkage import LINKAGE_OUTPUTS, linkage_function
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.wing_drive import WingDrive
@@ -50,11 +51,13 @@ LINKAGE_LENGTHS = ("front_a_m", "front_b_m", "front_L_m", "rear_a_m", "rear_b_m"
 """The order of the linkage lengths when they are variables (:func:`drive_kinematics`'s ``lengths``)."""
 
 
-def drive_kinematics(drive: WingDrive, c: Any, cd: Any, cdd: Any, lengths: Any = None) -> dict[str, Any]:
+def drive_kinematics(drive: WingDrive, c: Any, cd: Any, cdd: Any, lengths: Any = None,
+                     bevel_ratio: Any = None) -> dict[str, Any]:
     """Joint and motor motion for SX drive coordinates ``c, cd, cdd`` (4 each).
 
     ``lengths``: the two mechanisms' ``(a, b, L)`` as expressions (6, in :data:`LINKAGE_LENGTHS` order) when
-    they are design variables; None uses ``drive``'s.  Returns ``q, qd, qdd`` (dihedral and shoulder
+    they are design variables or named parameters; None uses ``drive``'s numbers; ``bevel_ratio`` likewise.
+    Returns ``q, qd, qdd`` (dihedral and shoulder
     incidence), ``u, ud, udd`` (the 4 motor angles), ``theta`` (front, rear), ``dtheta_du`` (4: the front
     pair, then the rear pair) and per mechanism ``motor_jacobian`` (``1 + J_phi``), ``lever``
     (``(L - lambda) / (2 a)``, the sine of the flapping angle) and ``closure`` (``sqrt_arg / L^2``, the rod
@@ -69,7 +72,8 @@ def drive_kinematics(drive: WingDrive, c: Any, cd: Any, cdd: Any, lengths: Any =
             outputs[name] = dict(zip(LINKAGE_OUTPUTS, linkage_function()(c[ia], c[ip], a, b, L)))
             dimensions[name] = (a, b, L)
     theta = ca.vertcat(outputs["front"]["theta"], outputs["rear"]["theta"])
-    q = ca.vertcat(theta[0], drive.bevel_ratio * (theta[1] - theta[0]))
+    bevel = drive.bevel_ratio if bevel_ratio is None else bevel_ratio
+    q = ca.vertcat(theta[0], bevel * (theta[1] - theta[0]))
     u = ca.vertcat(outputs["front"]["u1"], outputs["front"]["u2"], outputs["rear"]["u1"], outputs["rear"]["u2"])
     qd, ud = _along(q, c, cd), _along(u, c, cd)
     lever = ca.vertcat(*[(dimensions[n][2] - outputs[n]["lam"]) / (2.0 * dimensions[n][0]) for n in ("front", "rear")])
@@ -91,18 +95,23 @@ def lever_torques(bevel_ratio: float, tau_dihedral: Any, tau_incidence: Any) -> 
 
 
 def motor_loads(drive: WingDrive, motor: BrushlessMotor, kinematics: dict[str, Any], tau_dihedral: Any,
-                tau_incidence: Any, o_plus: Any, o_minus: Any, gear_ratios: Any = None) -> dict[str, Any]:
+                tau_incidence: Any, o_plus: Any, o_minus: Any, gear_ratios: Any = None,
+                constants: DriveConstants | None = None) -> dict[str, Any]:
     """Output torques, output power, current, electrical power and rotor speed of the 4 motors (see the
     module docstring) from the one-wing torques of dihedral and shoulder incidence and the output-power split
     ``o_plus, o_minus`` (4 each).  ``gear_ratios``: (front, rear), expressions or numbers (the motor's own
-    ``gear_ratio`` for both when None)."""
-    lever_front, lever_rear = lever_torques(drive.bevel_ratio, tau_dihedral, tau_incidence)
+    ``gear_ratio`` for both when None).  ``constants``: the motor's constants and the bevel ratio as named
+    parameters (None: ``motor``'s and ``drive``'s numbers)."""
+    k = constants if constants is not None else DriveConstants(
+        motor.torque_constant_N_m_per_A, motor.winding_resistance_ohm, motor.gear_efficiency,
+        motor.rotor_inertia_kg_m2, None, drive.bevel_ratio)
+    lever_front, lever_rear = lever_torques(k.bevel_ratio, tau_dihedral, tau_incidence)
     tau_u = kinematics["dtheta_du"] * ca.vertcat(lever_front, lever_front, lever_rear, lever_rear)
     front, rear = (motor.gear_ratio, motor.gear_ratio) if gear_ratios is None else (gear_ratios[0], gear_ratios[1])
-    n, eta = ca.vertcat(front, front, rear, rear), motor.gear_efficiency
+    n, eta = ca.vertcat(front, front, rear, rear), k.gear_efficiency
     ud, udd = kinematics["ud"], kinematics["udd"]
-    current = (tau_u / (n * eta) + motor.rotor_inertia_kg_m2 * n * udd) / motor.torque_constant_N_m_per_A
-    electrical = (motor.winding_resistance_ohm * current**2 + o_plus / eta - eta * o_minus
-                  + motor.rotor_inertia_kg_m2 * n**2 * udd * ud)
+    current = (tau_u / (n * eta) + k.rotor_inertia_kg_m2 * n * udd) / k.torque_constant_N_m_per_A
+    electrical = (k.winding_resistance_ohm * current**2 + o_plus / eta - eta * o_minus
+                  + k.rotor_inertia_kg_m2 * n**2 * udd * ud)
     return {"tau_u": tau_u, "output_power": tau_u * ud, "current": current, "electrical_power": electrical,
             "rotor_speed": n * ud, "lever_torques": ca.vertcat(lever_front, lever_rear)}

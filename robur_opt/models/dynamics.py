@@ -21,6 +21,7 @@ and are counted by a factor 2; torques are reported for one wing.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -30,6 +31,7 @@ import numpy as np
 
 from robur_opt.runtime import compile_beside, direct_call
 from robur_opt.models.airfoil import AirfoilModel, flat_plate, s4083
+from robur_opt.models.parameters import VEHICLE_PARAMETERS, NamedParameters
 from robur_opt.models.strip_aero import StripAir, centre_of_pressure, strip_force
 from robur_opt.models.vehicle import WingGeometry, load_vehicle_config, tail_area, tail_mass, total_mass, wing_mass
 from robur_opt.models.wing import panel_inertia, rot_y, strip_stations, wing_panels
@@ -37,6 +39,9 @@ from robur_opt.models.wing import panel_inertia, rot_y, strip_stations, wing_pan
 N_BODY = 3
 N_JOINTS = 4
 N_COORDINATES = N_BODY + N_JOINTS
+PARAMETERS_REQUIRED = {"default_in": [0.0] * 4 + [math.nan]}
+"""A Function called by name without its ``parameters`` gives NaN (CasADi would take zeros: no mass, no
+air), so that a forgotten input fails loudly."""
 
 
 def tail_airfoil(config: dict[str, Any]) -> AirfoilModel:
@@ -79,6 +84,21 @@ def _angular_velocity(rotation_world: Any, coordinates: Any, rates: Any) -> Any:
 
 
 @dataclass(frozen=True)
+class Physics:
+    """What the expressions are written on: the config (numbers, or the named parameters' symbols), the air,
+    the tail's section and gravity taken from it."""
+
+    config: dict[str, Any]
+    air: StripAir
+    tail_airfoil: AirfoilModel
+    gravity: Any
+
+    @classmethod
+    def of(cls, config: dict[str, Any]) -> Physics:
+        return cls(config, strip_air(config), tail_airfoil(config), config["environment"]["gravity_m_s2"])
+
+
+@dataclass(frozen=True)
 class AeroTerms:
     """Generalised aerodynamic forces of the parts of the vehicle and the world force on each side."""
 
@@ -92,27 +112,34 @@ class AeroTerms:
 class FlightModel:
     """The flight model: every expression written once, compiled into CasADi Functions.
 
-    ``dynamics(Q, Qdot, joint_acceleration, morphology) -> (body_acceleration, joint_torque_one_wing,
-    aero_joint_torque_one_wing, aero_generalised_force, energy)`` with ``morphology = (wing_area_m2,
-    aspect_ratio)``; ``body_acceleration`` = (xddot, zddot, pitchddot) of the free body.
+    ``dynamics(Q, Qdot, joint_acceleration, morphology, parameters) -> (body_acceleration, joint_torque,
+    aero_joint_torque, aero_generalised_force, energy)`` (torques of one wing) with ``morphology =
+    (wing_area_m2, aspect_ratio)``; ``body_acceleration`` = (xddot, zddot, pitchddot) of the free body.
 
-    ``inverse_dynamics(Q, Qdot, Qddot, morphology) -> (body_reaction, joint_torque_one_wing,
-    aero_joint_torque_one_wing, aero_generalised_force)`` for a prescribed motion of every coordinate;
+    ``inverse_dynamics(Q, Qdot, Qddot, morphology, parameters) -> (body_reaction, joint_torque,
+    aero_joint_torque, aero_generalised_force)`` for a prescribed motion of every coordinate;
     ``body_reaction`` is what must act on the body besides gravity and air (zero in free flight; the sting
     force and moment of a wind tunnel).
+
+    ``parameters``: the vehicle's constants (:attr:`parameters`, named in
+    :data:`robur_opt.models.parameters.VEHICLE_PARAMETERS`; their values from the config:
+    :attr:`parameter_values`), inputs of every Function, so that one Function serves every vehicle.  Call
+    the Functions by name (``model.dynamics(Q=..., ..., parameters=model.parameter_values)``).
     """
 
     def __init__(self, config: dict[str, Any] | None = None) -> None:
         self.config = load_vehicle_config() if config is None else config
         self.airfoil = s4083()
-        self.tail_airfoil = tail_airfoil(self.config)
-        self.air = strip_air(self.config)
-        self.gravity = self.config["environment"]["gravity_m_s2"]
+        self.parameters = NamedParameters(VEHICLE_PARAMETERS, self.config)
+        self.parameter_values = self.parameters.values
+        self._numeric = Physics.of(self.config)
+        self._symbolic = Physics.of(self.parameters.symbolic_config(self.config))
+        self.tail_airfoil, self.air, self.gravity = self._numeric.tail_airfoil, self._numeric.air, self._numeric.gravity
         self._build()
 
     # -- parts -----------------------------------------------------------------------------------
-    def _wing_aero(self, q: Any, qd: Any, geometry: WingGeometry, side: int) -> tuple[Any, Any, Any]:
-        wing_cfg = self.config["wing"]
+    def _wing_aero(self, q: Any, qd: Any, geometry: WingGeometry, side: int, physics: Physics) -> tuple[Any, Any, Any]:
+        wing_cfg, air = physics.config["wing"], physics.air
         panels = wing_panels(q[N_BODY:], geometry, wing_cfg["shoulder_position_m"],
                              wing_cfg["twist_axis_chord_fraction"], side)
         sweep = q[N_BODY + 2]
@@ -134,19 +161,19 @@ class FlightModel:
                 axis_world = to_world(q, panel.origin + eta * panel.span_axis)
                 jac_axis = ca.jacobian(axis_world, q)
                 quarter = ca.mtimes(jac_axis + (h - 0.25) * panel.chord * jac_chord, qd)
-                xi = centre_of_pressure(-quarter, chord_world, normal_world, self.airfoil, self.air)
+                xi = centre_of_pressure(-quarter, chord_world, normal_world, self.airfoil, air)
                 lever = (h - xi) * panel.chord
                 jac_cp = jac_axis + lever * jac_chord
                 strip = strip_force(-ca.mtimes(jac_cp, qd), chord_world, normal_world, panel.chord, width,
-                                    aspect_ratio, self.airfoil, self.air)
+                                    aspect_ratio, self.airfoil, air)
                 generalised += ca.mtimes(jac_cp.T, strip.force)
                 force_world += strip.force
                 moment_world += ca.cross(axis_world + lever * chord_world - origin, strip.force)
         return generalised, force_world, moment_world
 
-    def _tail_aero(self, q: Any, qd: Any, wing_area: Any) -> Any:
-        tail = self.config["tail"]
-        area = tail_area(self.config, wing_area)
+    def _tail_aero(self, q: Any, qd: Any, wing_area: Any, physics: Physics) -> Any:
+        tail, air, airfoil = physics.config["tail"], physics.air, physics.tail_airfoil
+        area = tail_area(physics.config, wing_area)
         span = (tail["aspect_ratio"] * area) ** 0.5
         chord = area / span
         rotation = ca.mtimes(body_rotation(q[2]), rot_y(-tail["incidence_rad"]))
@@ -157,24 +184,25 @@ class FlightModel:
             quarter_chord = to_world(q, ca.vertcat(-tail["lever_arm_m"], y, 0.0))
             jac_qc = ca.jacobian(quarter_chord, q)
             jac_chord = ca.jacobian(chord_world, q)
-            xi = centre_of_pressure(-ca.mtimes(jac_qc, qd), chord_world, normal_world, self.tail_airfoil, self.air)
+            xi = centre_of_pressure(-ca.mtimes(jac_qc, qd), chord_world, normal_world, airfoil, air)
             jac_cp = jac_qc + (0.25 - xi) * chord * jac_chord
             strip = strip_force(-ca.mtimes(jac_cp, qd), chord_world, normal_world, chord, width, tail["aspect_ratio"],
-                                self.tail_airfoil, self.air)
+                                airfoil, air)
             generalised += ca.mtimes(jac_cp.T, strip.force)
         return generalised
 
-    def _fuselage_drag(self, qd: Any) -> Any:
-        body = self.config["body"]
+    def _fuselage_drag(self, qd: Any, physics: Physics) -> Any:
+        body, air = physics.config["body"], physics.air
         velocity = ca.vertcat(qd[0], qd[1])
-        speed = ca.sqrt(ca.sumsqr(velocity) + self.air.speed_regularisation**2)
-        force = -0.5 * self.air.density * body["drag_coefficient"] * body["frontal_area_m2"] * speed * velocity
+        speed = ca.sqrt(ca.sumsqr(velocity) + air.speed_regularisation**2)
+        force = -0.5 * air.density * body["drag_coefficient"] * body["frontal_area_m2"] * speed * velocity
         return ca.vertcat(force, ca.SX.zeros(N_COORDINATES - 2))
 
-    def _rigid_bodies(self, q: Any, geometry: WingGeometry, wing_area: Any) -> list[tuple[Any, Any, Any, Any]]:
+    def _rigid_bodies(self, q: Any, geometry: WingGeometry, wing_area: Any,
+                      physics: Physics) -> list[tuple[Any, Any, Any, Any]]:
         """``(mass, inertia, centre-of-mass world position, world rotation)`` of the +y wing's panels."""
-        wing_cfg = self.config["wing"]
-        panel_mass = wing_mass(self.config, wing_area) / 2.0
+        wing_cfg = physics.config["wing"]
+        panel_mass = wing_mass(physics.config, wing_area) / 2.0
         bodies = []
         for panel in wing_panels(q[N_BODY:], geometry, wing_cfg["shoulder_position_m"],
                                  wing_cfg["twist_axis_chord_fraction"], 1):
@@ -183,26 +211,28 @@ class FlightModel:
             bodies.append((panel_mass, panel_inertia(panel_mass, panel.span, panel.chord), centroid, rotation))
         return bodies
 
-    def _rigid_body_constants(self, wing_area: Any) -> tuple[Any, Any]:
-        body = self.config["body"]
-        mass = body["mass_kg"] + tail_mass(self.config, wing_area)
-        inertia = body["pitch_inertia_kg_m2"] + tail_mass(self.config, wing_area) * self.config["tail"]["lever_arm_m"] ** 2
+    def _rigid_body_constants(self, wing_area: Any, physics: Physics) -> tuple[Any, Any]:
+        config = physics.config
+        mass = config["body"]["mass_kg"] + tail_mass(config, wing_area)
+        inertia = config["body"]["pitch_inertia_kg_m2"] + tail_mass(config, wing_area) * config["tail"]["lever_arm_m"] ** 2
         return mass, inertia
 
-    def energies(self, q: Any, qd: Any, morphology: Any) -> tuple[Any, Any]:
-        """Kinetic and potential energy [J] of the whole vehicle (both wings)."""
+    def energies(self, q: Any, qd: Any, morphology: Any, physics: Physics | None = None) -> tuple[Any, Any]:
+        """Kinetic and potential energy [J] of the whole vehicle (both wings); ``physics``: the constants the
+        expressions take (None: the config's numbers)."""
+        physics = physics or self._numeric
         geometry = WingGeometry(morphology[0], morphology[1])
-        rigid_mass, rigid_inertia = self._rigid_body_constants(morphology[0])
+        rigid_mass, rigid_inertia = self._rigid_body_constants(morphology[0], physics)
         kinetic = 0.5 * rigid_mass * (qd[0] ** 2 + qd[1] ** 2) + 0.5 * rigid_inertia * qd[2] ** 2
-        potential = rigid_mass * self.gravity * q[1]
-        for mass, inertia, centroid, rotation in self._rigid_bodies(q, geometry, morphology[0]):
+        potential = rigid_mass * physics.gravity * q[1]
+        for mass, inertia, centroid, rotation in self._rigid_bodies(q, geometry, morphology[0], physics):
             velocity = ca.mtimes(ca.jacobian(centroid, q), qd)
             omega = _angular_velocity(rotation, q, qd)
             kinetic += 2.0 * (0.5 * mass * ca.sumsqr(velocity) + 0.5 * ca.bilin(inertia, omega, omega))
-            potential += 2.0 * mass * self.gravity * centroid[2]
+            potential += 2.0 * mass * physics.gravity * centroid[2]
         return kinetic, potential
 
-    def inertial_terms(self, q: Any, qd: Any, morphology: Any) -> tuple[Any, Any]:
+    def inertial_terms(self, q: Any, qd: Any, morphology: Any, physics: Physics | None = None) -> tuple[Any, Any]:
         """Mass matrix ``M`` and bias ``h + dV/dQ`` by Kane's method (both wings).
 
         For each panel with centre-of-mass Jacobian ``J_v`` and body-axes angular-velocity Jacobian ``J_w``:
@@ -210,15 +240,16 @@ class FlightModel:
         gravity ``+ m g J_v[z]^T``.  Equal to the Lagrangian ``d^2T/dQdot^2`` and
         ``d/dQ(dT/dQdot) Qdot - dT/dQ + dV/dQ`` (checked in the tests), at a fraction of the operations.
         """
+        physics = physics or self._numeric
         geometry = WingGeometry(morphology[0], morphology[1])
-        rigid_mass, rigid_inertia = self._rigid_body_constants(morphology[0])
+        rigid_mass, rigid_inertia = self._rigid_body_constants(morphology[0], physics)
         mass_matrix = ca.SX.zeros(N_COORDINATES, N_COORDINATES)
         mass_matrix[0, 0] = rigid_mass
         mass_matrix[1, 1] = rigid_mass
         mass_matrix[2, 2] = rigid_inertia
         bias = ca.SX.zeros(N_COORDINATES)
-        bias[1] = rigid_mass * self.gravity
-        for mass, inertia, centroid, rotation in self._rigid_bodies(q, geometry, morphology[0]):
+        bias[1] = rigid_mass * physics.gravity
+        for mass, inertia, centroid, rotation in self._rigid_bodies(q, geometry, morphology[0], physics):
             jac_v = ca.jacobian(centroid, q)
             velocity = ca.mtimes(jac_v, qd)
             omega = _angular_velocity(rotation, q, qd)
@@ -228,14 +259,16 @@ class FlightModel:
             mass_matrix += 2.0 * (mass * ca.mtimes(jac_v.T, jac_v) + ca.mtimes(jac_w.T, ca.mtimes(inertia, jac_w)))
             gyroscopic = ca.mtimes(inertia, conv_w) + ca.cross(omega, ca.mtimes(inertia, omega))
             bias += 2.0 * (mass * ca.mtimes(jac_v.T, conv_v) + ca.mtimes(jac_w.T, gyroscopic))
-            bias += 2.0 * mass * self.gravity * jac_v[2, :].T
+            bias += 2.0 * mass * physics.gravity * jac_v[2, :].T
         return mass_matrix, bias
 
-    def aero_terms(self, q: Any, qd: Any, morphology: Any, side: int = 1) -> AeroTerms:
+    def aero_terms(self, q: Any, qd: Any, morphology: Any, side: int = 1, physics: Physics | None = None) -> AeroTerms:
         """Generalised aerodynamic forces (symbolic) for one wing on ``side``, the tail and the fuselage."""
+        physics = physics or self._numeric
         geometry = WingGeometry(morphology[0], morphology[1])
-        wing, force, moment = self._wing_aero(q, qd, geometry, side)
-        return AeroTerms(wing, self._tail_aero(q, qd, morphology[0]), self._fuselage_drag(qd), force, moment)
+        wing, force, moment = self._wing_aero(q, qd, geometry, side, physics)
+        return AeroTerms(wing, self._tail_aero(q, qd, morphology[0], physics), self._fuselage_drag(qd, physics),
+                         force, moment)
 
     # -- assembly --------------------------------------------------------------------------------
     def _build(self) -> None:
@@ -243,9 +276,10 @@ class FlightModel:
         qd = ca.SX.sym("Qdot", N_COORDINATES)
         joint_acc = ca.SX.sym("joint_acceleration", N_JOINTS)
         morphology = ca.SX.sym("morphology", 2)
-        kinetic, potential = self.energies(q, qd, morphology)
-        mass_matrix, bias = self.inertial_terms(q, qd, morphology)
-        aero = self.aero_terms(q, qd, morphology)
+        physics, parameters = self._symbolic, self.parameters.symbols
+        kinetic, potential = self.energies(q, qd, morphology, physics)
+        mass_matrix, bias = self.inertial_terms(q, qd, morphology, physics)
+        aero = self.aero_terms(q, qd, morphology, physics=physics)
         generalised = 2.0 * aero.wing + aero.tail + aero.fuselage
         b, j = slice(0, N_BODY), slice(N_BODY, N_COORDINATES)
         rhs = generalised[b] - bias[b] - ca.mtimes(mass_matrix[b, j], joint_acc)
@@ -254,31 +288,36 @@ class FlightModel:
         # Common-subexpression elimination merges the many copies of the joint rotations' sines and cosines.
         self.dynamics = ca.Function(
             "flight_dynamics",
-            [q, qd, joint_acc, morphology],
+            [q, qd, joint_acc, morphology, parameters],
             ca.cse([body_acc, torque_both / 2.0, -aero.wing[j], generalised, kinetic + potential]),
-            ["Q", "Qdot", "joint_acceleration", "morphology"],
+            ["Q", "Qdot", "joint_acceleration", "morphology", "parameters"],
             ["body_acceleration", "joint_torque", "aero_joint_torque", "aero_generalised_force", "energy"],
+            PARAMETERS_REQUIRED,
         )
-        self.mass_matrix = ca.Function("mass_matrix", [q, morphology], [mass_matrix])
+        self.mass_matrix = ca.Function("mass_matrix", [q, morphology, parameters], [mass_matrix],
+                                       ["Q", "morphology", "parameters"], ["mass_matrix"],
+                                       {"default_in": [0.0, 0.0, math.nan]})
         acceleration = ca.SX.sym("Qddot", N_COORDINATES)
         required = ca.mtimes(mass_matrix, acceleration) + bias - generalised
         self.inverse_dynamics = ca.Function(
             "flight_inverse_dynamics",
-            [q, qd, acceleration, morphology],
+            [q, qd, acceleration, morphology, parameters],
             ca.cse([required[b], required[j] / 2.0, -aero.wing[j], generalised]),
-            ["Q", "Qdot", "Qddot", "morphology"],
+            ["Q", "Qdot", "Qddot", "morphology", "parameters"],
             ["body_reaction", "joint_torque", "aero_joint_torque", "aero_generalised_force"],
+            PARAMETERS_REQUIRED,
         )
 
-    def body_reaction_and_torque(self, Q: Any, Qdot: Any, Qddot: Any, morphology: Any) -> tuple[Any, Any]:
+    def body_reaction_and_torque(self, Q: Any, Qdot: Any, Qddot: Any, morphology: Any,
+                                 parameters: Any) -> tuple[Any, Any]:
         """:attr:`inverse_dynamics`' ``body_reaction`` and ``joint_torque`` (one wing) for a prescribed motion
         (symbolic or numeric): what every OCP mode's point model constrains."""
-        out = self.inverse_dynamics(Q=Q, Qdot=Qdot, Qddot=Qddot, morphology=morphology)
+        out = self.inverse_dynamics(Q=Q, Qdot=Qdot, Qddot=Qddot, morphology=morphology, parameters=parameters)
         return out["body_reaction"], out["joint_torque"]
 
     @functools.cached_property
     def body_acceleration(self) -> Callable[..., list[np.ndarray]]:
-        """``(Q, Qdot, joint_acceleration, morphology) -> [body_acceleration]`` (numpy), the first output of
+        """``(Q, Qdot, joint_acceleration, morphology, parameters) -> [body_acceleration]`` (numpy), the first output of
         :attr:`dynamics` alone, compiled and called directly (:func:`robur_opt.runtime.compiled_call.direct_call`): the
         right-hand side an adaptive integrator evaluates tens of thousands of times, one point at a time
         (the OCP's verification).  Not thread-safe."""

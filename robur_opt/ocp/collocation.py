@@ -17,7 +17,7 @@ point variables (controls, algebraic variables, slacks) defined at the collocati
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import casadi as ca
@@ -145,19 +145,39 @@ re-simulation starts inside an interval (:mod:`robur_opt.ocp.verification`)."""
 
 @dataclass(frozen=True)
 class PointModel:
-    """What happens at one collocation point: ``function(x, u, t, P) -> (dx/dt, path, integrands)`` (an SX
-    Function), the path constraints' bounds and scales, and the sizes."""
+    """What happens at one collocation point: ``function(x, u, t, P, K) -> (dx/dt, path, integrands)`` (an SX
+    Function; ``K`` the model's constants, valued :attr:`constants`), the path constraints' bounds and
+    scales, and the sizes."""
 
     function: ca.Function
     path_lower: np.ndarray
     path_upper: np.ndarray
     path_scale: np.ndarray
-    check: ca.Function | None = None     # (x, dx/ds, t, P) -> values bounded *between* the collocation points
+    check: ca.Function | None = None     # (x, dx/ds, t, P, K) -> values bounded *between* the collocation points
     check_lower: np.ndarray | None = None
     check_upper: np.ndarray | None = None
     check_scale: np.ndarray | None = None
     path_rows: Layout | None = None      # which path rows each constraint name holds, when named
     check_rows: Layout | None = None
+    constants: np.ndarray = field(default_factory=lambda: np.zeros(0))   # K's values (named model parameters)
+
+    def __post_init__(self) -> None:
+        """A point model of no constants may give its Functions without ``K`` (``(x, u, t, P)``): they are
+        wrapped with an empty ``K``, so that the transcription calls every model alike."""
+        for name in ("function", "check"):
+            function = getattr(self, name)
+            if function is not None and function.n_in() == 4:
+                if len(self.constants):
+                    raise ValueError(f"PointModel.{name} takes no constants K but {len(self.constants)} are given")
+                sx = function.is_a("SXFunction")
+                inputs = function.sx_in() if sx else function.mx_in()
+                empty = (ca.SX if sx else ca.MX).sym("K", 0)
+                object.__setattr__(self, name, ca.Function(function.name(), [*inputs, empty], function(*inputs),
+                                                           [*function.name_in(), "K"], function.name_out()))
+
+    @property
+    def n_constants(self) -> int:
+        return len(self.constants)
 
     @property
     def n_check(self) -> int:
@@ -227,7 +247,7 @@ def transcribe(problem: TranscribedProblem, collocation: Collocation, model: Poi
             s = (k + collocation.tau[r]) * width
             x, u = grid.state_guess(np.array([s]))[0], grid.point_guess(np.array([s]))[0]
             value = model.function(x, u, 0.0, np.concatenate([problem.w_guess[problem.position(name)]
-                                                               for name in params]))[2]
+                                                               for name in params]), model.constants)[2]
             integral_guess[:, k] += W[r] * width * np.asarray(value).ravel()
     Ik = ca.reshape(problem.variable("I", n_int * N, -np.inf, np.inf, integral_guess, np.tile(integral_scale, N)),
                     n_int, N)
@@ -241,7 +261,7 @@ def transcribe(problem: TranscribedProblem, collocation: Collocation, model: Poi
     layout = ScaleLayout.of(model, len(p_scale))
     scales = layout.vector(state=state_info["scale"], point=point_info["scale"], params=p_scale,
                            integrals=integral_scale, path=model.path_scale,
-                           check=model.check_scale if model.n_check else np.zeros(0))
+                           check=model.check_scale if model.n_check else np.zeros(0), constants=model.constants)
     sc = ca.SX.sym("scales", layout.size)
     S = layout.split(sc)
     x0 = sx0 * S["state"]
@@ -260,7 +280,8 @@ def transcribe(problem: TranscribedProblem, collocation: Collocation, model: Poi
             slope = C[0, r] * x0
             for j in range(d):
                 slope = slope + C[j + 1, r] * xc[:, j]
-            rate, path, integrand = (model.function(xc[:, r], uc[:, r], period * (s0 + collocation.tau[r] * h), P)
+            rate, path, integrand = (model.function(xc[:, r], uc[:, r], period * (s0 + collocation.tau[r] * h), P,
+                                                    S["constants"])
                                      if with_model else (0, ca.SX.zeros(model.n_path), 0))
             residuals.append((slope / h - period * rate) / S["state"])
             if model.n_path:
@@ -272,7 +293,7 @@ def transcribe(problem: TranscribedProblem, collocation: Collocation, model: Poi
             for mid, values, slopes in collocation.check_point_basis():
                 x_mid = sum(values[j] * nodes[j] for j in range(d + 1))
                 dxds_mid = sum(slopes[j] * nodes[j] for j in range(d + 1)) / h
-                checks.append(model.check(x_mid, dxds_mid, period * (s0 + mid * h), P) / S["check"]
+                checks.append(model.check(x_mid, dxds_mid, period * (s0 + mid * h), P, S["constants"]) / S["check"]
                               if with_model else ca.SX.zeros(model.n_check))
         return ca.vertcat(*residuals, *paths, (sI * S["integrals"] - integral) / S["integrals"], *holds, *checks)
 

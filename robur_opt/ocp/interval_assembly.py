@@ -36,7 +36,7 @@ def _point_terms(model: PointModel, layout: ScaleLayout) -> tuple[tuple[ca.SX, .
     sigma, weight, sc = ca.SX.sym("sigma"), ca.SX.sym("weight"), ca.SX.sym("scales", layout.size)
     S = layout.split(sc)
     P = ps * S["params"]
-    rate, path, integrand = model.function(xs * S["state"], us * S["point"], P[0] * sigma, P)
+    rate, path, integrand = model.function(xs * S["state"], us * S["point"], P[0] * sigma, P, S["constants"])
     terms = ca.vertcat(-P[0] * rate / S["state"], path / S["path"] if model.n_path else ca.SX(0, 1),
                        -weight * integrand / S["integrals"])
     return (xs, us, ps, sigma, weight, sc), terms
@@ -48,7 +48,7 @@ def _check_terms(model: PointModel, layout: ScaleLayout) -> tuple[tuple[ca.SX, .
     sigma, sc = ca.SX.sym("sigma"), ca.SX.sym("scales", layout.size)
     S = layout.split(sc)
     P = ps * S["params"]
-    values = model.check(xs * S["state"], ds * S["state"], P[0] * sigma, P) / S["check"]
+    values = model.check(xs * S["state"], ds * S["state"], P[0] * sigma, P, S["constants"]) / S["check"]
     return (xs, ds, ps, sigma, sc), values
 
 

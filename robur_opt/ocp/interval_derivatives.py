@@ -51,17 +51,18 @@ DERIVED_KEPT = 4
 
 @dataclass(frozen=True)
 class ScaleLayout:
-    """Where each group of scales lies in the ``scales`` input of the interval functions: the states', the
-    point variables', the parameters', the lifted integrals', the path constraints' and the checks' (the
-    scales are inputs, not constants, so one Function, and one compiled library, serves every seed, speed
-    and vehicle whose scales differ)."""
+    """Where each group lies in the ``scales`` input of the interval functions: the scales of the states, the
+    point variables, the parameters, the lifted integrals, the path constraints and the checks, then the
+    model's constants (its named parameters).  They are inputs, not numbers in the expressions, so one
+    Function, and one compiled library, serves every seed, speed and vehicle."""
 
     sizes: tuple[tuple[str, int], ...]
 
     @classmethod
     def of(cls, model: "PointModel", n_params: int) -> "ScaleLayout":
         return cls((("state", model.nx), ("point", model.nu), ("params", n_params),
-                    ("integrals", model.n_integrands), ("path", model.n_path), ("check", model.n_check)))
+                    ("integrals", model.n_integrands), ("path", model.n_path), ("check", model.n_check),
+                    ("constants", model.n_constants)))
 
     @property
     def size(self) -> int:

@@ -31,13 +31,13 @@ fuselage about 60 mm wide) and at least 15 mm, the crank ``b`` 10-30 mm (a motor
 20-80 mm (the fuselage's length); ``mechanism.toml``'s 20/18/45 mm lie inside."""
 
 
-
 class MotorLimits(NamedTuple):
     """The current [A], rotor speed [rad/s] and electrical power [W] the mechanism OCP holds each motor to."""
 
     current_A: float
     rotor_speed_rad_s: float
     electrical_power_W: float
+
 
 @dataclass(frozen=True)
 class MechanismSettings:

@@ -190,7 +190,8 @@ def decode(ocp: PeriodicFlightOCP, problem: TranscribedProblem, result: NlpResul
     solution = OCPSolution(mode, result, beat, mean_power_W=float(integrals[0]), regularisation_W=float(integrals[1]))
     s = np.linspace(0.0, 1.0, N * dense_per_interval + 1)
     Q, Qd, Qdd = solution.coordinates(s)
-    out = mode.model.inverse_dynamics.map(len(s))(Q=Q.T, Qdot=Qd.T, Qddot=Qdd.T, morphology=morphology)
+    out = mode.model.inverse_dynamics.map(len(s))(Q=Q.T, Qdot=Qd.T, Qddot=Qdd.T, morphology=morphology,
+                                                  parameters=mode.model.parameter_values)
     reaction, tau, tau_aero = (np.asarray(out[name]) for name in ("body_reaction", "joint_torque", "aero_joint_torque"))
     powers = power_series(tau.T, tau_aero.T, Qd[:, N_BODY:])
     solution.dense = {**mode.extra_series(beat, s, tau.T),

@@ -40,7 +40,8 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
     if not mode.body_is_free:
         s = np.linspace(0.0, 1.0, 4001)
         Q, Qd, Qdd = solution.coordinates(s)
-        out = model.inverse_dynamics.map(len(s))(Q=Q.T, Qdot=Qd.T, Qddot=Qdd.T, morphology=morphology)
+        out = model.inverse_dynamics.map(len(s))(Q=Q.T, Qdot=Qd.T, Qddot=Qdd.T, morphology=morphology,
+                                                  parameters=model.parameter_values)
         reaction, tau, tau_aero = (np.asarray(out[name]) for name in ("body_reaction", "joint_torque",
                                                                       "aero_joint_torque"))
         mean_reaction = np.trapezoid(reaction, s, axis=1)
@@ -84,11 +85,12 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         row = ((s * intervals - k) ** exponents) @ stacked[k]
         return row[:n_joints], row[n_joints:2 * n_joints], row[2 * n_joints:]
 
-    body_acceleration = model.body_acceleration
+    body_acceleration, parameters = model.body_acceleration, model.parameter_values
 
     def rhs(t: float, y: np.ndarray, piece: int) -> np.ndarray:
         q, qd, qdd = joints(t, piece)
-        body_acc = body_acceleration(np.concatenate([y[:3], q]), np.concatenate([y[3:6], qd]), qdd, morphology)[0]
+        body_acc = body_acceleration(np.concatenate([y[:3], q]), np.concatenate([y[3:6], qd]), qdd, morphology,
+                                     parameters)[0]
         return np.concatenate([y[3:6], body_acc])
 
     Q0, Qd0, _ = solution.coordinates(np.array([0.0]))
@@ -135,7 +137,8 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         Qs, Qds, Qdds = zip(*(joints(ti, p) for ti, p in zip(t, pieces)))
         Q = np.column_stack([states[:, :3], np.array(Qs)])
         Qd = np.column_stack([states[:, 3:6], np.array(Qds)])
-        out = model.dynamics.map(len(t))(Q=Q.T, Qdot=Qd.T, joint_acceleration=np.array(Qdds).T, morphology=morphology)
+        out = model.dynamics.map(len(t))(Q=Q.T, Qdot=Qd.T, joint_acceleration=np.array(Qdds).T, morphology=morphology,
+                                          parameters=model.parameter_values)
         tau, tau_aero = np.asarray(out["joint_torque"]), np.asarray(out["aero_joint_torque"])
         return s, Qd, tau, mode.instantaneous_power(beat, s, Qd, tau.T, tau_aero.T)
 

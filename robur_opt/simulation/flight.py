@@ -57,7 +57,8 @@ def state_derivative(model: FlightModel, state: Any, genes: Any, speed: Any) -> 
     q_joint, qd_joint, qdd_joint = joint_motion(t, genes)
     q = ca.vertcat(state[0:3], q_joint)
     qd = ca.vertcat(state[3:6], qd_joint)
-    out = model.dynamics(Q=q, Qdot=qd, joint_acceleration=qdd_joint, morphology=genes[0:2])
+    out = model.dynamics(Q=q, Qdot=qd, joint_acceleration=qdd_joint, morphology=genes[0:2],
+                         parameters=model.parameter_values)
     body_acc, tau, tau_aero = out["body_acceleration"], out["joint_torque"], out["aero_joint_torque"]
     p_abs, p_aero, p_positive = power_expressions(tau, tau_aero, qd_joint)
     error = (state[0] - speed * t) ** 2 + state[1] ** 2
@@ -277,7 +278,8 @@ class FlightSimulator:
             Q[:, i] = np.concatenate([state[0:3], q_joint[:, 0]])
             Qd[:, i] = np.concatenate([state[3:6], qd_joint[:, 0]])
             Qdd[:, i] = qdd_joint[:, 0]
-        out = self._energy_map(n)(Q=Q, Qdot=Qd, joint_acceleration=Qdd, morphology=genes[:, 0:2].T)
+        out = self._energy_map(n)(Q=Q, Qdot=Qd, joint_acceleration=Qdd, morphology=genes[:, 0:2].T,
+                                    parameters=self.model.parameter_values)
         return np.asarray(out["energy"]).ravel()
 
     @functools.lru_cache(maxsize=8)

@@ -43,7 +43,8 @@ def trim_glide(
         speed, gamma, pitch = unknowns
         q = np.concatenate([[0.0, 0.0, pitch], joints])
         qd = np.concatenate([[speed * math.cos(gamma), speed * math.sin(gamma), 0.0], np.zeros(4)])
-        return np.asarray(model.dynamics(Q=q, Qdot=qd, joint_acceleration=np.zeros(4), morphology=morphology)
+        return np.asarray(model.dynamics(Q=q, Qdot=qd, joint_acceleration=np.zeros(4), morphology=morphology,
+                                          parameters=model.parameter_values)
                           ["body_acceleration"]).ravel()
 
     from scipy.optimize import fsolve  # here, not at the top: the module takes most of a second to import

@@ -82,7 +82,8 @@ def simulate_flight(
     q_joint, qd_joint, qdd_joint = sample_joint_motion(t, genes)
     q = np.vstack([states[:, 0:3].T, q_joint])
     qd = np.vstack([states[:, 3:6].T, qd_joint])
-    out = model.dynamics.map(len(t))(Q=q, Qdot=qd, joint_acceleration=qdd_joint, morphology=genes[0:2])
+    out = model.dynamics.map(len(t))(Q=q, Qdot=qd, joint_acceleration=qdd_joint, morphology=genes[0:2],
+                                     parameters=model.parameter_values)
     tau, tau_aero = np.asarray(out["joint_torque"]), np.asarray(out["aero_joint_torque"])
     powers = power_series(tau.T, tau_aero.T, qd_joint.T)
     trajectory = {

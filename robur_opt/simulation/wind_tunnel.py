@@ -70,7 +70,8 @@ def wind_tunnel(
     qd = np.vstack([np.full((1, n), speed), np.zeros((2, n)), qd_joint])
     qdd = np.vstack([np.zeros((3, n)), qdd_joint])
     out = {name: np.asarray(value) for name, value in
-           model.inverse_dynamics.map(n)(Q=q, Qdot=qd, Qddot=qdd, morphology=genes[0:2]).items()}
+           model.inverse_dynamics.map(n)(Q=q, Qdot=qd, Qddot=qdd, morphology=genes[0:2],
+                                         parameters=model.parameter_values).items()}
     reaction, tau, tau_aero, aero = (out[name] for name in ("body_reaction", "joint_torque", "aero_joint_torque",
                                                             "aero_generalised_force"))
     powers = power_series(tau.T, tau_aero.T, qd_joint.T)

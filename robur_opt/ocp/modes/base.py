@@ -75,12 +75,14 @@ def assemble_info(layout: Layout, blocks: dict[str, dict[str, Any]]) -> dict[str
 
 
 def point_model_of(function: ca.Function, path: Rows, check: ca.Function | None = None,
-                   checked: Rows | None = None) -> PointModel:
-    """The :class:`PointModel` of a point Function with its named path rows (and between-point checks)."""
+                   checked: Rows | None = None, constants: np.ndarray | None = None) -> PointModel:
+    """The :class:`PointModel` of a point Function with its named path rows (and between-point checks) and
+    the values of its ``K`` input (``constants``: the model's named parameters)."""
+    constants = np.zeros(0) if constants is None else np.asarray(constants, float)
     if check is None or checked is None:
-        return PointModel(function, path.lower, path.upper, path.scale, path_rows=path.layout)
+        return PointModel(function, path.lower, path.upper, path.scale, path_rows=path.layout, constants=constants)
     return PointModel(function, path.lower, path.upper, path.scale, check, checked.lower, checked.upper, checked.scale,
-                      path_rows=path.layout, check_rows=checked.layout)
+                      path_rows=path.layout, check_rows=checked.layout, constants=constants)
 
 
 class FlightMode(ABC):
@@ -160,7 +162,8 @@ class FlightMode(ABC):
         at the origin (the torques do not depend on where it is)."""
         Q, Qd, Qdd = self.seed_coordinates(s)
         Q[:, 0] = 0.0
-        tau = self.model.inverse_dynamics.map(len(s))(Q=Q.T, Qdot=Qd.T, Qddot=Qdd.T, morphology=self.seed.genes[0:2])["joint_torque"]
+        tau = self.model.inverse_dynamics.map(len(s))(Q=Q.T, Qdot=Qd.T, Qddot=Qdd.T, morphology=self.seed.genes[0:2],
+                                                       parameters=self.model.parameter_values)["joint_torque"]
         power = np.asarray(tau).T * Qd[:, N_BODY:]
         return np.maximum(power, 0.0), np.maximum(-power, 0.0)
 
@@ -199,6 +202,17 @@ class FlightMode(ABC):
     def parameters(self) -> dict[str, GlobalVariable]:
         """The mode's own global variables, after :data:`PARAMETERS` in the parameter vector, in order."""
         return {}
+
+    @property
+    def constants(self) -> np.ndarray:
+        """The values of the point Functions' ``K`` input: the flight model's named parameters
+        (:attr:`robur_opt.models.dynamics.FlightModel.parameters`), numbers of the config, not decision
+        variables; one compiled library serves every vehicle."""
+        return self.model.parameter_values
+
+    def constant_symbols(self) -> ca.SX:
+        """A fresh ``K`` symbol for a point Function's constants input (:attr:`constants`)."""
+        return ca.SX.sym("K", len(self.constants))
 
     @abstractmethod
     def point_model(self, parameters: Layout) -> PointModel:

@@ -76,16 +76,17 @@ class FreeJoints(FlightMode):
     def point_model(self, parameters: Layout) -> PointModel:
         S, U = self.states, self.points
         x, u, t, P = ca.SX.sym("x", S.size), ca.SX.sym("u", U.size), ca.SX.sym("t"), ca.SX.sym("P", parameters.size)
+        K = self.constant_symbols()
         Q, Qd = ca.vertcat(x[S["body"]], x[S["joints"]]), ca.vertcat(x[S["body_rates"]], x[S["joint_rates"]])
         Qdd = ca.vertcat(u[U["body_acc"]], u[U["joint_acc"]])
-        reaction, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]])
+        reaction, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]], K)
         p_plus, p_minus = u[U["power_plus"]], u[U["power_minus"]]
         path = stack_rows({
             "body reaction": (reaction, 0.0, 0.0, self.reaction_scale),
             "power split": (p_plus - p_minus - tau * x[S["joint_rates"]], 0.0, 0.0, POWER_SCALE_W)})
         integrands = ca.vertcat(2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(u[U["joint_acc"]]))
-        function = ca.Function("flight_point", [x, u, t, P], [ca.vertcat(Qd, Qdd), path.expression, integrands])
-        return point_model_of(function, path)
+        function = ca.Function("flight_point", [x, u, t, P, K], [ca.vertcat(Qd, Qdd), path.expression, integrands])
+        return point_model_of(function, path, constants=self.constants)
 
     def held_controls(self) -> np.ndarray:
         return self.points.indices("joint_acc")

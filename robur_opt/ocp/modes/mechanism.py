@@ -7,30 +7,15 @@ Controls: the six drive and wrist accelerations, piecewise constant per interval
 the power splits: of the wrist joints' mechanical power (as in the free-joint problem), of each motor's
 output power ``o+ - o- = tau_u udot`` and of its electrical power ``e+ - e- = P_elec``.
 
-* Each crank either *revolves* (``alpha(T) = alpha(0) +- 2 pi``) or *oscillates* (``alpha`` periodic); the
-  choice is discrete, so it is a setting and :func:`robur_opt.ocp.mechanism_run.solve_mechanism_wingbeat`
-  solves the combinations asked for and keeps the best converged and verified one: the optimum chooses.
-* Design variables: the gear ratio ``n`` of each mechanism's gearheads (front, rear) within the motor's
-  ``gear_ratio_range`` (``MechanismSettings.gear_ratio_bounds``; equal bounds fix it), in the parameter
-  vector after period, morphology and pitch (:data:`GEAR_RATIOS`); with ``linkage_bounds`` also the linkage
-  lengths (:data:`LINKAGE`, :mod:`robur_opt.ocp.linkage_design`: the rod condition and the closure's
-  real square root are then constraints too).
-* Path constraints: the motors' current ``|i| <= i_max`` and rotor speed ``|n udot| <= speed_max``, electrical
-  power ``e+ <= P_max`` (a bound), the distance to the parallel singularity ``1 + J_phi >= margin``, the
-  lever sine ``|(L - lambda)/(2 a)| <= max`` (keeps ``theta = asin(.)`` regular), and the joint ranges of
-  dihedral and shoulder incidence; the half-phase stays where every mean input angle assembles.
-* Objective: ``mean(sum_motors e+ + 2 sum_wrist |tau qdot|)``: the four motors' electrical power with no
-  regeneration (nothing on board stores energy), plus the wrist joints' mechanical power (their actuators
-  are not modelled), plus the same small acceleration regularisation on the four joints.
-* Phase: a revolving front crank starts at its seed angle; an oscillating one at rest (``alpha_f'(0) = 0``).
-* The limits are also checked *between* the collocation points (each interval's start, where the held
-  accelerations jump, and the midpoints of its nodes; see :class:`robur_opt.ocp.collocation.PointModel`):
-  with limits at the points only, the optimum put current peaks 28 % above the limit between them.  The
-  OCP holds current, speed and power ``limit_margin`` (2 %) below the limits; re-simulation checks the limits.
-
-Verification re-simulates the body with the joint motion the mechanism makes and checks, besides the
-periodicity and the power, the motor and linkage limits with the export's own check
-(:func:`robur_opt.models.motor_drive.motor_feasibility`, see :mod:`robur_opt.ocp.mechanism_report`).
+Each crank revolves or oscillates (a setting: :func:`robur_opt.ocp.mechanism_run.solve_mechanism_wingbeat`
+solves the combinations and keeps the best verified one).  The gear ratios (and, with ``linkage_bounds``,
+the linkage lengths) are design variables; the motors' current, rotor speed and electrical power, the
+distance to the parallel singularity and the joint ranges are path constraints, checked between the
+collocation points too.  Objective: the four motors' mean electrical power without regeneration plus the
+wrist joints' mechanical power.  The motor's and the mechanism's constants are named parameters
+(:mod:`robur_opt.models.drive_parameters`) after the flight model's in the point Functions' ``K``.
+Derivation and measurements: docs/ocp.md.  Verification re-simulates the body with the joint motion the
+mechanism makes and checks the motor and linkage limits with the export's own check.
 """
 
 from __future__ import annotations
@@ -45,6 +30,7 @@ import numpy as np
 from robur_opt.runtime import direct_call
 from robur_opt.errors import UserInputError
 from robur_opt.models.drive_model import drive_kinematics, motor_loads
+from robur_opt.models.drive_parameters import DriveConstants, drive_parameters
 from robur_opt.models.dynamics import N_BODY, FlightModel
 from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.motor_drive import MotorTrajectory, crank_motion_feasibility, mechanism_motors
@@ -82,16 +68,12 @@ from (a free-joint solution's :meth:`OCPSolution.coordinates`, or the seed sinus
 class MechanismDrive(FlightMode):
     """Free flight with the linkage and motors in the loop (see the module docstring)."""
 
-    mumps_compressed_ordering = False
-    """METIS with IPOPT's controls: with the compressed ordering the mechanism at N = 25 took 15 % less time
-    per iteration but other paths (1.08x the wall time at 10 m/s, alternated), and the demo's N = 12 answer
-    failed its verification (docs/measurements.md)."""
+    mumps_compressed_ordering = False   # METIS: the compressed ordering took other paths (docs/measurements.md)
 
     objective_description = ("mean of the four motors' electrical power without regeneration (sum e+, "
                              "e+ - e- = R i^2 + rotor power) plus 2 sum |tau qdot| of the wrist joints; "
                              "plus rho mean(sum qddot^2) reported as regularisation_W")
-    compiles_on_first_use = False   # minutes of gcc and GBs (docs/measurements.md): the library's callers run the
-                                    # virtual machine unless it is cached; robur-opt solve --mechanism compiles
+    compiles_on_first_use = False   # minutes of gcc: the virtual machine unless cached (solve --mechanism compiles)
     joints_are_states = False
     states = Layout([("body", N_BODY), ("drive", N_DRIVE), ("wrist", N_WRIST), ("body_rates", N_BODY),
                      ("drive_rates", N_DRIVE), ("wrist_rates", N_WRIST)])
@@ -118,19 +100,34 @@ class MechanismDrive(FlightMode):
         self._crank_guess = fit_crank_guess(self.drive, (self.mechanism.front_crank, self.mechanism.rear_crank),
                                             self.reference, 1.0 / self.seed.genes[2])
         self.free_linkage = self.mechanism.free_linkage
+        self.drive_parameters = drive_parameters(self.drive, self.motor)
         c, cd, cdd = (ca.SX.sym(n, N_DRIVE) for n in ("c", "cd", "cdd"))
         tau, gear, lengths = ca.SX.sym("tau", 2), ca.SX.sym("gear_ratios", 2), ca.SX.sym("lengths", 6)
-        kin = drive_kinematics(self.drive, c, cd, cdd, lengths if self.free_linkage else None)
-        loads = self._complementary_loads(kin, tau, gear)
-        self._motion = ca.Function("drive_motion", [c, cd, cdd, tau, gear, lengths],
+        drive_k = ca.SX.sym("drive_parameters", self.drive_parameters.size)
+        k = DriveConstants.of(drive_k)
+        kin = drive_kinematics(self.drive, c, cd, cdd, lengths, k.bevel_ratio)
+        loads = self._complementary_loads(kin, tau, gear, k)
+        self._motion = ca.Function("drive_motion", [c, cd, cdd, tau, gear, lengths, drive_k],
                                    [kin["q"], kin["qd"], kin["qdd"], kin["u"], kin["ud"], kin["udd"], loads["tau_u"],
                                     loads["current"], loads["electrical_power"], kin["motor_jacobian"], kin["lever"]],
-                                   ["c", "cd", "cdd", "tau", "gear_ratios", "linkage_lengths"],
+                                   ["c", "cd", "cdd", "tau", "gear_ratios", "linkage_lengths", "drive_parameters"],
                                    ["q", "qd", "qdd", "u", "ud", "udd", "tau_u", "current", "electrical_power",
-                                    "motor_jacobian", "lever"])
+                                    "motor_jacobian", "lever"], {"default_in": [0.0] * 6 + [math.nan]})
         # the joints alone, the same expressions: what a re-simulation asks for at every right-hand side
-        self._joint_motion = ca.Function("drive_joint_motion", [c, cd, cdd, lengths], [kin["q"], kin["qd"], kin["qdd"]],
-                                         ["c", "cd", "cdd", "linkage_lengths"], ["q", "qd", "qdd"])
+        self._joint_motion = ca.Function("drive_joint_motion", [c, cd, cdd, lengths, drive_k],
+                                         [kin["q"], kin["qd"], kin["qdd"]],
+                                         ["c", "cd", "cdd", "linkage_lengths", "drive_parameters"], ["q", "qd", "qdd"],
+                                         {"default_in": [0.0] * 4 + [math.nan]})
+
+    @property
+    def constants(self) -> np.ndarray:
+        """The flight model's named parameters, then the motor's and the mechanism's (``DRIVE_PARAMETERS``)."""
+        return np.concatenate([self.model.parameter_values, self.drive_parameters.values])
+
+    def _split_constants(self, K: Any) -> tuple[Any, DriveConstants]:
+        """A ``K`` symbol as the flight model's parameters and the drive's constants."""
+        n = self.model.parameters.size
+        return K[:n], DriveConstants.of(K[n:])
 
     # -- sizes, bounds, scales -------------------------------------------------------------------
     def state_info(self) -> dict[str, np.ndarray]:
@@ -172,16 +169,16 @@ class MechanismDrive(FlightMode):
         n = len(s)
         gear = self._gear_ratio_guess()
         lengths = linkage_guess(self.mechanism)
+        values = self.drive_parameters.values
         motion = self._motion.map(n)(c=c.T, cd=cd.T, cdd=cdd.T, tau=np.zeros((2, n)), gear_ratios=gear,
-                                     linkage_lengths=lengths)
+                                     linkage_lengths=lengths, drive_parameters=values)
         q, qd, qdd = (np.asarray(motion[name]).T for name in ("q", "qd", "qdd"))
-        Qf = np.hstack([Q[:, :N_BODY], q, Q[:, WRIST_JOINTS]])
-        Qdf = np.hstack([Qd[:, :N_BODY], qd, Qd[:, WRIST_JOINTS]])
-        Qddf = np.hstack([Qdd[:, :N_BODY], qdd, Qdd[:, WRIST_JOINTS]])
+        Qf, Qdf, Qddf = (np.hstack([R[:, :N_BODY], r, R[:, WRIST_JOINTS]]) for R, r in ((Q, q), (Qd, qd), (Qdd, qdd)))
         tau = np.asarray(self.model.inverse_dynamics.map(n)(Q=Qf.T, Qdot=Qdf.T, Qddot=Qddf.T,
-                                                             morphology=self.seed.genes[0:2])["joint_torque"]).T
+                                                             morphology=self.seed.genes[0:2],
+                                                             parameters=self.model.parameter_values)["joint_torque"]).T
         loads = self._motion.map(n)(c=c.T, cd=cd.T, cdd=cdd.T, tau=tau[:, :2].T, gear_ratios=gear,
-                                    linkage_lengths=lengths)
+                                    linkage_lengths=lengths, drive_parameters=values)
         output_power = np.asarray(loads["tau_u"]).T * np.asarray(loads["ud"]).T
         electrical = np.asarray(loads["electrical_power"]).T
         wrist_power = tau[:, 2:] * Qdf[:, WRIST_JOINTS]
@@ -192,11 +189,13 @@ class MechanismDrive(FlightMode):
             electrical_plus=np.maximum(electrical, 0), electrical_minus=np.maximum(-electrical, 0))
 
     # -- the NLP ---------------------------------------------------------------------------------------
-    def _joint_coordinates(self, x: Any, acc: Any, lengths: Any) -> tuple[Any, Any, Any, dict[str, Any]]:
+    def _joint_coordinates(self, x: Any, acc: Any, lengths: Any, bevel_ratio: Any
+                           ) -> tuple[Any, Any, Any, dict[str, Any]]:
         """The flight model's Q, Qdot, Qddot and the drive kinematics for SX states, the accelerations (body,
-        drive, wrist) and the linkage lengths (None: the drive's)."""
+        drive, wrist), the linkage lengths and the bevel ratio."""
         S = self.states
-        kin = drive_kinematics(self.drive, x[S["drive"]], x[S["drive_rates"]], acc[N_BODY:N_BODY + N_DRIVE], lengths)
+        kin = drive_kinematics(self.drive, x[S["drive"]], x[S["drive_rates"]], acc[N_BODY:N_BODY + N_DRIVE], lengths,
+                               bevel_ratio)
         return (ca.vertcat(x[S["body"]], kin["q"], x[S["wrist"]]),
                 ca.vertcat(x[S["body_rates"]], kin["qd"], x[S["wrist_rates"]]),
                 ca.vertcat(acc[:N_BODY], kin["qdd"], acc[N_BODY + N_DRIVE:]), kin)
@@ -215,18 +214,20 @@ class MechanismDrive(FlightMode):
             rows["rod closure"] = (kin["closure"], mech.min_closure, np.inf, 1.0)
         return rows
 
-    def _lengths(self, P: Any, parameters: Layout) -> Any:
-        return P[parameters[LINKAGE]] if self.free_linkage else None
+    def _lengths(self, P: Any, parameters: Layout, constants: DriveConstants) -> Any:
+        return P[parameters[LINKAGE]] if self.free_linkage else constants.lengths
 
     def point_model(self, parameters: Layout) -> PointModel:
         S, U = self.states, self.points
         x, u, t, P = ca.SX.sym("x", S.size), ca.SX.sym("u", U.size), ca.SX.sym("t"), ca.SX.sym("P", parameters.size)
+        K = self.constant_symbols()
+        vehicle, k = self._split_constants(K)
         gear = P[parameters[GEAR_RATIOS]]
         acc = ca.vertcat(*(u[U[name]] for name in self.ACCELERATIONS))
-        Q, Qd, Qdd, kin = self._joint_coordinates(x, acc, self._lengths(P, parameters))
-        reaction, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]])
+        Q, Qd, Qdd, kin = self._joint_coordinates(x, acc, self._lengths(P, parameters, k), k.bevel_ratio)
+        reaction, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]], vehicle)
         loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], u[U["output_plus"]], u[U["output_minus"]],
-                            gear)
+                            gear, k)
         limits = self._limit_rows(loads, kin, Q)
         path = stack_rows({
             "body reaction": (reaction, 0.0, 0.0, self.reaction_scale),
@@ -240,32 +241,32 @@ class MechanismDrive(FlightMode):
         electrical, wrist = ca.sum1(u[U["electrical_plus"]]), ca.sum1(u[U["wrist_plus"]] + u[U["wrist_minus"]])
         integrands = ca.vertcat(electrical + 2.0 * wrist, self.rho * ca.sumsqr(Qdd[N_BODY:]))
         rates = ca.vertcat(x[S["body_rates"]], x[S["drive_rates"]], x[S["wrist_rates"]])
-        function = ca.Function("mechanism_point", [x, u, t, P], [ca.vertcat(rates, acc), path.expression, integrands])
-        return point_model_of(function, path, *self._limit_checks(parameters))
+        function = ca.Function("mechanism_point", [x, u, t, P, K], [ca.vertcat(rates, acc), path.expression, integrands])
+        return point_model_of(function, path, *self._limit_checks(parameters), constants=self.constants)
 
     def _limit_checks(self, parameters: Layout) -> tuple[ca.Function, Rows]:
-        """The motor and linkage limits as a function of the interpolated state and its slope, checked
-        between the collocation points: with limits at the points only, the optimum put current peaks
-        28 % above the limit midway between them (N = 20).  The accelerations are the slope of the rate
-        polynomials (the held controls, for the drive), the output-power split is taken complementary."""
+        """The motor and linkage limits of the interpolated state and its slope, checked between the points
+        (limits at the points only let current peak 28 % above it between them); the split complementary."""
         S = self.states
         x, dxds, t = ca.SX.sym("x", S.size), ca.SX.sym("dxds", S.size), ca.SX.sym("t")
-        P = ca.SX.sym("P", parameters.size)
+        P, K = ca.SX.sym("P", parameters.size), self.constant_symbols()
+        vehicle, k = self._split_constants(K)
         xdot = dxds / P[parameters.index("T")]
-        Q, Qd, Qdd, kin = self._joint_coordinates(x, xdot[S["body_rates"].start:], self._lengths(P, parameters))
-        _, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]])
-        loads = self._complementary_loads(kin, tau, P[parameters[GEAR_RATIOS]])
+        Q, Qd, Qdd, kin = self._joint_coordinates(x, xdot[S["body_rates"].start:], self._lengths(P, parameters, k),
+                                                  k.bevel_ratio)
+        _, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]], vehicle)
+        loads = self._complementary_loads(kin, tau, P[parameters[GEAR_RATIOS]], k)
         limits = self._limit_rows(loads, kin, Q)
         power = self.mechanism.limits().electrical_power_W
         checked = stack_rows({"motor current": limits.pop("motor current"), "rotor speed": limits.pop("rotor speed"),
                               "electrical power": (loads["electrical_power"], -np.inf, power, power), **limits})
-        return ca.Function("mechanism_limits", [x, dxds, t, P], [checked.expression]), checked
+        return ca.Function("mechanism_limits", [x, dxds, t, P, K], [checked.expression]), checked
 
-    def _complementary_loads(self, kin: dict[str, Any], tau: Any, gear: Any) -> dict[str, Any]:
+    def _complementary_loads(self, kin: dict[str, Any], tau: Any, gear: Any, k: DriveConstants) -> dict[str, Any]:
         """Motor loads with the output-power split taken complementary (what the optimum makes it): for
         numeric evaluation and the between-point checks, where the split is no variable."""
-        power = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], 0, 0, gear)["output_power"]
-        return motor_loads(self.drive, self.motor, kin, tau[0], tau[1], ca.fmax(power, 0), ca.fmax(-power, 0), gear)
+        power = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], 0, 0, gear, k)["output_power"]
+        return motor_loads(self.drive, self.motor, kin, tau[0], tau[1], ca.fmax(power, 0), ca.fmax(-power, 0), gear, k)
 
     def gear_ratio_bounds(self) -> np.ndarray:
         """(front, rear) x (lower, upper) gear ratios this problem allows."""
@@ -318,9 +319,11 @@ class MechanismDrive(FlightMode):
         c, cd, cdd = x[:, S["drive"]], x[:, S["drive_rates"]], xdot[:, S["drive_rates"]]
         lengths = self._lengths_of(beat)
         if len(s) == 1:   # a re-simulation's right-hand side: one point at a time, called directly
-            q, qd, qdd = (v[None, :] for v in self._joint_motion_at_point(c[0], cd[0], cdd[0], lengths))
+            q, qd, qdd = (v[None, :] for v in self._joint_motion_at_point(c[0], cd[0], cdd[0], lengths,
+                                                                           self.drive_parameters.values))
         else:
-            out = self._joint_motion.map(len(s))(c=c.T, cd=cd.T, cdd=cdd.T, linkage_lengths=lengths)
+            out = self._joint_motion.map(len(s))(c=c.T, cd=cd.T, cdd=cdd.T, linkage_lengths=lengths,
+                                                 drive_parameters=self.drive_parameters.values)
             q, qd, qdd = (np.asarray(out[name]).T for name in ("q", "qd", "qdd"))
         Q = np.hstack([x[:, S["body"]], q, x[:, S["wrist"]]])
         Qd = np.hstack([x[:, S["body_rates"]], qd, x[:, S["wrist_rates"]]])
@@ -329,9 +332,8 @@ class MechanismDrive(FlightMode):
 
     @functools.cached_property
     def _joint_motion_at_point(self) -> Callable[..., list[np.ndarray]]:
-        """The joints of one point's drive coordinates, compiled and called directly
-        (:func:`robur_opt.runtime.compiled_call.direct_call`: about 5 us a call against 140 us for the Function's, which
-        held a mechanism's re-simulation to 0.2 ms a right-hand side).  Not thread-safe."""
+        """The joints of one point's drive coordinates, compiled and called directly (about 5 us a call against
+        140 us: a re-simulation's right-hand side).  Not thread-safe."""
         return direct_call(self._joint_motion)
 
     def motors(self, beat: CollocatedBeat, s: np.ndarray, tau: np.ndarray) -> dict[str, np.ndarray]:
@@ -339,7 +341,8 @@ class MechanismDrive(FlightMode):
         and electrical powers at normalised times ``s`` for one-wing joint torques ``tau`` (n x 4)."""
         c, cd, cdd = self._drive_of(beat, s)
         out = self._motion.map(len(s))(c=c.T, cd=cd.T, cdd=cdd.T, tau=tau[:, :2].T, gear_ratios=beat.design[GEAR_RATIOS],
-                                       linkage_lengths=self._lengths_of(beat))
+                                       linkage_lengths=self._lengths_of(beat),
+                                       drive_parameters=self.drive_parameters.values)
         names = ("u", "ud", "udd", "tau_u", "current", "electrical_power", "motor_jacobian", "lever")
         values = {name: np.asarray(out[name]).T for name in names}
         values["c"] = c

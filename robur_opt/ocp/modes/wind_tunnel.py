@@ -55,19 +55,20 @@ class WindTunnel(FreeJointsSubset):
     def point_model(self, parameters: Layout) -> PointModel:
         S, U = self.states, self.points
         x, u, t, P = ca.SX.sym("x", S.size), ca.SX.sym("u", U.size), ca.SX.sym("t"), ca.SX.sym("P", parameters.size)
+        K = self.constant_symbols()
         pitch, speed = P[parameters.index("pitch")], P[parameters.index("speed")]
         Q = ca.vertcat(0.0, 0.0, pitch, x[S["joints"]])
         Qd = ca.vertcat(speed, 0.0, 0.0, x[S["joint_rates"]])
         Qdd = ca.vertcat(0.0, 0.0, 0.0, u[U["joint_acc"]])
-        reaction, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]])
+        reaction, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]], K)
         p_plus, p_minus = u[U["power_plus"]], u[U["power_minus"]]
         path = stack_rows({
             "power split": (p_plus - p_minus - tau * x[S["joint_rates"]], 0.0, 0.0, POWER_SCALE_W)})
         integrands = ca.vertcat(2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(u[U["joint_acc"]]),
                                 reaction)
-        function = ca.Function("flight_point", [x, u, t, P], [ca.vertcat(x[S["joint_rates"]], u[U["joint_acc"]]),
+        function = ca.Function("flight_point", [x, u, t, P, K], [ca.vertcat(x[S["joint_rates"]], u[U["joint_acc"]]),
                                                               path.expression, integrands])
-        return point_model_of(function, path)
+        return point_model_of(function, path, constants=self.constants)
 
     def held_controls(self) -> np.ndarray:
         return self.points.indices("joint_acc")
