@@ -12,6 +12,7 @@ import numpy as np
 
 from robur_opt.cli.checks import finite_number, in_range, speed_list
 from robur_opt.cli.simulate import add_config_arguments, load_config_from_args
+from robur_opt.ocp.objectives import OBJECTIVES
 from robur_opt.runtime import COMPILE_POLICIES, start_figure_renderer
 from robur_opt.config_schema import OCP_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
@@ -43,6 +44,9 @@ def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--free-morphology", action="store_true", help="optimise wing area and aspect ratio too")
     parser.add_argument("--sinusoidal", action="store_true",
                         help="restrict the joints to the GA's sinusoid family (free genes): the best sinusoid")
+    parser.add_argument("--objective", choices=tuple(OBJECTIVES), default="mean_power",
+                        help="what to minimise: mean_power (default; the motors' electrical power with --mechanism), "
+                             "mean_mechanical_power, peak_motor_current (--mechanism)")
     parser.add_argument("--N", type=int, default=25, help="collocation intervals (default 25)")
     parser.add_argument("--degree", type=int, default=3, help="collocation degree 1-5 (default 3)")
     parser.add_argument("--scheme", choices=("radau", "legendre"), default="radau")
@@ -66,7 +70,8 @@ def make_settings(args: argparse.Namespace, speed: float, folding: bool) -> tupl
         raise UserInputError("--max-iter must be >= 1 and --tol in (0, 1)")
     settings = FlightOCPSettings(speed_m_s=float(speed), wind_tunnel=args.wind_tunnel, folding=folding,
                                  free_morphology=args.free_morphology, sinusoidal_joints=args.sinusoidal,
-                                 pitch_rad=None if args.pitch is None else math.radians(args.pitch))
+                                 pitch_rad=None if args.pitch is None else math.radians(args.pitch),
+                                 objective=args.objective)
     return (settings, Collocation(args.N, args.degree, args.scheme),
             IpoptSettings(linear_solver=args.linear_solver, tol=args.tol, max_iter=args.max_iter,
                           print_level=5 if args.verbose else 0, compile=args.compile))

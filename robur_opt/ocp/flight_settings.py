@@ -8,6 +8,7 @@ import numpy as np
 
 from robur_opt.config_schema import OCP_SPEED_RANGE_M_S
 from robur_opt.errors import UserInputError
+from robur_opt.ocp.objectives import objective_named
 
 
 @dataclass(frozen=True)
@@ -29,7 +30,8 @@ class FlightOCPSettings:
     ``wind_tunnel``: the body held at the speed and ``pitch_rad`` (None: pitch free as a trim variable);
     ``folding``: the wrist sweep free (else pinned at zero); ``free_morphology``: wing area and aspect ratio
     free within the genome's bounds (else the seed's); ``sinusoidal_joints``: the joints the analytic
-    sinusoids of :mod:`robur_opt.models.wingbeat` with free genes (free flight only)."""
+    sinusoids of :mod:`robur_opt.models.wingbeat` with free genes (free flight only); ``objective``: what the
+    problem minimises (:data:`robur_opt.ocp.objectives.OBJECTIVES`)."""
 
     speed_m_s: float
     wind_tunnel: bool = False
@@ -37,8 +39,10 @@ class FlightOCPSettings:
     free_morphology: bool = False
     pitch_rad: float | None = None
     sinusoidal_joints: bool = False
+    objective: str = "mean_power"
 
     def __post_init__(self) -> None:
+        objective_named(self.objective)   # one line naming the choices otherwise
         low, high = OCP_SPEED_RANGE_M_S
         if not low <= self.speed_m_s <= high:
             raise UserInputError(f"speed_m_s={self.speed_m_s} must lie in [{low:g}, {high:g}] m/s")

@@ -30,6 +30,7 @@ from robur_opt.models.motor_drive import drive_wingbeat
 from robur_opt.models.wingbeat import gene_bounds
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.mechanism_settings import CRANK_MODES, MechanismSettings
+from robur_opt.ocp.objectives import objective_named
 from robur_opt.ocp.modes.mechanism import MechanismDrive, ReferenceMotion
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
 from robur_opt.ocp.run import NOT_YET_VERIFIED, seed_record, solve_wingbeat, verify_record
@@ -86,9 +87,10 @@ def solve_mechanism_wingbeat(
     for mode in (*front_modes, *rear_modes):
         if mode not in CRANK_MODES:
             raise UserInputError(f"crank mode {mode!r} must be one of {', '.join(CRANK_MODES)}")
+    reference_settings = free_joint_settings(settings)
     if free_joint is None:
         # re-simulated once a core is free (below): the combinations start from it either way
-        free, free_record = solve_wingbeat(model, settings, transcription, seed, ipopt, verify_solution=False)
+        free, free_record = solve_wingbeat(model, reference_settings, transcription, seed, ipopt, verify_solution=False)
         progress(f"free joints: {_outcome(free_record)}")
     else:
         free, free_record = free_joint
@@ -143,7 +145,7 @@ def solve_mechanism_wingbeat(
         grid = retry_reference_grid(free.beat.transcription)
         progress(f"no crank-mode combination verified: solving again from the free-joint optimum at "
                  f"N = {grid.intervals}")
-        other, other_record = solve_wingbeat(model, settings, grid, seed, ipopt, verify_solution=False)
+        other, other_record = solve_wingbeat(model, reference_settings, grid, seed, ipopt, verify_solution=False)
         retry = {"reason": "no answer from the free-joint optimum converged and verified",
                  "reference_intervals": grid.intervals, "reference_status": other_record["status"],
                  "reference_specific_power_W_per_kg": other_record["specific_power_W_per_kg"]}
@@ -280,8 +282,16 @@ def _best_verified(solutions: list[OCPSolution]) -> OCPSolution:
 
 
 def _ranked(solutions: list[OCPSolution]) -> list[OCPSolution]:
-    """Converged first, in order of power."""
-    return sorted(solutions, key=lambda a: a.record["mean_power_W"] if a.record["converged"] else np.inf)
+    """Converged first, in order of their objective (the power, by default)."""
+    return sorted(solutions, key=lambda a: a.record["objective_value"] if a.record["converged"] else np.inf)
+
+
+def free_joint_settings(settings: FlightOCPSettings) -> FlightOCPSettings:
+    """The free-joint reference's settings for a mechanism problem of ``settings``: the same, minimising the
+    power where the mechanism's objective needs the motors (the peak current)."""
+    if objective_named(settings.objective).needs is None:
+        return settings
+    return dataclasses.replace(settings, objective="mean_power")
 
 
 def _verified(record: dict[str, Any]) -> bool | None:

@@ -50,9 +50,10 @@ class PeriodicFlightOCP:
         return self.mode.compile_policy(requested)
 
     def parameters(self) -> Layout:
-        """The global parameter vector ``P``: period, morphology, pitch, then the mode's own variables."""
+        """The global parameter vector ``P``: period, morphology, pitch, then the mode's own variables and its
+        objective's."""
         return Layout([*((name, PARAMETERS[name].stop - PARAMETERS[name].start) for name in PARAMETERS.names),
-                       *((name, len(v[2])) for name, v in self.mode.parameters().items())])
+                       *((name, len(v[2])) for name, v in self.mode.global_variables().items())])
 
     def build(self) -> tuple[TranscribedProblem, Any]:
         """The transcribed problem and its objective (linear in the decision variables)."""
@@ -66,7 +67,7 @@ class PeriodicFlightOCP:
         pitch_lower, pitch_upper = mode.pitch_bounds()
         problem.variable("pitch", 1, pitch_lower, pitch_upper, float(np.clip(seed.pitch_rad, pitch_lower, pitch_upper)),
                          0.1)
-        for name, (lower, upper, guess, scale) in mode.parameters().items():
+        for name, (lower, upper, guess, scale) in mode.global_variables().items():
             problem.variable(name, len(guess), lower, upper, guess, scale)
         parameters = self.parameters()
         point_model = mode.point_model(parameters)
@@ -77,4 +78,4 @@ class PeriodicFlightOCP:
         X0, X_end, means = symbols["X0"][:, 0], symbols["X_end"], symbols["means"]
         problem.constrain("periodicity", X_end - X0 - mode.periodic_shift(period), 0.0, 0.0, info["scale"])
         mode.boundary_constraints(problem, X0, means, info["scale"])
-        return problem, means[0] + means[1]
+        return problem, mode.objective.expression(means, problem, mode.n_integrands)

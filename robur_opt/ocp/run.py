@@ -136,7 +136,8 @@ def verify_record(solution: OCPSolution) -> dict[str, Any]:
 def warm_start_identity(ocp: PeriodicFlightOCP) -> dict[str, Any]:
     """What a warm start must share with the problem it starts (beyond the vector lengths): the mode and
     the transcription, as ``solution.json`` records them."""
-    return {"mode": ocp.mode.record_mode, "sinusoidal_joints": ocp.settings.sinusoidal_joints,
+    return {"mode": ocp.mode.record_mode, "objective_name": ocp.settings.objective,
+            "sinusoidal_joints": ocp.settings.sinusoidal_joints,
             "free_morphology": ocp.settings.free_morphology, "folding": ocp.settings.folding,
             "transcription": {"scheme": ocp.transcription.scheme, "degree": ocp.transcription.degree,
                               "intervals": ocp.transcription.intervals}}
@@ -154,4 +155,5 @@ def warm_start_from(folder: Path) -> dict[str, Any]:
     record, arrays = solve.record, solve.ocp
     problem = {key: record.get(key) for key in ("mode", "sinusoidal_joints", "free_morphology", "folding",
                                                 "transcription")}
+    problem["objective_name"] = record.get("objective_name", "mean_power")   # what solves before it minimised
     return {**{k: arrays[k] for k in ("w", "lam_g", "lam_x")}, "problem": problem, "source": str(folder)}

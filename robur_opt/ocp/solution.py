@@ -238,7 +238,8 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
         "violated_groups": [g for g, v in r.violations.items() if v > 1e-4],
         "seed": seed_info,
         "verification": verification,
-        "objective": mode.objective_description,
+        "objective": mode.objective_text, "objective_name": settings.objective,
+        "objective_value": r.objective, "objective_unit": mode.objective.unit,
         **mode.extra_record(solution.beat, tr, solution.specific_power_W_per_kg),
     }
 

@@ -27,6 +27,7 @@ from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.flight_settings import FlightOCPSettings, Seed
 from robur_opt.ocp.layout import Layout
+from robur_opt.ocp.objectives import objective_named
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 JOINT_RANGE_KEYS = ("dihedral_range_rad", "shoulder_incidence_range_rad", "wrist_sweep_range_rad",
@@ -106,6 +107,7 @@ class FlightMode(ABC):
     joints_are_states = True
     body_is_free = True
     n_integrands = 2
+    objective_quantities: tuple[str, ...] = ()   # what an objective may ask of the point model (current, ...)
     states: Layout
     points: Layout
 
@@ -120,6 +122,8 @@ class FlightMode(ABC):
             self.joint_ranges[2] = [0.0, 0.0]
         self.gene_lower, self.gene_upper = gene_bounds(self.config)
         self.rho = ocp["acceleration_regularisation_W_s4"]
+        self.objective = objective_named(settings.objective)
+        self.objective.check(self)
 
     # -- shared context ----------------------------------------------------------------------------
     @property
@@ -137,7 +141,7 @@ class FlightMode(ABC):
 
     def sizes(self) -> tuple[int, int, int]:
         """Numbers of states, point variables and integrands."""
-        return self.states.size, self.points.size, self.n_integrands
+        return self.states.size, self.points.size, self.n_integrands + self.objective.n_integrands(self)
 
     def seed_motion(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Seed joint motion (n x 4 each) at normalised times, shifted so that s = 0 is the top of the stroke."""
@@ -224,7 +228,16 @@ class FlightMode(ABC):
         return None
 
     def integral_scale(self) -> np.ndarray:
-        return np.array([POWER_SCALE_W, 0.1])
+        return np.array([POWER_SCALE_W, 0.1] + [POWER_SCALE_W] * self.objective.n_integrands(self))
+
+    def global_variables(self) -> dict[str, GlobalVariable]:
+        """The mode's own global variables (:meth:`parameters`), then its objective's."""
+        return {**self.parameters(), **self.objective.global_variables(self)}
+
+    @property
+    def objective_text(self) -> str:
+        """What the problem minimises, in words (``solution.json``'s ``objective``)."""
+        return self.objective.description(self)
 
     def periodic_shift(self, period: Any) -> Any:
         """``X(T) - X(0)`` required: ``V T`` on the forward position where the body is free, else zero."""

@@ -20,27 +20,20 @@ mechanism makes and checks the motor and linkage limits with the export's own ch
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
 
-from robur_opt.runtime import direct_call
 from robur_opt.errors import UserInputError
 from robur_opt.models.drive_model import drive_kinematics, motor_loads
 from robur_opt.models.drive_parameters import DriveConstants, drive_parameters
 from robur_opt.models.dynamics import N_BODY, FlightModel
-from robur_opt.models.motor import BrushlessMotor
-from robur_opt.models.motor_drive import MotorTrajectory, crank_motion_feasibility, mechanism_motors
-from robur_opt.models.wing_drive import WingDrive
-from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.flight_settings import FlightOCPSettings, Seed
 from robur_opt.ocp.layout import Layout
 from robur_opt.ocp.linkage_design import constrain_rod_condition, linkage_guess, linkage_variable
-from robur_opt.ocp.mechanism_report import mechanism_record, verification_limits
 from robur_opt.ocp.mechanism_settings import MechanismSettings
 from robur_opt.ocp.modes.base import (
     POWER_SCALE_W,
@@ -52,22 +45,27 @@ from robur_opt.ocp.modes.base import (
     stack_rows,
 )
 from robur_opt.ocp.modes.crank_guess import fit_crank_guess
+from robur_opt.ocp.objectives import PEAK_CURRENT
+from robur_opt.ocp.modes.mechanism_answer import (  # noqa: F401 (the mode's names, also imported from here)
+    GEAR_RATIOS,
+    LINKAGE,
+    N_DRIVE,
+    N_WRIST,
+    WRIST_JOINTS,
+    MechanismAnswer,
+)
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
-N_DRIVE = 4           # drive coordinates (alpha_f, phi_f, alpha_r, phi_r)
-N_WRIST = 2           # wrist joints (sweep, incidence)
-GEAR_RATIOS = "gear_ratios"   # the parameter block of the (front, rear) gear ratios
-LINKAGE = "linkage_lengths"    # the parameter block of the linkage lengths, when free (LINKAGE_LENGTHS order)
-WRIST_JOINTS = slice(N_BODY + 2, N_BODY + 4)   # the wrist joints (sweep, incidence) in the flight model's Q
 
 ReferenceMotion = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 """``s -> (Q, Qdot, Qddot)`` (n x 7 each, the flight model's coordinates) at normalised times: what to start
 from (a free-joint solution's :meth:`OCPSolution.coordinates`, or the seed sinusoid in straight flight)."""
 
 
-class MechanismDrive(FlightMode):
+class MechanismDrive(MechanismAnswer, FlightMode):
     """Free flight with the linkage and motors in the loop (see the module docstring)."""
 
+    objective_quantities = ("current", "output_power")
     mumps_compressed_ordering = False   # METIS: the compressed ordering took other paths (docs/measurements.md)
 
     objective_description = ("mean of the four motors' electrical power without regeneration (sum e+, "
@@ -237,9 +235,12 @@ class MechanismDrive(FlightMode):
                                    POWER_SCALE_W),
             "electrical power split": (u[U["electrical_plus"]] - u[U["electrical_minus"]] - loads["electrical_power"],
                                        0.0, 0.0, POWER_SCALE_W),
-            **limits})
+            **limits, **self.objective.point_rows(self._objective_quantities(loads), self._peak(P, parameters))})
         electrical, wrist = ca.sum1(u[U["electrical_plus"]]), ca.sum1(u[U["wrist_plus"]] + u[U["wrist_minus"]])
-        integrands = ca.vertcat(electrical + 2.0 * wrist, self.rho * ca.sumsqr(Qdd[N_BODY:]))
+        quantities = {**self._objective_quantities(loads), "output_power": ca.sum1(u[U["output_plus"]]),
+                      "wrist_power": 2.0 * wrist}
+        integrands = ca.vertcat(electrical + 2.0 * wrist, self.rho * ca.sumsqr(Qdd[N_BODY:]),
+                                *self.objective.point_integrands(self, quantities))
         rates = ca.vertcat(x[S["body_rates"]], x[S["drive_rates"]], x[S["wrist_rates"]])
         function = ca.Function("mechanism_point", [x, u, t, P, K], [ca.vertcat(rates, acc), path.expression, integrands])
         return point_model_of(function, path, *self._limit_checks(parameters), constants=self.constants)
@@ -259,8 +260,17 @@ class MechanismDrive(FlightMode):
         limits = self._limit_rows(loads, kin, Q)
         power = self.mechanism.limits().electrical_power_W
         checked = stack_rows({"motor current": limits.pop("motor current"), "rotor speed": limits.pop("rotor speed"),
-                              "electrical power": (loads["electrical_power"], -np.inf, power, power), **limits})
+                              "electrical power": (loads["electrical_power"], -np.inf, power, power), **limits,
+                              **self.objective.point_rows(self._objective_quantities(loads), self._peak(P, parameters))})
         return ca.Function("mechanism_limits", [x, dxds, t, P, K], [checked.expression]), checked
+
+    def _objective_quantities(self, loads: dict[str, Any]) -> dict[str, Any]:
+        return {"current": loads["current"], "current_scale": self.mechanism.limits().current_A}
+
+    @staticmethod
+    def _peak(P: Any, parameters: Layout) -> Any:
+        """The peak-current objective's global variable, where the problem has it."""
+        return P[parameters.index(PEAK_CURRENT)] if PEAK_CURRENT in parameters.names else None
 
     def _complementary_loads(self, kin: dict[str, Any], tau: Any, gear: Any, k: DriveConstants) -> dict[str, Any]:
         """Motor loads with the output-power split taken complementary (what the optimum makes it): for
@@ -305,95 +315,3 @@ class MechanismDrive(FlightMode):
         self.pin_start_position(problem, X0)
         if self.free_linkage:
             constrain_rod_condition(problem, problem.physical(LINKAGE))
-
-    # -- what a solution means ---------------------------------------------------------------------
-    def _drive_of(self, beat: CollocatedBeat, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Drive coordinates, their rates and accelerations (n x 4 each) at normalised times ``s``."""
-        x, xdot = beat.states(s), beat.state_rates(s)
-        S = self.states
-        return x[:, S["drive"]], x[:, S["drive_rates"]], xdot[:, S["drive_rates"]]
-
-    def coordinates(self, beat: CollocatedBeat, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        x, xdot = beat.states(s), beat.state_rates(s)
-        S = self.states
-        c, cd, cdd = x[:, S["drive"]], x[:, S["drive_rates"]], xdot[:, S["drive_rates"]]
-        lengths = self._lengths_of(beat)
-        if len(s) == 1:   # a re-simulation's right-hand side: one point at a time, called directly
-            q, qd, qdd = (v[None, :] for v in self._joint_motion_at_point(c[0], cd[0], cdd[0], lengths,
-                                                                           self.drive_parameters.values))
-        else:
-            out = self._joint_motion.map(len(s))(c=c.T, cd=cd.T, cdd=cdd.T, linkage_lengths=lengths,
-                                                 drive_parameters=self.drive_parameters.values)
-            q, qd, qdd = (np.asarray(out[name]).T for name in ("q", "qd", "qdd"))
-        Q = np.hstack([x[:, S["body"]], q, x[:, S["wrist"]]])
-        Qd = np.hstack([x[:, S["body_rates"]], qd, x[:, S["wrist_rates"]]])
-        Qdd = np.hstack([xdot[:, S["body_rates"]], qdd, xdot[:, S["wrist_rates"]]])
-        return Q, Qd, Qdd
-
-    @functools.cached_property
-    def _joint_motion_at_point(self) -> Callable[..., list[np.ndarray]]:
-        """The joints of one point's drive coordinates, compiled and called directly (about 5 us a call against
-        140 us: a re-simulation's right-hand side).  Not thread-safe."""
-        return direct_call(self._joint_motion)
-
-    def motors(self, beat: CollocatedBeat, s: np.ndarray, tau: np.ndarray) -> dict[str, np.ndarray]:
-        """Motor angles, speeds, accelerations, output torques, currents (driving reflection, as in the OCP)
-        and electrical powers at normalised times ``s`` for one-wing joint torques ``tau`` (n x 4)."""
-        c, cd, cdd = self._drive_of(beat, s)
-        out = self._motion.map(len(s))(c=c.T, cd=cd.T, cdd=cdd.T, tau=tau[:, :2].T, gear_ratios=beat.design[GEAR_RATIOS],
-                                       linkage_lengths=self._lengths_of(beat),
-                                       drive_parameters=self.drive_parameters.values)
-        names = ("u", "ud", "udd", "tau_u", "current", "electrical_power", "motor_jacobian", "lever")
-        values = {name: np.asarray(out[name]).T for name in names}
-        values["c"] = c
-        return values
-
-    def instantaneous_power(self, beat: CollocatedBeat, s: np.ndarray, Qd: np.ndarray, tau: np.ndarray,
-                            tau_aero: np.ndarray) -> np.ndarray:
-        electrical = self.motors(beat, s, tau)["electrical_power"]
-        wrist = 2.0 * np.sum(np.abs(tau[:, 2:] * Qd[:, WRIST_JOINTS]), axis=1)
-        return np.sum(np.maximum(electrical, 0.0), axis=1) + wrist
-
-    def extra_series(self, beat: CollocatedBeat, s: np.ndarray, tau: np.ndarray) -> dict[str, np.ndarray]:
-        m = self.motors(beat, s, tau)
-        return {"drive_coordinates": m["c"], "motor_angle_rad": m["u"], "motor_speed_rad_s": m["ud"],
-                "motor_acceleration_rad_s2": m["udd"], "motor_torque_N_m": m["tau_u"], "motor_current_A": m["current"],
-                "motor_electrical_W": m["electrical_power"]}
-
-    def drive_feasibility(self, beat: CollocatedBeat, s: np.ndarray, tau: np.ndarray) -> MotorTrajectory:
-        """The one feasibility check (:func:`robur_opt.models.motor_drive.motor_feasibility`, as export runs
-        it) of the beat's exact drive motion at normalised times ``s`` under one-wing torques ``tau``."""
-        m = self.motors(beat, s, tau)
-        return crank_motion_feasibility(self.chosen_drive(beat), self.chosen_motors(beat), s * beat.period_s,
-                                        beat.period_s,
-                                        m["c"], m["ud"], m["udd"], tau, self.crank_modes)
-
-    @property
-    def crank_modes(self) -> dict[str, str]:
-        return {"front": self.mechanism.front_crank, "rear": self.mechanism.rear_crank}
-
-    def _lengths_of(self, beat: CollocatedBeat) -> np.ndarray:
-        """The beat's linkage lengths (6, :data:`LINKAGE_LENGTHS` order): its own when free, else the drive's."""
-        return np.asarray(beat.design[LINKAGE], float) if self.free_linkage else self.drive.lengths
-
-    def chosen_drive(self, beat: CollocatedBeat) -> WingDrive:
-        """The drive with the beat's linkage lengths (the given drive when they are fixed)."""
-        return self.drive.with_lengths(beat.design[LINKAGE]) if self.free_linkage else self.drive
-
-    def chosen_motors(self, beat: CollocatedBeat) -> dict[str, BrushlessMotor]:
-        """Each mechanism's motor behind the gearhead the beat chose."""
-        front, rear = beat.design[GEAR_RATIOS]
-        return mechanism_motors(self.motor, {"front": float(front), "rear": float(rear)})
-
-    def verification_extras(self, beat: CollocatedBeat, dense: dict[str, np.ndarray], s: np.ndarray, Qd: np.ndarray,
-                            tau: np.ndarray) -> dict[str, Any]:
-        """The motor and linkage limits along the re-simulated motion and the decoded dense series."""
-        return verification_limits(self, beat, dense, s, Qd, tau)
-
-    def extra_record(self, beat: CollocatedBeat, dense: dict[str, np.ndarray], specific_power_W_per_kg: float
-                     ) -> dict[str, Any]:
-        return mechanism_record(self, beat, dense, specific_power_W_per_kg)
-
-    def crank_turns(self) -> np.ndarray:
-        """Turns gained per beat by the drive coordinates [rad] (2 pi on a revolving crank's alpha)."""
-        return self._crank_guess.turns
