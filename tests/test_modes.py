@@ -101,3 +101,40 @@ def test_the_modes_declare_what_the_record_and_verification_read():
     assert _mode("free joints").compile_policy("auto") == "background"   # compiled behind a first solve
     assert _mode("mechanism").compile_policy("auto") == "cached"         # minutes of gcc: only when asked
     assert _mode("free joints").compile_policy("never") == "never"
+
+
+def test_modes_are_registered_by_name_and_chosen_by_the_settings():
+    from robur_opt.ocp.modes import mode_named, registered_modes
+
+    assert list(registered_modes()) == ["free_joints", "mechanism", "sinusoidal_joints", "wind_tunnel"]
+    for name, settings in (("free_joints", FlightOCPSettings(10.0)), ("wind_tunnel", FlightOCPSettings(10.0, wind_tunnel=True)),
+                           ("sinusoidal_joints", FlightOCPSettings(10.0, sinusoidal_joints=True))):
+        assert mode_for(MODEL, settings, SEED).mode_name == name
+    assert isinstance(mode_named("mechanism", MODEL, FlightOCPSettings(10.0), SEED, mechanism=OSCILLATING),
+                      MechanismDrive)
+    with pytest.raises(Exception, match="must be one of free_joints, mechanism"):
+        mode_named("hover", MODEL, FlightOCPSettings(10.0), SEED)
+
+
+def test_a_new_mode_is_one_registered_class():
+    """A mode defined and registered in one place (here: free joints with the body level at the start of the
+    beat, one boundary condition more) is chosen by its settings and built like the others, no other module
+    touched."""
+    from robur_opt.ocp.modes.registry import register_mode, unregister_mode
+
+    @register_mode("level_start", "free joints, the body level at the start of the beat",
+                   chooses=lambda settings: settings.speed_m_s == 9.75)
+    class LevelStart(FreeJoints):
+        def boundary_constraints(self, problem, X0, means, scale):
+            super().boundary_constraints(problem, X0, means, scale)
+            problem.constrain("level start", X0[self.states.index("body", 2)], 0.0, 0.0, 0.1)
+
+    try:
+        mode = mode_for(MODEL, FlightOCPSettings(9.75), SEED)
+        assert isinstance(mode, LevelStart) and mode.mode_name == "level_start"
+        problem, _ = PeriodicFlightOCP.of(mode, Collocation(3, 3)).build()
+        assert "level start" in [name for name, _ in problem.constraint_groups()]
+        assert type(mode_for(MODEL, FlightOCPSettings(10.0), SEED)) is FreeJoints
+    finally:
+        unregister_mode("level_start")
+    assert "level_start" not in __import__("robur_opt.ocp.modes", fromlist=["x"]).registered_modes()

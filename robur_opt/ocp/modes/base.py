@@ -98,6 +98,7 @@ class FlightMode(ABC):
     (IPOPT's barrier strategy from a seed, where the settings leave it to the problem)."""
 
     record_mode = "free_flight"
+    mode_name: str = ""   # its name in the registry (robur_opt.ocp.modes.registry), set by register_mode
     mumps_compressed_ordering = True
     """Free flight at N = 50: the same 77 iterations and optimum in 0.87x the time (docs/measurements.md)."""
     cold_start_mu_strategy = "adaptive"

@@ -27,9 +27,11 @@ from robur_opt.ocp.beat import CollocatedBeat
 from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.layout import Layout
 from robur_opt.ocp.modes.base import POWER_SCALE_W, FlightMode, assemble_info, point_model_of, select_blocks, stack_rows
+from robur_opt.ocp.modes.registry import register_mode
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 
+@register_mode("free_joints", "free flight, the four joints general periodic functions (the default)")
 class FreeJoints(FlightMode):
     """Free flight, every joint a collocated state driven by its held acceleration (module docstring)."""
 

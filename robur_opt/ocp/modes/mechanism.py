@@ -45,6 +45,7 @@ from robur_opt.ocp.modes.base import (
     stack_rows,
 )
 from robur_opt.ocp.modes.crank_guess import fit_crank_guess
+from robur_opt.ocp.modes.registry import register_mode
 from robur_opt.ocp.objectives import PEAK_CURRENT
 from robur_opt.ocp.modes.mechanism_answer import (  # noqa: F401 (the mode's names, also imported from here)
     GEAR_RATIOS,
@@ -62,6 +63,7 @@ ReferenceMotion = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarra
 from (a free-joint solution's :meth:`OCPSolution.coordinates`, or the seed sinusoid in straight flight)."""
 
 
+@register_mode("mechanism", "free flight, dihedral and shoulder incidence made by the linkage and the motors")
 class MechanismDrive(MechanismAnswer, FlightMode):
     """Free flight with the linkage and motors in the loop (see the module docstring)."""
 

@@ -31,11 +31,14 @@ from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.layout import Layout
 from robur_opt.ocp.modes.base import POWER_SCALE_W, GlobalVariable, point_model_of, stack_rows
 from robur_opt.ocp.modes.free_joints import FreeJointsSubset
+from robur_opt.ocp.modes.registry import register_mode
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 HARMONIC_GENES = "sinusoid_genes"   # the parameter block of the genes in harmonic form (9 values)
 
 
+@register_mode("sinusoidal_joints", "free flight, the joints the 12-gene sinusoids with free genes",
+               chooses=lambda settings: settings.sinusoidal_joints)
 class SinusoidalJoints(FreeJointsSubset):
     """Free flight, the joints analytic sinusoids of free genes (module docstring)."""
 

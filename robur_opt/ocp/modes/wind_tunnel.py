@@ -19,9 +19,12 @@ from robur_opt.ocp.collocation import PointModel
 from robur_opt.ocp.layout import Layout
 from robur_opt.ocp.modes.base import POWER_SCALE_W, GlobalVariable, point_model_of, stack_rows
 from robur_opt.ocp.modes.free_joints import FreeJointsSubset
+from robur_opt.ocp.modes.registry import register_mode
 from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 
+@register_mode("wind_tunnel", "the body held at the speed and pitch; cycle-mean lift = weight, thrust = drag",
+               chooses=lambda settings: settings.wind_tunnel)
 class WindTunnel(FreeJointsSubset):
     """The joints' periodic motion on a held body, trimmed by the cycle-mean reaction (module docstring)."""
 
