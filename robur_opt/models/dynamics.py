@@ -30,6 +30,7 @@ import casadi as ca
 import numpy as np
 
 from robur_opt.runtime import compile_beside, direct_call
+from robur_opt.models.aero_models import QuasiSteadyStrips, StripFlow
 from robur_opt.models.airfoil import AirfoilModel, flat_plate, s4083
 from robur_opt.models.parameters import VEHICLE_PARAMETERS, NamedParameters
 from robur_opt.models.strip_aero import StripAir, centre_of_pressure, strip_force
@@ -39,9 +40,10 @@ from robur_opt.models.wing import panel_inertia, rot_y, strip_stations, wing_pan
 N_BODY = 3
 N_JOINTS = 4
 N_COORDINATES = N_BODY + N_JOINTS
-PARAMETERS_REQUIRED = {"default_in": [0.0] * 4 + [math.nan]}
-"""A Function called by name without its ``parameters`` gives NaN (CasADi would take zeros: no mass, no
-air), so that a forgotten input fails loudly."""
+PARAMETERS_REQUIRED = {"default_in": [0.0] * 4 + [math.nan] * 2}
+"""A Function called by name without its ``parameters`` (or, where the aerodynamic model has states, its
+``aero_state``) gives NaN (CasADi would take zeros: no mass, no air), so that a forgotten input fails
+loudly."""
 
 
 def tail_airfoil(config: dict[str, Any]) -> AirfoilModel:
@@ -107,6 +109,8 @@ class AeroTerms:
     fuselage: Any       # (7x1)
     wing_force_world: Any   # one wing's resultant aerodynamic force in world axes (3x1)
     wing_moment_world: Any  # one wing's moment about the body origin in world axes (3x1)
+    state_rate: Any = None  # the aerodynamic model's state rates (one wing's strips, in order)
+    equilibrium: Any = None  # and where its states rest in the flow of this instant
 
 
 class FlightModel:
@@ -127,19 +131,30 @@ class FlightModel:
     the Functions by name (``model.dynamics(Q=..., ..., parameters=model.parameter_values)``).
     """
 
-    def __init__(self, config: dict[str, Any] | None = None) -> None:
+    def __init__(self, config: dict[str, Any] | None = None, aerodynamics: QuasiSteadyStrips | None = None) -> None:
         self.config = load_vehicle_config() if config is None else config
         self.airfoil = s4083()
-        self.parameters = NamedParameters(VEHICLE_PARAMETERS, self.config)
+        self.aerodynamics = aerodynamics or QuasiSteadyStrips()
+        constants = {section: dict(values) if isinstance(values, dict) else values
+                     for section, values in self.config.items()}
+        for section, values in self.aerodynamics.parameter_config().items():
+            constants[section] = {**constants.get(section, {}), **values}
+        self.parameters = NamedParameters(VEHICLE_PARAMETERS + self.aerodynamics.parameters, constants)
         self.parameter_values = self.parameters.values
-        self._numeric = Physics.of(self.config)
-        self._symbolic = Physics.of(self.parameters.symbolic_config(self.config))
+        strips = 2 * self.config["wing"]["strips_per_panel"]
+        self.aero_state_names = tuple(f"{panel}_strip_{k}_state_{j}" for panel in ("inner", "outer")
+                                      for k in range(strips // 2) for j in range(self.aerodynamics.states_per_strip()))
+        self.n_aero_states = len(self.aero_state_names)
+        self._numeric = Physics.of(constants)
+        self._symbolic = Physics.of(self.parameters.symbolic_config(constants))
         self.tail_airfoil, self.air, self.gravity = self._numeric.tail_airfoil, self._numeric.air, self._numeric.gravity
         self._build()
 
     # -- parts -----------------------------------------------------------------------------------
-    def _wing_aero(self, q: Any, qd: Any, geometry: WingGeometry, side: int, physics: Physics) -> tuple[Any, Any, Any]:
+    def _wing_aero(self, q: Any, qd: Any, geometry: WingGeometry, side: int, physics: Physics,
+                   aero_state: Any) -> tuple[Any, ...]:
         wing_cfg, air = physics.config["wing"], physics.air
+        per_strip, rates, equilibria = self.aerodynamics.states_per_strip(), [], []
         panels = wing_panels(q[N_BODY:], geometry, wing_cfg["shoulder_position_m"],
                              wing_cfg["twist_axis_chord_fraction"], side)
         sweep = q[N_BODY + 2]
@@ -166,10 +181,15 @@ class FlightModel:
                 jac_cp = jac_axis + lever * jac_chord
                 strip = strip_force(-ca.mtimes(jac_cp, qd), chord_world, normal_world, panel.chord, width,
                                     aspect_ratio, self.airfoil, air)
-                generalised += ca.mtimes(jac_cp.T, strip.force)
-                force_world += strip.force
-                moment_world += ca.cross(axis_world + lever * chord_world - origin, strip.force)
-        return generalised, force_world, moment_world
+                flow = StripFlow(strip, chord_world, normal_world, panel.chord, width)
+                start = len(rates) * per_strip
+                force, rate = self.aerodynamics.strip(flow, aero_state[start:start + per_strip], air, physics.config)
+                rates.append(rate)
+                equilibria.append(self.aerodynamics.equilibrium(flow))
+                generalised += ca.mtimes(jac_cp.T, force)
+                force_world += force
+                moment_world += ca.cross(axis_world + lever * chord_world - origin, force)
+        return generalised, force_world, moment_world, ca.vertcat(*rates), ca.vertcat(*equilibria)
 
     def _tail_aero(self, q: Any, qd: Any, wing_area: Any, physics: Physics) -> Any:
         tail, air, airfoil = physics.config["tail"], physics.air, physics.tail_airfoil
@@ -262,13 +282,16 @@ class FlightModel:
             bias += 2.0 * mass * physics.gravity * jac_v[2, :].T
         return mass_matrix, bias
 
-    def aero_terms(self, q: Any, qd: Any, morphology: Any, side: int = 1, physics: Physics | None = None) -> AeroTerms:
-        """Generalised aerodynamic forces (symbolic) for one wing on ``side``, the tail and the fuselage."""
+    def aero_terms(self, q: Any, qd: Any, morphology: Any, side: int = 1, physics: Physics | None = None,
+                   aero_state: Any = None) -> AeroTerms:
+        """Generalised aerodynamic forces (symbolic) for one wing on ``side``, the tail and the fuselage, with
+        the aerodynamic model's states ``aero_state`` (none for the quasi-steady strips)."""
         physics = physics or self._numeric
+        aero_state = ca.SX(0, 1) if aero_state is None else aero_state
         geometry = WingGeometry(morphology[0], morphology[1])
-        wing, force, moment = self._wing_aero(q, qd, geometry, side, physics)
+        wing, force, moment, rate, equilibrium = self._wing_aero(q, qd, geometry, side, physics, aero_state)
         return AeroTerms(wing, self._tail_aero(q, qd, morphology[0], physics), self._fuselage_drag(qd, physics),
-                         force, moment)
+                         force, moment, rate, equilibrium)
 
     # -- assembly --------------------------------------------------------------------------------
     def _build(self) -> None:
@@ -277,9 +300,10 @@ class FlightModel:
         joint_acc = ca.SX.sym("joint_acceleration", N_JOINTS)
         morphology = ca.SX.sym("morphology", 2)
         physics, parameters = self._symbolic, self.parameters.symbols
+        aero_state = ca.SX.sym("aero_state", self.n_aero_states)
         kinetic, potential = self.energies(q, qd, morphology, physics)
         mass_matrix, bias = self.inertial_terms(q, qd, morphology, physics)
-        aero = self.aero_terms(q, qd, morphology, physics=physics)
+        aero = self.aero_terms(q, qd, morphology, physics=physics, aero_state=aero_state)
         generalised = 2.0 * aero.wing + aero.tail + aero.fuselage
         b, j = slice(0, N_BODY), slice(N_BODY, N_COORDINATES)
         rhs = generalised[b] - bias[b] - ca.mtimes(mass_matrix[b, j], joint_acc)
@@ -288,10 +312,11 @@ class FlightModel:
         # Common-subexpression elimination merges the many copies of the joint rotations' sines and cosines.
         self.dynamics = ca.Function(
             "flight_dynamics",
-            [q, qd, joint_acc, morphology, parameters],
-            ca.cse([body_acc, torque_both / 2.0, -aero.wing[j], generalised, kinetic + potential]),
-            ["Q", "Qdot", "joint_acceleration", "morphology", "parameters"],
-            ["body_acceleration", "joint_torque", "aero_joint_torque", "aero_generalised_force", "energy"],
+            [q, qd, joint_acc, morphology, parameters, aero_state],
+            ca.cse([body_acc, torque_both / 2.0, -aero.wing[j], generalised, kinetic + potential, aero.state_rate]),
+            ["Q", "Qdot", "joint_acceleration", "morphology", "parameters", "aero_state"],
+            ["body_acceleration", "joint_torque", "aero_joint_torque", "aero_generalised_force", "energy",
+             "aero_state_rate"],
             PARAMETERS_REQUIRED,
         )
         self.mass_matrix = ca.Function("mass_matrix", [q, morphology, parameters], [mass_matrix],
@@ -301,19 +326,23 @@ class FlightModel:
         required = ca.mtimes(mass_matrix, acceleration) + bias - generalised
         self.inverse_dynamics = ca.Function(
             "flight_inverse_dynamics",
-            [q, qd, acceleration, morphology, parameters],
-            ca.cse([required[b], required[j] / 2.0, -aero.wing[j], generalised]),
-            ["Q", "Qdot", "Qddot", "morphology", "parameters"],
-            ["body_reaction", "joint_torque", "aero_joint_torque", "aero_generalised_force"],
+            [q, qd, acceleration, morphology, parameters, aero_state],
+            ca.cse([required[b], required[j] / 2.0, -aero.wing[j], generalised, aero.state_rate]),
+            ["Q", "Qdot", "Qddot", "morphology", "parameters", "aero_state"],
+            ["body_reaction", "joint_torque", "aero_joint_torque", "aero_generalised_force", "aero_state_rate"],
             PARAMETERS_REQUIRED,
         )
+        self.aero_equilibrium = ca.Function(
+            "aero_equilibrium", [q, qd, morphology, parameters], [aero.equilibrium],
+            ["Q", "Qdot", "morphology", "parameters"], ["aero_state"], {"default_in": [0.0] * 3 + [math.nan]})
 
     def body_reaction_and_torque(self, Q: Any, Qdot: Any, Qddot: Any, morphology: Any,
-                                 parameters: Any) -> tuple[Any, Any]:
-        """:attr:`inverse_dynamics`' ``body_reaction`` and ``joint_torque`` (one wing) for a prescribed motion
-        (symbolic or numeric): what every OCP mode's point model constrains."""
-        out = self.inverse_dynamics(Q=Q, Qdot=Qdot, Qddot=Qddot, morphology=morphology, parameters=parameters)
-        return out["body_reaction"], out["joint_torque"]
+                                 parameters: Any, aero_state: Any = None) -> tuple[Any, Any, Any]:
+        """:attr:`inverse_dynamics`' ``body_reaction``, ``joint_torque`` (one wing) and ``aero_state_rate`` for
+        a prescribed motion (symbolic or numeric): what every OCP mode's point model constrains."""
+        out = self.inverse_dynamics(Q=Q, Qdot=Qdot, Qddot=Qddot, morphology=morphology, parameters=parameters,
+                                    aero_state=ca.SX(0, 1) if aero_state is None else aero_state)
+        return out["body_reaction"], out["joint_torque"], out["aero_state_rate"]
 
     @functools.cached_property
     def body_acceleration(self) -> Callable[..., list[np.ndarray]]:
@@ -333,8 +362,13 @@ class FlightModel:
     def _body_acceleration_function(self) -> ca.Function:
         names = self.dynamics.name_in()
         inputs = dict(zip(names, self.dynamics.sx_in()))
+        out = self.dynamics(**inputs)
+        if not self.n_aero_states:   # the verification's right-hand side as it always was
+            return ca.Function("flight_body_acceleration", list(inputs.values())[:-1], [out["body_acceleration"]],
+                               names[:-1], ["body_acceleration"])
         return ca.Function("flight_body_acceleration", list(inputs.values()),
-                           [self.dynamics(**inputs)["body_acceleration"]], names, ["body_acceleration"])
+                           [out["body_acceleration"], out["aero_state_rate"]], names,
+                           ["body_acceleration", "aero_state_rate"])
 
     def total_mass(self, wing_area: float) -> float:
         """Body + tail + both wings [kg]."""

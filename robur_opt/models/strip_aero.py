@@ -50,6 +50,8 @@ class StripForce:
     reynolds: Any
     cl: Any
     cd: Any
+    w_c: Any = None   # the relative wind's chordwise and normal components [m/s]
+    w_n: Any = None
 
 
 def centre_of_pressure(air_velocity: Any, chord_axis: Any, normal_axis: Any, airfoil: AirfoilModel,
@@ -83,4 +85,4 @@ def strip_force(
                                         cos_alpha=forward / in_plane, sin_alpha=w_n / in_plane)
     scale = 0.5 * air.density * chord * width * speed
     force = scale * (cl * (w_n * chord_axis - w_c * normal_axis) + cd * (w_c * chord_axis + w_n * normal_axis))
-    return StripForce(force, x_cp, alpha, speed, reynolds, cl, cd)
+    return StripForce(force, x_cp, alpha, speed, reynolds, cl, cd, w_c, w_n)

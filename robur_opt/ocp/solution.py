@@ -190,8 +190,9 @@ def decode(ocp: PeriodicFlightOCP, problem: TranscribedProblem, result: NlpResul
     solution = OCPSolution(mode, result, beat, mean_power_W=float(integrals[0]), regularisation_W=float(integrals[1]))
     s = np.linspace(0.0, 1.0, N * dense_per_interval + 1)
     Q, Qd, Qdd = solution.coordinates(s)
+    aero = mode.aero_states(beat, s)
     out = mode.model.inverse_dynamics.map(len(s))(Q=Q.T, Qdot=Qd.T, Qddot=Qdd.T, morphology=morphology,
-                                                  parameters=mode.model.parameter_values)
+                                                  parameters=mode.model.parameter_values, aero_state=aero.T)
     reaction, tau, tau_aero = (np.asarray(out[name]) for name in ("body_reaction", "joint_torque", "aero_joint_torque"))
     powers = power_series(tau.T, tau_aero.T, Qd[:, N_BODY:])
     solution.dense = {**mode.extra_series(beat, s, tau.T),
@@ -200,6 +201,7 @@ def decode(ocp: PeriodicFlightOCP, problem: TranscribedProblem, result: NlpResul
         "q": Q[:, N_BODY:], "qdot": Qd[:, N_BODY:], "qddot": Qdd[:, N_BODY:], "tau": tau.T, "tau_aero": tau_aero.T,
         "power_abs_W": powers["abs"], "power_aero_W": powers["aero"], "power_positive_W": powers["positive"],
         "body_reaction": reaction.T,
+        **({"aero_state": aero} if aero.shape[1] else {}),
     }
     return solution
 
@@ -240,6 +242,8 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
         "verification": verification,
         "objective": mode.objective_text, "objective_name": settings.objective,
         "objective_value": r.objective, "objective_unit": mode.objective.unit,
+        "aerodynamics": {"model": mode.model.aerodynamics.name, "states": list(mode.model.aero_state_names)},
+        "model_parameters": dict(zip(mode.model.parameters.names, map(float, mode.model.parameter_values))),
         **mode.extra_record(solution.beat, tr, solution.specific_power_W_per_kg),
     }
 

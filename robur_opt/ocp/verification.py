@@ -41,7 +41,8 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         s = np.linspace(0.0, 1.0, 4001)
         Q, Qd, Qdd = solution.coordinates(s)
         out = model.inverse_dynamics.map(len(s))(Q=Q.T, Qdot=Qd.T, Qddot=Qdd.T, morphology=morphology,
-                                                  parameters=model.parameter_values)
+                                                  parameters=model.parameter_values,
+                                                  aero_state=mode.aero_states(beat, s).T)
         reaction, tau, tau_aero = (np.asarray(out[name]) for name in ("body_reaction", "joint_torque",
                                                                       "aero_joint_torque"))
         mean_reaction = np.trapezoid(reaction, s, axis=1)
@@ -86,15 +87,20 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         return row[:n_joints], row[n_joints:2 * n_joints], row[2 * n_joints:]
 
     body_acceleration, parameters = model.body_acceleration, model.parameter_values
+    n_aero = model.n_aero_states   # the aerodynamic model's states, integrated with the body's
 
     def rhs(t: float, y: np.ndarray, piece: int) -> np.ndarray:
         q, qd, qdd = joints(t, piece)
-        body_acc = body_acceleration(np.concatenate([y[:3], q]), np.concatenate([y[3:6], qd]), qdd, morphology,
-                                     parameters)[0]
-        return np.concatenate([y[3:6], body_acc])
+        if not n_aero:
+            body_acc = body_acceleration(np.concatenate([y[:3], q]), np.concatenate([y[3:6], qd]), qdd, morphology,
+                                         parameters)[0]
+            return np.concatenate([y[3:6], body_acc])
+        body_acc, aero_rate = body_acceleration(np.concatenate([y[:3], q]), np.concatenate([y[3:6], qd]), qdd,
+                                                morphology, parameters, y[6:])
+        return np.concatenate([y[3:6], body_acc, aero_rate])
 
     Q0, Qd0, _ = solution.coordinates(np.array([0.0]))
-    y0 = np.concatenate([Q0[0, :N_BODY], Qd0[0, :N_BODY]])
+    y0 = np.concatenate([Q0[0, :N_BODY], Qd0[0, :N_BODY], mode.aero_states(beat, np.array([0.0]))[0]])
     t_eval = np.linspace(0.0, periods * period, periods * samples_per_period + 1)
     # one integration per interval: the held joint accelerations jump at its ends, and a step across a jump
     # is rejected and retried smaller (twice the right-hand sides of a single integration over the periods)
@@ -138,7 +144,7 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         Q = np.column_stack([states[:, :3], np.array(Qs)])
         Qd = np.column_stack([states[:, 3:6], np.array(Qds)])
         out = model.dynamics.map(len(t))(Q=Q.T, Qdot=Qd.T, joint_acceleration=np.array(Qdds).T, morphology=morphology,
-                                          parameters=model.parameter_values)
+                                          parameters=model.parameter_values, aero_state=states[:, 6:].T)
         tau, tau_aero = np.asarray(out["joint_torque"]), np.asarray(out["aero_joint_torque"])
         return s, Qd, tau, mode.instantaneous_power(beat, s, Qd, tau.T, tau_aero.T)
 
@@ -148,9 +154,9 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         instantaneous[on_end] = 0.5 * (instantaneous[on_end] + after)
     power = np.trapezoid(instantaneous, t_eval) / (periods * period)
     extra = mode.verification_extras(beat, solution.dense, s_eval, Qd, tau.T)
-    record = extra | _record("max over periods of |state(kT) - state(0)| (pitch rad, z m, velocities m/s and rad/s) and of "
-                   "the mean-speed error (m/s)", residual, power, solution, residual_tolerance, power_tolerance,
-                   periods)
+    record = extra | _record("max over periods of |state(kT) - state(0)| (pitch rad, z m, velocities m/s and rad/s"
+                             + (", the aerodynamic states" if n_aero else "") + ") and of the mean-speed error (m/s)",
+                             residual, power, solution, residual_tolerance, power_tolerance, periods)
     record["passed"] = bool(record["passed"] and extra.get("checks_passed", True))
     record["failed_checks"] = record["failed_checks"] + list(extra.get("failed_checks", []))
     return record

@@ -6,6 +6,7 @@ State of one individual (11)::
     E_abs, E_aero, E_positive,                 joint work integrals of P_abs, P_aero, P_positive [J]
     S_err,                                     integral of (x - V t)^2 + z^2 [m^2 s]
     t                                          time [s]
+    (the aerodynamic model's states, if any)   model.aero_state_names, from their equilibrium at the start
 
 Start: level flight at the target speed ``V`` (x = z = 0, pitch from the config, xdot = V).  The joints
 follow the sinusoidal wingbeat of :mod:`robur_opt.models.wingbeat`; the body answers through
@@ -51,6 +52,11 @@ N_STATE = 11
 STATE_NAMES = ("x", "z", "pitch", "xdot", "zdot", "pitchdot", "E_abs", "E_aero", "E_positive", "S_err", "t")
 
 
+def state_size(model: FlightModel) -> int:
+    """The simulator state's length: :data:`N_STATE`, then the aerodynamic model's states."""
+    return N_STATE + model.n_aero_states
+
+
 def state_derivative(model: FlightModel, state: Any, genes: Any, speed: Any) -> Any:
     """Time derivative of the simulator state (CasADi), for one individual."""
     t = state[10]
@@ -58,19 +64,33 @@ def state_derivative(model: FlightModel, state: Any, genes: Any, speed: Any) -> 
     q = ca.vertcat(state[0:3], q_joint)
     qd = ca.vertcat(state[3:6], qd_joint)
     out = model.dynamics(Q=q, Qdot=qd, joint_acceleration=qdd_joint, morphology=genes[0:2],
-                         parameters=model.parameter_values)
+                         parameters=model.parameter_values, aero_state=state[N_STATE:])
     body_acc, tau, tau_aero = out["body_acceleration"], out["joint_torque"], out["aero_joint_torque"]
     p_abs, p_aero, p_positive = power_expressions(tau, tau_aero, qd_joint)
     error = (state[0] - speed * t) ** 2 + state[1] ** 2
-    return ca.vertcat(state[3:6], body_acc, p_abs, p_aero, p_positive, error, 1.0)
+    return ca.vertcat(state[3:6], body_acc, p_abs, p_aero, p_positive, error, 1.0, out["aero_state_rate"])
 
 
 def initial_state(config: dict[str, Any], speed: float) -> np.ndarray:
-    """Level flight at ``speed``: the simulator's initial state."""
+    """Level flight at ``speed``: the simulator's initial state (without the aerodynamic states)."""
     state = np.zeros(N_STATE)
     state[2] = config["flight"]["initial_pitch_rad"]
     state[3] = speed
     return state
+
+
+def with_aero_equilibrium(model: FlightModel, states: np.ndarray, genes: np.ndarray) -> np.ndarray:
+    """Simulator states (``N_STATE x P``, or already with the aerodynamic rows) completed with the
+    aerodynamic model's states at their equilibrium in each individual's flow at its state's time."""
+    if not model.n_aero_states:
+        return states[:N_STATE]
+    Q, Qd = np.zeros((7, states.shape[1])), np.zeros((7, states.shape[1]))
+    for i, (state, row) in enumerate(zip(states.T, genes)):
+        q_joint, qd_joint, _ = sample_joint_motion(np.array([state[10]]), row)
+        Q[:, i], Qd[:, i] = np.concatenate([state[0:3], q_joint[:, 0]]), np.concatenate([state[3:6], qd_joint[:, 0]])
+    out = model.aero_equilibrium.map(states.shape[1])(Q=Q, Qdot=Qd, morphology=genes[:, 0:2].T,
+                                                       parameters=model.parameter_values)
+    return np.vstack([states[:N_STATE], np.asarray(out["aero_state"])])
 
 
 @dataclass(frozen=True)
@@ -151,10 +171,11 @@ class FlightSimulator:
         return self.duration / (chunks * self.chunk_steps), chunks
 
     def _build_step(self) -> ca.Function:
-        state, genes, speed = ca.SX.sym("state", N_STATE), ca.SX.sym("genes", N_GENES), ca.SX.sym("speed")
+        self.n_state = n_state = state_size(self.model)
+        state, genes, speed = ca.SX.sym("state", n_state), ca.SX.sym("genes", N_GENES), ca.SX.sym("speed")
         rhs = ca.Function("flight_rhs", [state, genes, speed], ca.cse([state_derivative(self.model, state, genes, speed)]))
         self._rhs = rhs
-        s, g, v, h = ca.MX.sym("state", N_STATE), ca.MX.sym("genes", N_GENES), ca.MX.sym("speed"), ca.MX.sym("dt")
+        s, g, v, h = ca.MX.sym("state", n_state), ca.MX.sym("genes", N_GENES), ca.MX.sym("speed"), ca.MX.sym("dt")
         k1 = rhs(s, g, v)
         k2 = rhs(s + h / 2 * k1, g, v)
         k3 = rhs(s + h / 2 * k2, g, v)
@@ -166,7 +187,7 @@ class FlightSimulator:
         """One individual, ``chunk_steps`` RK4 steps; outputs every intermediate state (N_STATE x steps)."""
         steps = self.chunk_steps
         function = self._step.mapaccum("flight_steps", steps)
-        state, genes = ca.MX.sym("state", N_STATE), ca.MX.sym("genes", N_GENES)
+        state, genes = ca.MX.sym("state", self.n_state), ca.MX.sym("genes", N_GENES)
         speed, dt = ca.MX.sym("speed"), ca.MX.sym("dt")
         wrapped = ca.Function(
             f"flight_chunk_{steps}", [state, genes, speed, dt],
@@ -180,7 +201,7 @@ class FlightSimulator:
         if not self.vectorised or not compilation_enabled():
             return None
         try:
-            return VectorisedChunk(self._rhs, N_STATE, N_GENES, self.chunk_steps, self.threads)
+            return VectorisedChunk(self._rhs, self.n_state, N_GENES, self.chunk_steps, self.threads)
         except (UnsupportedOperation, OSError) as error:
             LOG.warning("vectorised simulator unavailable (%s): running CasADi's mapped chunk", error)
             return None
@@ -194,7 +215,7 @@ class FlightSimulator:
         if vector is not None:
             return vector(states, genes.T, np.full(n, float(speed)), dt, record)
         out = np.asarray(self._population_chunk(n)(states, genes.T, speed * np.ones((1, n)), dt[None, :]))
-        out = out.reshape(N_STATE, n, self.chunk_steps)
+        out = out.reshape(self.n_state, n, self.chunk_steps)
         return out[:, :, -1], out
 
     @functools.lru_cache(maxsize=64)
@@ -239,7 +260,14 @@ class FlightSimulator:
             check_genes(row, self.model.config)
         population = genes.shape[0]
         start = initial_state(self.model.config, speed) if initial is None else np.asarray(initial, dtype=float)
-        states = np.array(np.broadcast_to(start.reshape(N_STATE, -1), (N_STATE, population)))
+        rows = start.shape[0]
+        if rows not in (N_STATE, self.n_state):
+            raise UserInputError(f"initial has {rows} rows; a simulator state has {N_STATE} (or {self.n_state} with "
+                                 "the aerodynamic states)")
+        states = np.array(np.broadcast_to(start.reshape(rows, -1), (rows, population)))
+        if rows == N_STATE:   # the aerodynamic states, where the model has any, start at their equilibrium
+            states = with_aero_equilibrium(self.model, states, genes)
+        start_states = states.copy()
         dt, chunks = self.time_steps(genes[:, 2])
         history = [[states[:, i].copy()[None, :]] for i in range(population)] if record else None
         diverged = np.zeros(population, dtype=bool)
@@ -262,7 +290,6 @@ class FlightSimulator:
                     states[:, i] = last[:, k]
             done[active] += 1
         recorded = [np.concatenate(h) for h in history] if record else None
-        start_states = np.array(np.broadcast_to(start.reshape(N_STATE, -1), (N_STATE, population)))
         energy_change = self.mechanical_energy(states, genes) - self.mechanical_energy(start_states, genes)
         return self._summarise(genes, states, diverged, divergence_time, reasons, energy_change), recorded
 
@@ -279,7 +306,7 @@ class FlightSimulator:
             Qd[:, i] = np.concatenate([state[3:6], qd_joint[:, 0]])
             Qdd[:, i] = qdd_joint[:, 0]
         out = self._energy_map(n)(Q=Q, Qdot=Qd, joint_acceleration=Qdd, morphology=genes[:, 0:2].T,
-                                    parameters=self.model.parameter_values)
+                                    parameters=self.model.parameter_values, aero_state=states[N_STATE:])
         return np.asarray(out["energy"]).ravel()
 
     @functools.lru_cache(maxsize=8)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robur_opt.models.dynamics import FlightModel
+from robur_opt.simulation.aero_states import equilibrium_states
 
 
 @dataclass(frozen=True)
@@ -43,8 +44,9 @@ def trim_glide(
         speed, gamma, pitch = unknowns
         q = np.concatenate([[0.0, 0.0, pitch], joints])
         qd = np.concatenate([[speed * math.cos(gamma), speed * math.sin(gamma), 0.0], np.zeros(4)])
+        aero_state = equilibrium_states(model, q[:, None], qd[:, None], morphology)   # a steady flow
         return np.asarray(model.dynamics(Q=q, Qdot=qd, joint_acceleration=np.zeros(4), morphology=morphology,
-                                          parameters=model.parameter_values)
+                                          parameters=model.parameter_values, aero_state=aero_state)
                           ["body_acceleration"]).ravel()
 
     from scipy.optimize import fsolve  # here, not at the top: the module takes most of a second to import

@@ -24,7 +24,7 @@ from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.power import power_series
 from robur_opt.models.wing import JOINT_NAMES
 from robur_opt.models.wingbeat import genes_as_dict, sample_joint_motion
-from robur_opt.simulation.flight import FlightSimulator, PopulationResult
+from robur_opt.simulation.flight import N_STATE, FlightSimulator, PopulationResult
 
 
 @dataclass(frozen=True)
@@ -83,7 +83,7 @@ def simulate_flight(
     q = np.vstack([states[:, 0:3].T, q_joint])
     qd = np.vstack([states[:, 3:6].T, qd_joint])
     out = model.dynamics.map(len(t))(Q=q, Qdot=qd, joint_acceleration=qdd_joint, morphology=genes[0:2],
-                                     parameters=model.parameter_values)
+                                     parameters=model.parameter_values, aero_state=states[:, N_STATE:].T)
     tau, tau_aero = np.asarray(out["joint_torque"]), np.asarray(out["aero_joint_torque"])
     powers = power_series(tau.T, tau_aero.T, qd_joint.T)
     trajectory = {
@@ -91,6 +91,7 @@ def simulate_flight(
         "xdot": states[:, 3], "zdot": states[:, 4], "pitchdot": states[:, 5],
         "q": q_joint.T, "qdot": qd_joint.T, "qddot": qdd_joint.T, "tau": tau.T, "tau_aero": tau_aero.T,
         "power_abs_W": powers["abs"], "power_aero_W": powers["aero"], "power_positive_W": powers["positive"],
+        **({"aero_state": states[:, N_STATE:]} if model.n_aero_states else {}),
     }
     time_step = float(simulator.time_steps(genes[2:3])[0][0])
     return FlightResult(float(speed), genes, summary, trajectory, time_step, simulator.duration)

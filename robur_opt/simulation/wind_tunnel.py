@@ -22,6 +22,7 @@ from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.power import power_series
 from robur_opt.models.vehicle import total_mass
 from robur_opt.models.wingbeat import check_genes, sample_joint_motion
+from robur_opt.simulation.aero_states import periodic_states
 
 
 @dataclass(frozen=True)
@@ -69,9 +70,10 @@ def wind_tunnel(
     q = np.vstack([speed * t[None, :], np.zeros((1, n)), np.full((1, n), pitch_rad), q_joint])
     qd = np.vstack([np.full((1, n), speed), np.zeros((2, n)), qd_joint])
     qdd = np.vstack([np.zeros((3, n)), qdd_joint])
+    aero_state = periodic_states(model, genes, speed, pitch_rad, t)   # none for the quasi-steady strips
     out = {name: np.asarray(value) for name, value in
            model.inverse_dynamics.map(n)(Q=q, Qdot=qd, Qddot=qdd, morphology=genes[0:2],
-                                         parameters=model.parameter_values).items()}
+                                         parameters=model.parameter_values, aero_state=aero_state).items()}
     reaction, tau, tau_aero, aero = (out[name] for name in ("body_reaction", "joint_torque", "aero_joint_torque",
                                                             "aero_generalised_force"))
     powers = power_series(tau.T, tau_aero.T, qd_joint.T)

@@ -32,6 +32,7 @@ from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 JOINT_RANGE_KEYS = ("dihedral_range_rad", "shoulder_incidence_range_rad", "wrist_sweep_range_rad",
                     "wrist_incidence_range_rad")
+AERO_STATE_SCALE = 0.5   # m^2/s: a strip's circulation V c Cl / 2 at 10 m/s, c = 0.1 m, Cl = 1
 POWER_SCALE_W = 5.0   # the scale of every power split and of the power integrand
 PARAMETERS = Layout([("T", 1), ("morphology", 2), ("pitch", 1)])
 """The global variables every mode has, first in the parameter vector; a mode's own follow them."""
@@ -125,6 +126,34 @@ class FlightMode(ABC):
         self.rho = ocp["acceleration_regularisation_W_s4"]
         self.objective = objective_named(settings.objective)
         self.objective.check(self)
+        if model.n_aero_states:   # the aerodynamic model's states, last: periodic like the others
+            self.states = Layout([*((name, self.states[name].stop - self.states[name].start)
+                                    for name in self.states.names), ("aero", model.n_aero_states)])
+
+    # -- the aerodynamic model's states (none for the quasi-steady strips) ---------------------------
+    def aero_state_info(self) -> dict[str, dict[str, Any]]:
+        """Bounds and scale of the ``aero`` block, where the model has states."""
+        if not self.model.n_aero_states:
+            return {}
+        return {"aero": {"lower": -np.inf, "upper": np.inf, "scale": AERO_STATE_SCALE}}
+
+    def aero_state_guess(self, Q: np.ndarray, Qd: np.ndarray) -> dict[str, np.ndarray]:
+        """The ``aero`` block's guess: where the states rest in the flow of the guess's motion (n x 7 each)."""
+        if not self.model.n_aero_states:
+            return {}
+        out = self.model.aero_equilibrium.map(len(Q))(Q=Q.T, Qdot=Qd.T, morphology=self.seed.genes[0:2],
+                                                       parameters=self.model.parameter_values)
+        return {"aero": np.asarray(out["aero_state"]).T}
+
+    def aero_symbols(self, x: Any) -> Any:
+        """The ``aero`` block of a state symbol (empty where the model has no states)."""
+        return x[self.states["aero"]] if "aero" in self.states else ca.SX(0, 1)
+
+    def aero_states(self, beat: CollocatedBeat, s: np.ndarray) -> np.ndarray:
+        """The aerodynamic model's states of a solved beat at normalised times ``s`` (n x states)."""
+        if "aero" not in self.states:
+            return np.zeros((len(s), 0))
+        return beat.states(s)[:, self.states["aero"]]
 
     # -- shared context ----------------------------------------------------------------------------
     @property
@@ -167,8 +196,10 @@ class FlightMode(ABC):
         at the origin (the torques do not depend on where it is)."""
         Q, Qd, Qdd = self.seed_coordinates(s)
         Q[:, 0] = 0.0
+        aero = self.aero_state_guess(Q, Qd).get("aero", np.zeros((len(s), 0)))
         tau = self.model.inverse_dynamics.map(len(s))(Q=Q.T, Qdot=Qd.T, Qddot=Qdd.T, morphology=self.seed.genes[0:2],
-                                                       parameters=self.model.parameter_values)["joint_torque"]
+                                                       parameters=self.model.parameter_values,
+                                                       aero_state=aero.T)["joint_torque"]
         power = np.asarray(tau).T * Qd[:, N_BODY:]
         return np.maximum(power, 0.0), np.maximum(-power, 0.0)
 

@@ -51,7 +51,7 @@ class FreeJoints(FlightMode):
                 "joint_rates": {"lower": -rate, "upper": rate, "scale": self.omega}}
 
     def state_info(self) -> dict[str, np.ndarray]:
-        return assemble_info(self.states, self.body_state_info() | self.joint_state_info())
+        return assemble_info(self.states, self.body_state_info() | self.joint_state_info() | self.aero_state_info())
 
     def point_info(self) -> dict[str, np.ndarray]:
         omega = self.omega
@@ -67,7 +67,7 @@ class FreeJoints(FlightMode):
     def state_guess(self, s: np.ndarray) -> np.ndarray:
         Q, Qd, _ = self.seed_coordinates(s)
         return self.states.assemble(body=Q[:, :N_BODY], joints=Q[:, N_BODY:], body_rates=Qd[:, :N_BODY],
-                                    joint_rates=Qd[:, N_BODY:])
+                                    joint_rates=Qd[:, N_BODY:], **self.aero_state_guess(Q, Qd))
 
     def point_guess(self, s: np.ndarray) -> np.ndarray:
         _, _, Qdd = self.seed_coordinates(s)
@@ -81,13 +81,15 @@ class FreeJoints(FlightMode):
         K = self.constant_symbols()
         Q, Qd = ca.vertcat(x[S["body"]], x[S["joints"]]), ca.vertcat(x[S["body_rates"]], x[S["joint_rates"]])
         Qdd = ca.vertcat(u[U["body_acc"]], u[U["joint_acc"]])
-        reaction, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]], K)
+        reaction, tau, aero_rate = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]], K,
+                                                                       self.aero_symbols(x))
         p_plus, p_minus = u[U["power_plus"]], u[U["power_minus"]]
         path = stack_rows({
             "body reaction": (reaction, 0.0, 0.0, self.reaction_scale),
             "power split": (p_plus - p_minus - tau * x[S["joint_rates"]], 0.0, 0.0, POWER_SCALE_W)})
         integrands = ca.vertcat(2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(u[U["joint_acc"]]))
-        function = ca.Function("flight_point", [x, u, t, P, K], [ca.vertcat(Qd, Qdd), path.expression, integrands])
+        function = ca.Function("flight_point", [x, u, t, P, K], [ca.vertcat(Qd, Qdd, aero_rate), path.expression,
+                                                                 integrands])
         return point_model_of(function, path, constants=self.constants)
 
     def held_controls(self) -> np.ndarray:

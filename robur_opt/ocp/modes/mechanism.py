@@ -142,7 +142,7 @@ class MechanismDrive(MechanismAnswer, FlightMode):
             "wrist": {"lower": wrist[:, 0], "upper": wrist[:, 1], "scale": 1.0},
             "drive_rates": {"lower": -rate, "upper": rate, "scale": self.omega},
             "wrist_rates": {"lower": -rate, "upper": rate, "scale": self.omega}}
-        return assemble_info(self.states, blocks)
+        return assemble_info(self.states, blocks | self.aero_state_info())
 
     def point_info(self) -> dict[str, np.ndarray]:
         omega, U = self.omega, self.points
@@ -161,7 +161,7 @@ class MechanismDrive(MechanismAnswer, FlightMode):
         Q, Qd, _ = self.reference(s)
         c, cd, _ = self._crank_guess.motion(s)
         return self.states.assemble(body=Q[:, :N_BODY], drive=c, wrist=Q[:, WRIST_JOINTS], body_rates=Qd[:, :N_BODY],
-                                    drive_rates=cd, wrist_rates=Qd[:, WRIST_JOINTS])
+                                    drive_rates=cd, wrist_rates=Qd[:, WRIST_JOINTS], **self.aero_state_guess(Q, Qd))
 
     def point_guess(self, s: np.ndarray) -> np.ndarray:
         Q, Qd, Qdd = self.reference(s)
@@ -176,7 +176,9 @@ class MechanismDrive(MechanismAnswer, FlightMode):
         Qf, Qdf, Qddf = (np.hstack([R[:, :N_BODY], r, R[:, WRIST_JOINTS]]) for R, r in ((Q, q), (Qd, qd), (Qdd, qdd)))
         tau = np.asarray(self.model.inverse_dynamics.map(n)(Q=Qf.T, Qdot=Qdf.T, Qddot=Qddf.T,
                                                              morphology=self.seed.genes[0:2],
-                                                             parameters=self.model.parameter_values)["joint_torque"]).T
+                                                             parameters=self.model.parameter_values,
+                                                             aero_state=self.aero_state_guess(Qf, Qdf).get(
+                                                                 "aero", np.zeros((n, 0))).T)["joint_torque"]).T
         loads = self._motion.map(n)(c=c.T, cd=cd.T, cdd=cdd.T, tau=tau[:, :2].T, gear_ratios=gear,
                                     linkage_lengths=lengths, drive_parameters=values)
         output_power = np.asarray(loads["tau_u"]).T * np.asarray(loads["ud"]).T
@@ -225,7 +227,8 @@ class MechanismDrive(MechanismAnswer, FlightMode):
         gear = P[parameters[GEAR_RATIOS]]
         acc = ca.vertcat(*(u[U[name]] for name in self.ACCELERATIONS))
         Q, Qd, Qdd, kin = self._joint_coordinates(x, acc, self._lengths(P, parameters, k), k.bevel_ratio)
-        reaction, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]], vehicle)
+        reaction, tau, aero_rate = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]], vehicle,
+                                                                       self.aero_symbols(x))
         loads = motor_loads(self.drive, self.motor, kin, tau[0], tau[1], u[U["output_plus"]], u[U["output_minus"]],
                             gear, k)
         limits = self._limit_rows(loads, kin, Q)
@@ -244,7 +247,8 @@ class MechanismDrive(MechanismAnswer, FlightMode):
         integrands = ca.vertcat(electrical + 2.0 * wrist, self.rho * ca.sumsqr(Qdd[N_BODY:]),
                                 *self.objective.point_integrands(self, quantities))
         rates = ca.vertcat(x[S["body_rates"]], x[S["drive_rates"]], x[S["wrist_rates"]])
-        function = ca.Function("mechanism_point", [x, u, t, P, K], [ca.vertcat(rates, acc), path.expression, integrands])
+        function = ca.Function("mechanism_point", [x, u, t, P, K], [ca.vertcat(rates, acc, aero_rate), path.expression,
+                                                                     integrands])
         return point_model_of(function, path, *self._limit_checks(parameters), constants=self.constants)
 
     def _limit_checks(self, parameters: Layout) -> tuple[ca.Function, Rows]:
@@ -255,9 +259,11 @@ class MechanismDrive(MechanismAnswer, FlightMode):
         P, K = ca.SX.sym("P", parameters.size), self.constant_symbols()
         vehicle, k = self._split_constants(K)
         xdot = dxds / P[parameters.index("T")]
-        Q, Qd, Qdd, kin = self._joint_coordinates(x, xdot[S["body_rates"].start:], self._lengths(P, parameters, k),
+        Q, Qd, Qdd, kin = self._joint_coordinates(x, xdot[S["body_rates"].start:S["wrist_rates"].stop],
+                                                  self._lengths(P, parameters, k),
                                                   k.bevel_ratio)
-        _, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]], vehicle)
+        _, tau, _ = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]], vehicle,
+                                                        self.aero_symbols(x))
         loads = self._complementary_loads(kin, tau, P[parameters[GEAR_RATIOS]], k)
         limits = self._limit_rows(loads, kin, Q)
         power = self.mechanism.limits().electrical_power_W

@@ -68,7 +68,8 @@ class SinusoidalJoints(FreeJointsSubset):
         q_j, qd_j, qdd_j = harmonic_motion(t + stroke_top_time(period), 1.0 / period, harmonic)
         Q, Qd = ca.vertcat(x[S["body"]], q_j), ca.vertcat(x[S["body_rates"]], qd_j)
         Qdd = ca.vertcat(u[U["body_acc"]], qdd_j)
-        reaction, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]], K)
+        reaction, tau, aero_rate = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]], K,
+                                                                       self.aero_symbols(x))
         p_plus, p_minus = u[U["power_plus"]], u[U["power_minus"]]
         # each incidence's amplitude hypot(c, s) within its gene bound (global constraints must be linear, so
         # it is a path constraint: the same at every point); the box alone would allow sqrt(2) times it
@@ -80,7 +81,8 @@ class SinusoidalJoints(FreeJointsSubset):
             "power split": (p_plus - p_minus - tau * qd_j, 0.0, 0.0, POWER_SCALE_W),
             "incidence amplitudes": (amplitude, -np.inf, 0.0, radius**2)})
         integrands = ca.vertcat(2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(qdd_j))
-        function = ca.Function("flight_point", [x, u, t, P, K], [ca.vertcat(x[S["body_rates"]], u[U["body_acc"]]),
+        function = ca.Function("flight_point", [x, u, t, P, K], [ca.vertcat(x[S["body_rates"]], u[U["body_acc"]],
+                                                                           aero_rate),
                                                               path.expression, integrands])
         return point_model_of(function, path, constants=self.constants)
 

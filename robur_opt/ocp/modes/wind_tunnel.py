@@ -36,7 +36,14 @@ class WindTunnel(FreeJointsSubset):
 
     def state_guess(self, s: np.ndarray) -> np.ndarray:
         q, qd, _ = self.seed_motion(s)
-        return self.states.assemble(joints=q, joint_rates=qd)
+        return self.states.assemble(joints=q, joint_rates=qd, **self.aero_state_guess(*self.held_body(q, qd)))
+
+    def held_body(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The flight model's Q, Qdot (n x 7) of joints ``q, qd`` on the body held at the speed and the
+        seed's pitch (the guess's)."""
+        n, pitch = len(q), np.clip(self.seed.pitch_rad, *self.pitch_bounds())
+        return (np.column_stack([np.zeros((n, 2)), np.full(n, pitch), q]),
+                np.column_stack([np.full(n, self.settings.speed_m_s), np.zeros((n, 2)), qd]))
 
     def point_guess(self, s: np.ndarray) -> np.ndarray:
         _, _, qdd = self.seed_motion(s)
@@ -63,13 +70,15 @@ class WindTunnel(FreeJointsSubset):
         Q = ca.vertcat(0.0, 0.0, pitch, x[S["joints"]])
         Qd = ca.vertcat(speed, 0.0, 0.0, x[S["joint_rates"]])
         Qdd = ca.vertcat(0.0, 0.0, 0.0, u[U["joint_acc"]])
-        reaction, tau = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]], K)
+        reaction, tau, aero_rate = self.model.body_reaction_and_torque(Q, Qd, Qdd, P[parameters["morphology"]], K,
+                                                                       self.aero_symbols(x))
         p_plus, p_minus = u[U["power_plus"]], u[U["power_minus"]]
         path = stack_rows({
             "power split": (p_plus - p_minus - tau * x[S["joint_rates"]], 0.0, 0.0, POWER_SCALE_W)})
         integrands = ca.vertcat(2.0 * ca.sum1(ca.vertcat(p_plus, p_minus)), self.rho * ca.sumsqr(u[U["joint_acc"]]),
                                 reaction)
-        function = ca.Function("flight_point", [x, u, t, P, K], [ca.vertcat(x[S["joint_rates"]], u[U["joint_acc"]]),
+        function = ca.Function("flight_point", [x, u, t, P, K], [ca.vertcat(x[S["joint_rates"]], u[U["joint_acc"]],
+                                                                           aero_rate),
                                                               path.expression, integrands])
         return point_model_of(function, path, constants=self.constants)
 
