@@ -173,6 +173,22 @@ def test_prepare_solve_sets_one_blas_thread_and_records_it() -> None:
     assert own["before"] is None and own["after"] == "1"
     assert own["record"]["blas_threads"] == "OPENBLAS_NUM_THREADS=1"
     assert own["record"]["blas"] and own["record"]["mumps_ordering"]
+    if own["record"]["blas"].startswith("scipy-openblas32"):
+        assert own["record"]["blas_threads_running"] == 1   # the library's own count
+
+
+def test_whichever_entry_point_loads_the_blas_first_loads_it_on_one_thread() -> None:
+    """The ordering query a solve's settings make before the solve (mumps_pivot_order) loads MUMPS's BLAS: on
+    one thread too (it once loaded on two, and two solves side by side ran 5x slower)."""
+    code = ("import json, robur_opt.runtime as r\nr.mumps_pivot_order(True)\n"
+            "print(json.dumps(r.solve_provenance(r.METIS, None)))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                            env={k: v for k, v in __import__("os").environ.items()
+                                 if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")})
+    record = __import__("json").loads(result.stdout.strip().splitlines()[-1])
+    assert record["blas_threads"] == "OPENBLAS_NUM_THREADS=1"
+    if record["blas"].startswith("scipy-openblas32"):
+        assert record["blas_threads_running"] == 1
 
 
 def test_prepare_solve_keeps_the_users_threads() -> None:

@@ -33,6 +33,7 @@ import platform
 import struct
 import threading
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
@@ -51,8 +52,23 @@ PREFIX = "scipy_"
 KERNELS = "Haswell"
 """OpenBLAS's ``OPENBLAS_CORETYPE`` for the loaded library (AVX2 + FMA)."""
 
+BLAS_THREADS_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
+
 _lock = threading.Lock()
-_state: dict[str, str] = {}
+_state: dict[str, Any] = {}
+
+
+def blas_threads_setting() -> str:
+    """The BLAS thread setting MUMPS's BLAS loaded with (``NAME=value``, or ``default``): as it was when
+    :func:`ensure_mumps_blas` loaded it, as it stands before."""
+    if "threads_setting" in _state:
+        return str(_state["threads_setting"])
+    return next((f"{name}={os.environ[name]}" for name in BLAS_THREADS_VARIABLES if name in os.environ), "default")
+
+
+def blas_threads_running() -> int | None:
+    """How many threads the loaded scipy-openblas32 runs (its own count), or None (casadi's BLAS)."""
+    return _state.get("threads_running")
 
 
 def ensure_mumps_blas() -> str:
@@ -62,6 +78,11 @@ def ensure_mumps_blas() -> str:
     (<why>)"``."""
     with _lock:
         if "description" not in _state:
+            if not any(name in os.environ for name in BLAS_THREADS_VARIABLES):
+                # one thread, set before any BLAS loads (this one, or casadi's with the IPOPT plugin): as fast
+                # at half the CPU, and the answer no longer depends on the core count; a user's setting is kept
+                os.environ["OPENBLAS_NUM_THREADS"] = "1"
+            _state["threads_setting"] = blas_threads_setting()
             try:
                 _state["description"] = _load_fast_blas()
             except NotUsed as reason:
@@ -125,6 +146,7 @@ def _load_fast_blas() -> str:
     corename = blas.scipy_openblas_get_corename
     corename.restype = ctypes.c_char_p
     kernels = corename().decode()
+    _state["threads_running"] = int(blas.scipy_openblas_get_num_threads())
     LOG.info("MUMPS runs on scipy-openblas32 %s (%s kernels): %s", version, kernels, library)
     return f"scipy-openblas32 {version}, OpenBLAS {kernels} kernels"
 

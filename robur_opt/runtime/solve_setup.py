@@ -3,10 +3,10 @@
 :func:`prepare_solve` (the solver calls it before every ``nlpsol``; only the first call does anything) sets,
 in this order:
 
-* the BLAS threads: ``OPENBLAS_NUM_THREADS=1`` unless the user set it or ``OMP_NUM_THREADS`` (MUMPS's BLAS
-  on one thread is as fast at half the CPU, and the answer no longer depends on the core count);
 * glibc's allocator thresholds (:data:`MALLOC_KEEP_BYTES`), unless the user set either ``MALLOC_*``;
-* MUMPS's BLAS (:mod:`robur_opt.runtime.mumps_blas`) and ordering (:mod:`robur_opt.runtime.mumps_ordering`).
+* MUMPS's BLAS (:mod:`robur_opt.runtime.mumps_blas`, which first sets ``OPENBLAS_NUM_THREADS=1`` unless the
+  user set it or ``OMP_NUM_THREADS``: whatever loads the BLAS first, it loads on one thread) and ordering
+  (:mod:`robur_opt.runtime.mumps_ordering`).
 
 Nothing of this happens at import.  :func:`solve_provenance` is what each solve's record says ran: the BLAS
 MUMPS was bound to, its threads as they were when it loaded, and the ordering the shim itself counted.  Each
@@ -20,10 +20,9 @@ import os
 import sys
 import threading
 
-from robur_opt.runtime.mumps_blas import ensure_mumps_blas
+from robur_opt.runtime.mumps_blas import blas_threads_running, blas_threads_setting, ensure_mumps_blas
 from robur_opt.runtime.mumps_ordering import ensure_mumps_ordering, ordering_description
 
-BLAS_THREADS_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
 MALLOC_VARIABLES = ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")
 MALLOC_KEEP_BYTES = (512 * 2**20, 2**30)
 """glibc's ``M_MMAP_THRESHOLD`` and ``M_TRIM_THRESHOLD``: MUMPS allocates its work arrays afresh at every
@@ -39,18 +38,13 @@ def prepare_solve() -> None:
     with _lock:
         if _prepared:
             return
-        if not any(name in os.environ for name in BLAS_THREADS_VARIABLES):
-            os.environ["OPENBLAS_NUM_THREADS"] = "1"   # read by OpenBLAS as it loads, just below
-        _prepared["blas_threads"] = blas_threads()
         _prepared["malloc_kept"] = _keep_freed_memory()
         ensure_mumps_ordering()   # and MUMPS's BLAS before it
 
 
 def blas_threads() -> str:
-    """The BLAS thread setting as MUMPS's BLAS loaded with it (as it stands now, before the first solve)."""
-    if "blas_threads" in _prepared:
-        return str(_prepared["blas_threads"])
-    return next((f"{name}={os.environ[name]}" for name in BLAS_THREADS_VARIABLES if name in os.environ), "default")
+    """The BLAS thread setting MUMPS's BLAS loaded with (as it stands now, before it loads)."""
+    return blas_threads_setting()
 
 
 def solve_provenance(pivot_order: int, analyses: int | None) -> dict[str, object]:
@@ -58,7 +52,7 @@ def solve_provenance(pivot_order: int, analyses: int | None) -> dict[str, object
     counted as ``analyses`` (None: no count): ``blas``, ``mumps_ordering``, ``blas_threads``."""
     prepare_solve()
     return {"blas": ensure_mumps_blas(), "mumps_ordering": ordering_description(pivot_order, analyses),
-            "blas_threads": blas_threads()}
+            "blas_threads": blas_threads(), "blas_threads_running": blas_threads_running()}
 
 
 def _keep_freed_memory() -> bool:
