@@ -70,7 +70,7 @@ def rockit_problem(ocp_ours: PeriodicFlightOCP, expand: bool, ipopt: IpoptSettin
     body_acc, p_plus, p_minus = Z_physical[:N_BODY], Z_physical[N_BODY:N_BODY + 4], Z_physical[N_BODY + 4:]
     Qdd = ca.vertcat(body_acc, U)
     ocp.set_der(X, ca.vertcat(Qd, Qdd))
-    reaction, tau, _, _ = model.inverse_dynamics(Q, Qd, Qdd, morphology, model.parameter_values)
+    reaction, tau, _ = model.body_reaction_and_torque(Q, Qd, Qdd, morphology, model.parameter_values)
     ocp.add_alg(reaction / ca.DM(mode.reaction_scale))
     ocp.add_alg((p_plus - p_minus - tau * Qd[N_BODY:]) / 5.0)
     ocp.subject_to(Z[N_BODY:] >= 0, grid="integrator_roots")
@@ -93,7 +93,7 @@ def rockit_problem(ocp_ours: PeriodicFlightOCP, expand: bool, ipopt: IpoptSettin
     Qd0 = ca.vertcat(speed, 0.0, 0.0, qd)
     ocp.set_initial(X, ca.vertcat(Q0, Qd0))
     ocp.set_initial(U, qdd)
-    _, tau0, _, _ = model.inverse_dynamics(ca.vertcat(0.0, 0.0, seed.pitch_rad, q), Qd0, ca.vertcat(0.0, 0.0, 0.0, qdd),
+    _, tau0, _ = model.body_reaction_and_torque(ca.vertcat(0.0, 0.0, seed.pitch_rad, q), Qd0, ca.vertcat(0.0, 0.0, 0.0, qdd),
                                            morphology, model.parameter_values)
     power0 = tau0 * qd
     ocp.set_initial(Z, ca.vertcat(0.0, 0.0, 0.0, ca.fmax(power0, 0.0), ca.fmax(-power0, 0.0)) / z_scale)

@@ -92,7 +92,7 @@ def test_zero_relative_speed_is_safe():
     """At rest (every velocity zero) the dynamics and their derivatives are finite: no NaN at V = 0."""
     model = default_flight_model()
     q, qd = ca.SX.sym("q", 7), ca.SX.sym("qd", 7)
-    outputs = model.dynamics(q, qd, ca.DM.zeros(4), ca.DM([0.2, 7.0]), model.parameter_values)
+    outputs = model.dynamics(q, qd, ca.DM.zeros(4), ca.DM([0.2, 7.0]), model.parameter_values, ca.DM(0, 1))
     jac = ca.Function("j", [q, qd], [ca.jacobian(ca.vertcat(outputs[0], outputs[1]), qd), outputs[0], outputs[1]])
     for angles in (np.zeros(7), np.array([0, 0, 0.3, 0.5, -0.2, 0.4, 0.1])):
         results = jac(angles, np.zeros(7))

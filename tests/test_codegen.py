@@ -20,7 +20,7 @@ def test_direct_call_equals_the_function_call():
     for _ in range(10):
         arguments = [rng.normal(size=7), rng.normal(size=7), rng.normal(size=4), np.array([0.25, 7.0]),
                      model.parameter_values]
-        expected = np.array(model.dynamics(*arguments)[0]).ravel()
+        expected = np.array(model.dynamics(*arguments, ca.DM(0, 1))[0]).ravel()
         np.testing.assert_allclose(direct(*arguments)[0], expected, rtol=1e-13, atol=1e-13)
 
 

@@ -74,8 +74,8 @@ def test_a_revolving_crank_answer_verifies_with_its_peak_current_under_the_limit
     assert verified <= 1.0
     fine = np.linspace(0.0, 1.0, 10 * len(solution.dense["t"]))
     Q, Qd, Qdd = solution.coordinates(fine)
-    tau = np.asarray(model.inverse_dynamics.map(len(fine))(Q.T, Qd.T, Qdd.T, solution.morphology,
-                                                                  model.parameter_values)[1]).T
+    tau = np.asarray(model.inverse_dynamics.map(len(fine))(Q=Q.T, Qdot=Qd.T, Qddot=Qdd.T, morphology=solution.morphology,
+                                                           parameters=model.parameter_values)["joint_torque"]).T
     report = ocp.mode.drive_feasibility(solution.beat, fine, tau).report
     exact = max(m["current"]["worst"] / m["current"]["limit"] for m in report["motors"].values())
     assert report["feasible"] and exact <= 1.0

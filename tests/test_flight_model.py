@@ -104,8 +104,9 @@ def test_energy_balance_over_a_flapping_interval():
     q = np.vstack([states[:, 0:3].T, q_joint])
     qd = np.vstack([states[:, 3:6].T, qd_joint])
     dynamics = MODEL.dynamics.map(len(t))
-    _, torque, _, aero, energy = (np.asarray(v) for v in dynamics(q, qd, qdd_joint, np.array(genes[0:2]),
-                                                                          MODEL.parameter_values))
+    out = dynamics(Q=q, Qdot=qd, joint_acceleration=qdd_joint, morphology=np.array(genes[0:2]),
+                   parameters=MODEL.parameter_values)
+    torque, aero, energy = (np.asarray(out[name]) for name in ("joint_torque", "aero_generalised_force", "energy"))
     joint_power = 2.0 * np.sum(torque * qd_joint, axis=0)      # both wings
     aero_power = np.sum(aero * qd, axis=0)
     work = simpson(joint_power + aero_power, x=t)
