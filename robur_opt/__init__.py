@@ -19,7 +19,8 @@ from typing import Any
 _PUBLIC = {"evolve": "robur_opt.pipeline", "solve": "robur_opt.pipeline", "GARun": "robur_opt.pipeline",
            "SolveFailed": "robur_opt.pipeline", "SetpointsRefused": "robur_opt.setpoints",
            "run_study": "robur_opt.study.runner", "StudySettings": "robur_opt.study.settings",
-           "read_solve_set": "robur_opt.ocp.solve_files", "UserInputError": "robur_opt.errors"}
+           "read_solve_set": "robur_opt.ocp.solve_files", "UserInputError": "robur_opt.errors",
+           "floquet_stability": "robur_opt.ocp.stability"}
 __all__ = sorted(_PUBLIC)
 
 

@@ -248,7 +248,7 @@ def solve(seed: Seed, intervals: int = 25, degree: int = 3, scheme: str = "radau
                                                ipopt, None if out is None else Path(out), crank_modes, crank_modes)
     else:
         solution, _ = solve_wingbeat(model, problem, transcription, seed, ipopt, None,
-                                     None if out is None else Path(out))
+                                     None if out is None else Path(out), stability=True)
     if not solution.verified and not allow_failure:
         raise SolveFailed(solution)
     return solution

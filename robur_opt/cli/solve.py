@@ -164,13 +164,17 @@ def run_solve(args: argparse.Namespace) -> int:
         for limit in record["binding_limits"]:   # what holds the answer, and what would widen it
             print(f"binding: {what_widens(limit)}")
     else:
-        solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, warm, args.out)
+        solution, record = solve_wingbeat(model, settings, transcription, seed, ipopt, warm, args.out, stability=True)
     print(f"{record['status']}: {record['iterations']} iterations, build {record['build_time_s']:.1f} s, "
           f"solve {record['solve_time_s']:.1f} s; {record['specific_power_W_per_kg']:.3f} W/kg at "
           f"{record['frequency_Hz']:.2f} Hz (seed {record['seed']['specific_power_W_per_kg']:.3f} W/kg); "
           f"verification {'passed' if record['verification']['passed'] else 'FAILED'}")
     if record["violated_groups"]:
         print("violated constraint groups: " + ", ".join(record["violated_groups"]))
+    if record.get("stability", {}).get("computed"):
+        stability = record["stability"]
+        print(f"open-loop stability: {'stable' if stability['stable'] else 'UNSTABLE'}, largest Floquet multiplier "
+              f"{stability['spectral_radius']:.4f} a beat besides the cyclic x and z (solution.json: stability)")
     target = args.out
     if not is_verified(record) and holds_verified_solution(args.out):
         target = args.out / FAILED_ATTEMPT_FOLDER

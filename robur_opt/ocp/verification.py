@@ -21,13 +21,8 @@ import numpy as np
 
 from robur_opt.models.dynamics import N_BODY, body_reaction_scale
 from robur_opt.models.power import power_series
+from robur_opt.ocp.resimulation import BodyResimulation, ResimulationFailed
 from robur_opt.ocp.solution import OCPSolution
-
-RESIMULATION_TOLERANCE = 1e-9
-"""DOP853's relative and absolute tolerance.  Integrated piece by piece (one collocation interval each), the
-default free-flight answer at 10 m/s re-simulates to 3e-12 of the power and 1e-6 of the residual found at
-1e-12; one integration across the intervals' jumps took 10x the right-hand sides and came to 5e-10 and 5e-4."""
-
 
 def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 2e-2,
            power_tolerance: float = 0.02, samples_per_period: int = 400) -> dict[str, Any]:
@@ -51,74 +46,16 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
         return _record("cycle-mean body reaction by a 4000-interval trapezoidal rule (scaled by the weight)",
                        residual, power, solution, residual_tolerance, power_tolerance, 1)
 
-    # here, not at the top: scipy.integrate takes most of a second to import, and a solve imports it on a
-    # second thread while IPOPT runs (robur_opt.runtime.background_import)
-    from scipy.integrate import solve_ivp
-
-    col = beat.transcription
-    intervals = col.intervals
-    if mode.joints_are_states:   # the joint polynomials, once (else coordinates() derives the joints)
-        joint, rate = mode.states["joints"], mode.states["joint_rates"]
-        n_joints = joint.stop - joint.start
-        values = col.polynomial(beat.start, beat.points)
-        slope = col.polynomial(beat.start, beat.points, derivative=1)[:, :, rate] / period
-        slope = np.concatenate([np.zeros_like(slope[:, :1]), slope], axis=1)   # padded to the values' degree
-        # angles, rates and accelerations side by side: one product per evaluation
-        stacked = np.concatenate([values[:, :, joint], values[:, :, rate], slope], axis=2)
-        exponents = np.arange(stacked.shape[1] - 1, -1, -1)
-
-    def piece_time(t: float, piece: int) -> tuple[int, float]:
-        """Interval and normalised time of time ``t`` inside integration piece ``piece`` (interval ``piece % N``
-        of period ``piece // N``), also at its ends; just inside its start where the interval's own polynomial
-        is evaluated through the mode (a boundary belongs to the interval ending there)."""
-        k = piece % intervals
-        s = min(max(t / period - piece // intervals, k / intervals), (k + 1) / intervals)
-        return k, (max(s, (k + 1e-9) / intervals) if not mode.joints_are_states else s)
-
-    def joints(t: float, piece: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The joints at time ``t`` inside integration piece ``piece``, from that interval's polynomial (the
-        accelerations jump at its ends)."""
-        k, s = piece_time(t, piece)
-        if not mode.joints_are_states:   # analytic sinusoids, or joints made by the mechanism
-            Q, Qd, Qdd = solution.coordinates(np.array([s]))
-            return Q[0, N_BODY:], Qd[0, N_BODY:], Qdd[0, N_BODY:]
-        # the interval and local time of col.interval_of, for one scalar time without numpy's overhead
-        row = ((s * intervals - k) ** exponents) @ stacked[k]
-        return row[:n_joints], row[n_joints:2 * n_joints], row[2 * n_joints:]
-
-    body_acceleration, parameters = model.body_acceleration, model.parameter_values
-    n_aero = model.n_aero_states   # the aerodynamic model's states, integrated with the body's
-
-    def rhs(t: float, y: np.ndarray, piece: int) -> np.ndarray:
-        q, qd, qdd = joints(t, piece)
-        if not n_aero:
-            body_acc = body_acceleration(np.concatenate([y[:3], q]), np.concatenate([y[3:6], qd]), qdd, morphology,
-                                         parameters)[0]
-            return np.concatenate([y[3:6], body_acc])
-        body_acc, aero_rate = body_acceleration(np.concatenate([y[:3], q]), np.concatenate([y[3:6], qd]), qdd,
-                                                morphology, parameters, y[6:])
-        return np.concatenate([y[3:6], body_acc, aero_rate])
-
-    Q0, Qd0, _ = solution.coordinates(np.array([0.0]))
-    y0 = np.concatenate([Q0[0, :N_BODY], Qd0[0, :N_BODY], mode.aero_states(beat, np.array([0.0]))[0]])
+    body = BodyResimulation(solution)
+    piece_time, joints = body.piece_time, body.joints
+    y0 = body.start_state()
     t_eval = np.linspace(0.0, periods * period, periods * samples_per_period + 1)
-    # one integration per interval: the held joint accelerations jump at its ends, and a step across a jump
-    # is rejected and retried smaller (twice the right-hand sides of a single integration over the periods)
-    breaks = np.linspace(0.0, periods * period, periods * intervals + 1)
-    owner = np.minimum(np.searchsorted(breaks, t_eval, side="right") - 1, len(breaks) - 2)
-    state, samples = y0, []
-    for piece in range(len(breaks) - 1):
-        owned = t_eval[owner == piece]
-        end = breaks[piece + 1]
-        times = owned if owned.size and owned[-1] == end else np.append(owned, end)   # the piece's end state too
-        simulation = solve_ivp(rhs, (breaks[piece], end), state, method="DOP853", t_eval=times, args=(piece,),
-                               rtol=RESIMULATION_TOLERANCE, atol=RESIMULATION_TOLERANCE)
-        if not simulation.success:
-            return {"passed": False, "periodicity_residual": float("inf"),
-                    "resimulated_specific_power_W_per_kg": float("nan"), "message": simulation.message}
-        state = simulation.y[:, -1]
-        samples.append(simulation.y[:, :owned.size])
-    y = np.concatenate(samples, axis=1).T
+    breaks = body.breaks(periods)
+    try:
+        y = body.simulate(y0, periods, t_eval)
+    except ResimulationFailed as failure:
+        return {"passed": False, "periodicity_residual": float("inf"),
+                "resimulated_specific_power_W_per_kg": float("nan"), "message": str(failure)}
     residual = 0.0
     for k in range(1, periods + 1):
         i = k * samples_per_period
@@ -155,7 +92,8 @@ def verify(solution: OCPSolution, periods: int = 3, residual_tolerance: float = 
     power = np.trapezoid(instantaneous, t_eval) / (periods * period)
     extra = mode.verification_extras(beat, solution.dense, s_eval, Qd, tau.T)
     record = extra | _record("max over periods of |state(kT) - state(0)| (pitch rad, z m, velocities m/s and rad/s"
-                             + (", the aerodynamic states" if n_aero else "") + ") and of the mean-speed error (m/s)",
+                             + (", the aerodynamic states" if model.n_aero_states else "")
+                             + ") and of the mean-speed error (m/s)",
                              residual, power, solution, residual_tolerance, power_tolerance, periods)
     record["passed"] = bool(record["passed"] and extra.get("checks_passed", True))
     record["failed_checks"] = record["failed_checks"] + list(extra.get("failed_checks", []))
