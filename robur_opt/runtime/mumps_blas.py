@@ -32,6 +32,7 @@ import os
 import platform
 import struct
 import threading
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -106,11 +107,17 @@ class NotUsed(Exception):
         self.bad_setting = bad_setting
 
 
-def _load_fast_blas() -> str:
+def shim_choice(read: Callable[[], str]) -> str:
+    """A shim's setting (``read``: its :mod:`robur_opt.runtime.settings` function); a bad value (a script that
+    skipped ``check_settings``) is the fallback, warned of, not an error in the middle of a solve."""
     try:
-        choice = settings.mumps_blas()
-    except UserInputError as bad:   # a script that skipped check_settings: the fallback, warned of
+        return read()
+    except UserInputError as bad:
         raise NotUsed(str(bad), bad_setting=True) from None
+
+
+def _load_fast_blas() -> str:
+    choice = shim_choice(settings.mumps_blas)
     if choice == "casadi":
         raise NotUsed(f"{CHOICE_VARIABLE}=casadi")
     if platform.system() != "Linux" or platform.machine() != "x86_64":

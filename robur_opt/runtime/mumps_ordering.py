@@ -41,9 +41,8 @@ from pathlib import Path
 
 import casadi as ca
 
-from robur_opt.errors import UserInputError
 from robur_opt.runtime import codegen, settings
-from robur_opt.runtime.mumps_blas import NotUsed, ensure_mumps_blas
+from robur_opt.runtime.mumps_blas import NotUsed, ensure_mumps_blas, shim_choice
 
 LOG = logging.getLogger(__name__)
 CHOICE_VARIABLE = "ROBUR_OPT_MUMPS_ORDERING"
@@ -161,10 +160,7 @@ def analyses_ordered() -> int:
 
 
 def _load_ordering_library() -> ctypes.CDLL:
-    try:
-        choice = settings.mumps_ordering()
-    except UserInputError as bad:   # a script that skipped check_settings: the fallback, warned of
-        raise NotUsed(str(bad), bad_setting=True) from None
+    choice = shim_choice(settings.mumps_ordering)
     if choice == "ipopt":
         raise NotUsed(f"{CHOICE_VARIABLE}=ipopt")
     if platform.system() != "Linux":
