@@ -20,7 +20,7 @@ _PUBLIC = {"evolve": "robur_opt.pipeline", "solve": "robur_opt.pipeline", "GARun
            "SolveFailed": "robur_opt.pipeline", "SetpointsRefused": "robur_opt.setpoints",
            "run_study": "robur_opt.study.runner", "StudySettings": "robur_opt.study.settings",
            "read_solve_set": "robur_opt.ocp.solve_files", "UserInputError": "robur_opt.errors",
-           "floquet_stability": "robur_opt.ocp.stability"}
+           "floquet_stability": "robur_opt.ocp.stability", "parameter_sensitivities": "robur_opt.ocp.sensitivity"}
 __all__ = sorted(_PUBLIC)
 
 

@@ -175,6 +175,10 @@ def run_solve(args: argparse.Namespace) -> int:
         stability = record["stability"]
         print(f"open-loop stability: {'stable' if stability['stable'] else 'UNSTABLE'}, largest Floquet multiplier "
               f"{stability['spectral_radius']:.4f} a beat besides the cyclic x and z (solution.json: stability)")
+    if "sensitivity" in record:
+        top = record["sensitivity"]["parameters"][:3]
+        print("the power hinges most on " + ", ".join(f"{row['name']} ({row['elasticity']:+.2f} % per %)" for row in top)
+              + " (solution.json: sensitivity)")
     target = args.out
     if not is_verified(record) and holds_verified_solution(args.out):
         target = args.out / FAILED_ATTEMPT_FOLDER

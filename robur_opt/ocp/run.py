@@ -21,6 +21,7 @@ from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, 
 from robur_opt.ocp.solve_files import read_solve_set
 from robur_opt.ocp.solution import OCPSolution, decode, prefetch_wingbeat_png, solution_record, write_solution
 from robur_opt.ocp.solver import WARM_START_MU_STRATEGY, IpoptSettings, solve_transcribed
+from robur_opt.ocp.sensitivity import parameter_sensitivities
 from robur_opt.ocp.stability import floquet_stability
 from robur_opt.ocp.verification import verify
 from robur_opt.simulation.wind_tunnel import wind_tunnel
@@ -50,7 +51,8 @@ def solve_wingbeat(
     out: Path | None = None, verify_solution: bool = True, stability: bool = False,
 ) -> tuple[OCPSolution, dict[str, Any]]:
     """Solve one periodic wingbeat; write its files into ``out`` when given (also when it failed);
-    ``stability``: add the open-loop Floquet record of a verified answer (:mod:`robur_opt.ocp.stability`)."""
+    ``stability``: add the open-loop Floquet record of a verified answer (:mod:`robur_opt.ocp.stability`) and
+    its parameter sensitivities (:mod:`robur_opt.ocp.sensitivity`)."""
     return solve_ocp(PeriodicFlightOCP(model, settings, transcription, seed), ipopt, warm_start, out, verify_solution,
                      stability=stability)
 
@@ -96,8 +98,11 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     record["nlp_build_time_s"] = record["build_time_s"]
     record["problem_build_time_s"] = problem_build_time
     record["build_time_s"] = problem_build_time + record["nlp_build_time_s"]
-    if stability and verification.get("passed"):   # a record beside the answer, never changing it
+    if stability and verification.get("passed"):   # records beside the answer, never changing it
         record["stability"] = floquet_stability(solution)
+        record["sensitivity"] = {"method": "envelope theorem: dJ/dp = lam_g' dg/dp at the optimum",
+                                 "objective_unit": record["objective_unit"],
+                                 "parameters": parameter_sensitivities(solution)}
     solution.record = record
     if not result.converged:
         LOG.warning("IPOPT did not converge (%s); last iterate saved, marked unconverged; violated: %s",

@@ -55,6 +55,7 @@ class OCPSolution:
     regularisation_W: float
     dense: dict[str, np.ndarray] = field(default_factory=dict)
     record: dict[str, Any] = field(default_factory=dict)   # the solution.json content, once recorded
+    problem: TranscribedProblem | None = field(default=None, repr=False)   # the NLP it solves (in this process)
 
     @property
     def period_s(self) -> float:
@@ -187,7 +188,8 @@ def decode(ocp: PeriodicFlightOCP, problem: TranscribedProblem, result: NlpResul
     beat = CollocatedBeat(col, period, morphology, float(problem.block_values(w, "pitch")[0]),
                           problem.block_values(w, "X0").reshape(N, nx), problem.block_values(w, "Xc").reshape(N, d, nx),
                           problem.block_values(w, "Uc").reshape(N, d, nu), design, genes)
-    solution = OCPSolution(mode, result, beat, mean_power_W=float(integrals[0]), regularisation_W=float(integrals[1]))
+    solution = OCPSolution(mode, result, beat, mean_power_W=float(integrals[0]), regularisation_W=float(integrals[1]),
+                           problem=problem)
     s = np.linspace(0.0, 1.0, N * dense_per_interval + 1)
     Q, Qd, Qdd = solution.coordinates(s)
     aero = mode.aero_states(beat, s)

@@ -1,0 +1,66 @@
+"""The optimum's sensitivities by the envelope theorem (the multipliers at the optimum, no re-solve) against
+central differences of re-solves at p +- delta: one compiled library serves every perturbed vehicle, and
+each re-solve starts warm from the optimum."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robur_opt.models.dynamics import FlightModel, default_flight_model
+from robur_opt.models.vehicle import load_vehicle_config, total_mass
+from robur_opt.ocp.collocation import Collocation
+from robur_opt.ocp.periodic_flight import FlightOCPSettings
+from robur_opt.ocp.run import solve_wingbeat
+from robur_opt.ocp.seed import default_seed
+from robur_opt.ocp.sensitivity import parameter_sensitivities
+from robur_opt.ocp.solver import IpoptSettings
+
+MODEL = default_flight_model()
+SEED = default_seed(MODEL, 10.0)
+GRID = Collocation(12)
+
+
+@pytest.fixture(scope="module")
+def optimum():
+    solution, record = solve_wingbeat(MODEL, FlightOCPSettings(10.0), GRID, SEED, IpoptSettings(compile="cached"),
+                                      verify_solution=False)
+    assert record["converged"]
+    return solution, {row["name"]: row for row in parameter_sensitivities(solution)}
+
+
+def _resolved(solution, section: str, key: str, value: float) -> tuple[float, float]:
+    config = load_vehicle_config()
+    config[section][key] = value
+    warm = {"w": solution.result.w, "lam_g": solution.result.lam_g, "lam_x": solution.result.lam_x}
+    other, record = solve_wingbeat(FlightModel(config), FlightOCPSettings(10.0), GRID, SEED,
+                                   IpoptSettings(compile="cached", tol=1e-10), warm_start=warm, verify_solution=False)
+    assert record["converged"]
+    return record["objective_value"], other.specific_power_W_per_kg
+
+
+@pytest.mark.parametrize("name", ["body.mass_kg", "environment.air_density_kg_m3", "body.drag_coefficient",
+                                  "wing.oswald_efficiency", "tail.area_ratio"])
+def test_the_envelope_derivative_is_the_re_solves_central_difference(optimum, name):
+    solution, rows = optimum
+    section, key = name.split(".")
+    value = rows[name]["value"]
+    delta = 1e-3 * value
+    (j_plus, p_plus), (j_minus, p_minus) = (_resolved(solution, section, key, value + s * delta) for s in (1, -1))
+    assert rows[name]["dJ_dp"] == pytest.approx((j_plus - j_minus) / (2 * delta), rel=1e-3)
+    assert rows[name]["dP_dp_W_per_kg"] == pytest.approx((p_plus - p_minus) / (2 * delta), rel=2e-3)
+
+
+def test_the_rows_are_every_named_parameter_sorted_by_elasticity(optimum):
+    solution, rows = optimum
+    ordered = parameter_sensitivities(solution)
+    assert [row["name"] for row in ordered] == sorted(rows, key=lambda n: -abs(rows[n]["elasticity"]))
+    assert set(rows) == set(MODEL.parameters.names)
+    # a symmetric pair of wings moved sideways changes nothing in the plane of symmetry
+    assert rows["wing.shoulder_position_m[1]"]["dJ_dp"] == pytest.approx(0.0, abs=1e-9)
+    # heavier costs power, and the specific power's derivative counts the mass's own growth
+    mass = rows["body.mass_kg"]
+    assert mass["dJ_dp"] > 0
+    expected = mass["dJ_dp"] / solution.total_mass_kg - solution.mean_power_W / solution.total_mass_kg**2
+    assert mass["dP_dp_W_per_kg"] == pytest.approx(expected, rel=1e-9)
+    assert solution.total_mass_kg == pytest.approx(total_mass(MODEL.config, solution.morphology[0]))
