@@ -4,7 +4,6 @@ each re-solve starts warm from the optimum."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from robur_opt.models.dynamics import FlightModel, default_flight_model
@@ -64,3 +63,63 @@ def test_the_rows_are_every_named_parameter_sorted_by_elasticity(optimum):
     expected = mass["dJ_dp"] / solution.total_mass_kg - solution.mean_power_W / solution.total_mass_kg**2
     assert mass["dP_dp_W_per_kg"] == pytest.approx(expected, rel=1e-9)
     assert solution.total_mass_kg == pytest.approx(total_mass(MODEL.config, solution.morphology[0]))
+
+
+def test_what_one_more_unit_of_aspect_ratio_is_worth_is_its_bounds_multiplier():
+    """With the wing free the optimum sits on the aspect ratio's upper bound (10): its multiplier is what the
+    re-solves with the bound at 10 +- 0.01 say the bound costs."""
+    from robur_opt.ocp.sensitivity import bound_sensitivities
+
+    settings = FlightOCPSettings(10.0, free_morphology=True)
+    solution, record = solve_wingbeat(MODEL, settings, GRID, SEED, IpoptSettings(compile="cached"),
+                                      verify_solution=False)
+    rows = {row["name"]: row for row in bound_sensitivities(solution)}
+    assert list(rows) == ["morphology[1] upper bound"] and rows["morphology[1] upper bound"]["value"] == 10.0
+    warm = {"w": solution.result.w, "lam_g": solution.result.lam_g, "lam_x": solution.result.lam_x}
+    objectives = []
+    for bound in (10.01, 9.99):
+        config = load_vehicle_config()
+        config["genome"]["aspect_ratio"] = [4.5, bound]
+        _, other = solve_wingbeat(FlightModel(config), settings, GRID, SEED, IpoptSettings(compile="cached", tol=1e-10),
+                                  warm_start=warm, verify_solution=False)
+        assert other["morphology"]["aspect_ratio"] == pytest.approx(bound, rel=1e-6)
+        objectives.append(other["objective_value"])
+    slope = (objectives[0] - objectives[1]) / 0.02
+    assert slope < 0   # a longer wing saves power
+    assert rows["morphology[1] upper bound"]["dJ_dbound"] == pytest.approx(slope, rel=1e-3)
+
+
+def test_a_mechanism_answers_motor_rating_is_worth_what_re_solves_say():
+    """The mechanism at N = 12 (both cranks oscillating) is held by the motors' electrical power: what one
+    more watt of the rating is worth, from the bounds it sets and their multipliers, against re-solves with
+    the rating at +- 0.1 %; the ratings that bind nothing are worth nothing, and the record carries the
+    motor's and the linkage's constants too."""
+    import dataclasses
+
+    from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
+    from robur_opt.ocp.mechanism_settings import MechanismSettings
+    from robur_opt.ocp.modes.mechanism import MechanismDrive
+    from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
+    from robur_opt.ocp.run import solve_ocp
+
+    solution, record = solve_mechanism_wingbeat(MODEL, FlightOCPSettings(10.0), GRID, SEED, MechanismSettings(),
+                                                IpoptSettings(compile="cached"), None, ("oscillating",),
+                                                ("oscillating",))
+    assert record["verification"]["passed"] and record["stability"]["computed"]
+    ratings = {row["name"]: row for row in record["sensitivity"]["motor_ratings"]}
+    names = {row["name"] for row in record["sensitivity"]["parameters"]}
+    assert {"motor.winding_resistance_ohm", "front.L_m", "bevel.ratio"} <= names
+    mode, value = solution.mode, solution.mode.motor.max_electrical_power_W
+    warm = {"w": solution.result.w, "lam_g": solution.result.lam_g, "lam_x": solution.result.lam_x}
+    objectives = []
+    for factor in (1.001, 0.999):
+        motor = dataclasses.replace(mode.motor, max_electrical_power_W=value * factor)
+        moved = MechanismDrive(MODEL, mode.settings, mode.seed, dataclasses.replace(mode.mechanism, motor=motor),
+                               mode.reference, solution.beat.design["gear_ratios"])
+        _, other = solve_ocp(PeriodicFlightOCP.of(moved, GRID), IpoptSettings(compile="cached", tol=1e-10), warm,
+                             verify_solution=False)
+        objectives.append(other["objective_value"])
+    slope = (objectives[0] - objectives[1]) / (0.002 * value)
+    assert slope < 0   # a stronger motor lets the wingbeat draw less
+    assert ratings["motor.max_electrical_power_W"]["dJ_dp"] == pytest.approx(slope, rel=1e-3)
+    assert abs(ratings["motor.max_current_A"]["dJ_dp"]) < 1e-6 * abs(slope)

@@ -33,7 +33,7 @@ from robur_opt.ocp.mechanism_settings import CRANK_MODES, MechanismSettings
 from robur_opt.ocp.objectives import objective_named
 from robur_opt.ocp.modes.mechanism import MechanismDrive, ReferenceMotion
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, Seed
-from robur_opt.ocp.run import NOT_YET_VERIFIED, seed_record, solve_wingbeat, verify_record
+from robur_opt.ocp.run import NOT_YET_VERIFIED, add_answer_records, seed_record, solve_wingbeat, verify_record
 from robur_opt.ocp.side_by_side import solve_side_by_side
 from robur_opt.ocp.solution import OCPSolution, is_verified, prefetch_wingbeat_png, write_solution
 from robur_opt.ocp.solver import IpoptSettings
@@ -184,6 +184,8 @@ def solve_mechanism_wingbeat(
                          for r in (a.record for a in solved)],
         "retry": retry,
     }
+    if is_verified(record):   # its stability and what its power hinges on (motor and linkage constants too)
+        add_answer_records(solution)
     if out is not None:   # written only now: an interrupt before this point changes no file
         if free_joint is None:
             write_solution(Path(out) / "free_joints", free, free_record, seed_series)

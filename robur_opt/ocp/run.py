@@ -21,7 +21,7 @@ from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, 
 from robur_opt.ocp.solve_files import read_solve_set
 from robur_opt.ocp.solution import OCPSolution, decode, prefetch_wingbeat_png, solution_record, write_solution
 from robur_opt.ocp.solver import WARM_START_MU_STRATEGY, IpoptSettings, solve_transcribed
-from robur_opt.ocp.sensitivity import parameter_sensitivities
+from robur_opt.ocp.sensitivity import bound_sensitivities, limit_sensitivities, parameter_sensitivities
 from robur_opt.ocp.stability import floquet_stability
 from robur_opt.ocp.verification import verify
 from robur_opt.simulation.wind_tunnel import wind_tunnel
@@ -98,12 +98,9 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
     record["nlp_build_time_s"] = record["build_time_s"]
     record["problem_build_time_s"] = problem_build_time
     record["build_time_s"] = problem_build_time + record["nlp_build_time_s"]
-    if stability and verification.get("passed"):   # records beside the answer, never changing it
-        record["stability"] = floquet_stability(solution)
-        record["sensitivity"] = {"method": "envelope theorem: dJ/dp = lam_g' dg/dp at the optimum",
-                                 "objective_unit": record["objective_unit"],
-                                 "parameters": parameter_sensitivities(solution)}
     solution.record = record
+    if stability and verification.get("passed"):   # records beside the answer, never changing it
+        add_answer_records(solution)
     if not result.converged:
         LOG.warning("IPOPT did not converge (%s); last iterate saved, marked unconverged; violated: %s",
                     result.status, ", ".join(record["violated_groups"]) or "none above 1e-4")
@@ -111,6 +108,21 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
         write_solution(Path(out), solution, record, seed_series)
     start_pending_builds()   # a library this solve's first use asked for: built from now on
     return solution, record
+
+
+def add_answer_records(solution: OCPSolution) -> None:
+    """Add to a verified answer's record its open-loop stability (``stability``) and what its objective
+    hinges on (``sensitivity``: every named constant and every active bound of its global variables).  A
+    solution solved in another process gets its problem built again here (the same layout)."""
+    if solution.problem is None:
+        solution.problem = PeriodicFlightOCP.of(solution.mode, solution.beat.transcription).build()[0]
+    record = solution.record
+    record["stability"] = floquet_stability(solution)
+    record["sensitivity"] = {"method": "envelope theorem: dJ/dp = lam_g' dg/dp at the optimum; a bound's: -lam_x",
+                             "objective_unit": record["objective_unit"],
+                             "parameters": parameter_sensitivities(solution),
+                             "active_bounds": bound_sensitivities(solution),
+                             "motor_ratings": limit_sensitivities(solution)}
 
 
 def problem_ipopt_settings(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,

@@ -13,6 +13,7 @@ mass's own dependence on the parameter included) and the elasticity ``(p / J) dJ
 from __future__ import annotations
 
 import copy
+import dataclasses
 from typing import Any
 
 import casadi as ca
@@ -74,6 +75,82 @@ def parameter_sensitivities(solution: OCPSolution) -> list[dict[str, Any]]:
                      "dJ_dp": float(derivative), "dP_dp_W_per_kg": float(specific),
                      "elasticity": float(value * derivative / result.objective) if result.objective else float("nan")})
     return sorted(rows, key=lambda row: -abs(row["elasticity"]) if np.isfinite(row["elasticity"]) else 0.0)
+
+
+GRID_BLOCKS = ("X0", "Xc", "Uc", "I")
+"""The collocation grid's variable blocks: their bounds are the states' and controls' ranges at every point
+(reported by the solve's violated groups, not here)."""
+ACTIVE = 1e-8
+"""A bound's multiplier above which (in the objective's unit per the variable's) it may count as active..."""
+ACTIVE_GAP = 1e-6
+"""... where the variable also lies within this (relative) of it: IPOPT's interior multipliers of inactive
+bounds are small but not zero."""
+
+
+def bound_sensitivities(solution: OCPSolution) -> list[dict[str, Any]]:
+    """The active bounds of the problem's global variables (morphology, period, pitch, gear ratios, linkage
+    lengths, ...): ``name`` (``block[k] lower|upper bound``), ``value`` (the bound), ``dJ_dbound`` (``-lam_x``,
+    CasADi's multiplier: what moving the bound outwards by one unit changes the objective by), and the
+    specific power's.  An inactive bound is worth nothing and not listed."""
+    problem, result = solution.problem, solution.result
+    if problem is None:
+        raise ValueError("the solution carries no transcribed problem (it was solved in another process)")
+    lower, upper = np.concatenate(problem.w_lower), np.concatenate(problem.w_upper)
+    rows = []
+    for name in problem.blocks:
+        if name in GRID_BLOCKS:
+            continue
+        for k, index in enumerate(problem.indices(name)):
+            multiplier = float(result.lam_x[index])
+            side = "upper" if multiplier > 0 else "lower"
+            bound = upper[index] if side == "upper" else lower[index]
+            at_bound = abs(result.w[index] - bound) <= ACTIVE_GAP * max(1.0, abs(bound))
+            if abs(multiplier) <= ACTIVE or not at_bound or lower[index] == upper[index]:
+                continue   # inactive, or a fixed value (a setting, not a bound)
+            rows.append({"name": f"{name}[{k}] {side} bound", "value": float(bound),
+                         "dJ_dbound": -multiplier, "dP_dbound_W_per_kg": -multiplier / solution.total_mass_kg})
+    return rows
+
+
+MOTOR_LIMITS = ("max_current_A", "max_motor_speed_rad_s", "max_electrical_power_W")
+"""The motor ratings a mechanism answer is held to (``motor.toml``): bounds of its rows and variables."""
+
+
+def limit_sensitivities(solution: OCPSolution) -> list[dict[str, Any]]:
+    """With the mechanism in the loop: what one more unit of each motor rating (:data:`MOTOR_LIMITS`) is worth,
+    ``-sum_i lam_i d(bound_i)/d(rating)`` over every bound the rating sets (the current and speed rows at and
+    between the points, the electrical power's variables and rows), the bounds' derivative taken from the
+    problem built again with the rating moved (the bounds are linear in it)."""
+    mode, problem, result = solution.mode, solution.problem, solution.result
+    if not hasattr(mode, "mechanism") or problem is None:
+        return []
+    from robur_opt.ocp.periodic_flight import PeriodicFlightOCP   # here: the problem's own module imports this one
+
+    def bounds(of: Any) -> np.ndarray:
+        scale = of.constraint_scale()
+        lbg, ubg = of.scaled_bounds()
+        return np.concatenate([np.concatenate(of.w_lower), np.concatenate(of.w_upper), lbg * scale, ubg * scale])
+
+    base = bounds(problem)
+    n_w, n_g = len(result.w), len(result.lam_g)
+    lam = np.concatenate([result.lam_x, result.lam_g])
+    rows = []
+    for rating in MOTOR_LIMITS:
+        value = float(getattr(mode.motor, rating))
+        step = 1e-6 * value
+        moved = copy.copy(mode)
+        moved.mechanism = dataclasses.replace(mode.mechanism, motor=dataclasses.replace(mode.motor, **{rating: value + step}))
+        moved.motor = moved.mechanism.motor
+        with np.errstate(invalid="ignore"):   # an infinite bound stays infinite: it moves by nothing
+            slope = np.nan_to_num((bounds(PeriodicFlightOCP.of(moved, solution.beat.transcription).build()[0]) - base)
+                                  / step, nan=0.0, posinf=0.0, neginf=0.0)
+        lower_slope = np.concatenate([slope[:n_w], slope[2 * n_w:2 * n_w + n_g]])
+        upper_slope = np.concatenate([slope[n_w:2 * n_w], slope[2 * n_w + n_g:]])
+        derivative = -float(np.sum(lam * np.where(lam < 0, lower_slope, upper_slope)))
+        rows.append({"name": f"motor.{rating}", "value": value, "dJ_dp": derivative,
+                     "dP_dp_W_per_kg": derivative / solution.total_mass_kg,
+                     "elasticity": value * derivative / result.objective if result.objective else float("nan")})
+    return rows
 
 
 def _mass_slope(config: dict[str, Any], parameter: Parameter, wing_area: float) -> float:
