@@ -50,6 +50,7 @@ TEMPLATES: dict[str, list[str]] = {
               "--out", "OUT"],
     "export": ["export", "IN/solved", "--rate", "200", "--periods", "2", "--motor", "IN/motor.toml", "--force",
                "--out", "OUT/motors.csv"],
+    "sensitivity": ["sensitivity", "IN/solved", "--out", "OUT"],
 }
 # the input files each template reads (what the file mutations act on)
 READS = {
@@ -57,6 +58,7 @@ READS = {
     "study": ["vehicle.toml"], "solve": ["vehicle.toml"], "solve seeded": ["ga/archive.csv"],
     "solve warm": ["solved/solution.json", "solved/ocp_solution.npz"],
     "export": ["solved/solution.json", "solved/trajectory.npz", "motor.toml"],
+    "sensitivity": ["solved/solution.json"],
     "evolve resume": ["run/checkpoint.json", "run/checkpoint_gen0.npz"],
 }
 TOKENS = ["nan", "inf", "-inf", "-1", "0", "1e9", "1e-12", "", "abc", "3.5", "[1, 2]", "10", "x=y", "=",

@@ -123,3 +123,31 @@ def test_a_mechanism_answers_motor_rating_is_worth_what_re_solves_say():
     assert slope < 0   # a stronger motor lets the wingbeat draw less
     assert ratings["motor.max_electrical_power_W"]["dJ_dp"] == pytest.approx(slope, rel=1e-3)
     assert abs(ratings["motor.max_current_A"]["dJ_dp"]) < 1e-6 * abs(slope)
+
+
+def test_the_sensitivity_command_writes_the_solves_own_numbers(solved_wind_tunnel, tmp_path, capsys):
+    """``robur-opt sensitivity`` writes the record's rows (every named constant; the wind tunnel's active
+    bounds too) and the tornado chart together; a folder whose record lost it (edited: its digest no longer
+    matches) is refused in one line."""
+    import csv
+    import json
+    import shutil
+
+    from robur_opt.cli.main import main
+    from robur_opt.errors import EXIT_USAGE
+
+    record = json.loads((solved_wind_tunnel / "solution.json").read_text())
+    assert main(["sensitivity", str(solved_wind_tunnel), "--out", str(tmp_path / "out")]) == 0
+    with open(tmp_path / "out" / "sensitivity.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    constants = [row for row in rows if row["kind"] == "constant"]
+    assert [row["name"] for row in constants] == [r["name"] for r in record["sensitivity"]["parameters"]]
+    assert float(constants[0]["dJ_dp"]) == record["sensitivity"]["parameters"][0]["dJ_dp"]
+    assert (tmp_path / "out" / "sensitivity.png").stat().st_size > 10_000
+    bare = tmp_path / "bare"
+    shutil.copytree(solved_wind_tunnel, bare)
+    record.pop("sensitivity")
+    (bare / "solution.json").write_text(json.dumps(record))
+    capsys.readouterr()
+    assert main(["sensitivity", str(bare)]) == EXIT_USAGE
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
