@@ -134,6 +134,11 @@ def test_tiny_study_equals_separate_solves_and_resumes_after_kill_9(tmp_path):
         for attempt in polished["attempts"]:
             assert attempt["verified"] and attempt["specific_power_W_per_kg"] <= attempt["ga_specific_power_W_per_kg"]
         assert float(stage["ocp"]["specific_power_W_per_kg"]) <= float(stage["sinusoid"]["specific_power_W_per_kg"]) * (1 + 1e-6)
+        # the OCP answer's records beside it: the ro.solve of the same start has the same stability and sensitivities
+        assert float(stage["ocp"]["spectral_radius_open_loop"]) == pytest.approx(
+            solution.record["stability"]["spectral_radius"], rel=1e-6)
+        top = solution.record["sensitivity"]["parameters"][0]
+        assert stage["ocp"]["sensitivities"].startswith(f"{top['name']} {top['elasticity']:+.3f}")
 
     # the kill and the resume, like a user's, are separate processes; so is their reference (this process's
     # earlier tests leave state that can move a sinusoid solve into another local optimum at N = 8); one

@@ -23,7 +23,7 @@ from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
 from robur_opt.ocp.mechanism_settings import CRANK_MODES, MechanismSettings
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
-from robur_opt.ocp.run import solve_wingbeat
+from robur_opt.ocp.run import add_answer_records, solve_wingbeat
 from robur_opt.ocp.seed import trim_pitch
 from robur_opt.ocp.solution import OCPSolution
 from robur_opt.ocp.solver import IpoptSettings
@@ -45,6 +45,20 @@ def _answer(stage: str, found: bool, verified: bool, power: float, genes: np.nda
             "amplitudes_deg": None if amplitudes_rad is None else
             dict(zip(AMPLITUDE_COLUMNS, (math.degrees(float(a)) for a in amplitudes_rad))),
             "source": source, "note": note, **more}
+
+
+SENSITIVITIES_KEPT = 5
+
+
+def answer_summary(record: dict[str, Any]) -> dict[str, Any]:
+    """What the study keeps of an answer's records: the open-loop spectral radius (None where not computed),
+    its :data:`SENSITIVITIES_KEPT` largest elasticities and its active bounds' costs."""
+    stability, sensitivity = record.get("stability", {}), record.get("sensitivity", {})
+    return {"spectral_radius_open_loop": stability.get("spectral_radius") if stability.get("computed") else None,
+            "sensitivities": [{k: row[k] for k in ("name", "elasticity", "dP_dp_W_per_kg")}
+                              for row in sensitivity.get("parameters", [])[:SENSITIVITIES_KEPT]],
+            "bound_costs": [{k: row[k] for k in ("name", "value", "dP_dbound_W_per_kg")}
+                            for row in sensitivity.get("active_bounds", [])]}
 
 
 def _failed(stage: str, note: str, **more: Any) -> dict[str, Any]:
@@ -163,9 +177,11 @@ def ocp_stage(task: StudyTask, settings: StudySettings, model: FlightModel, poli
         why = "no verified polished sinusoid to start from" if not attempts else "no start converged and verified"
         return _failed("ocp", why, attempts=attempts), None
     solution = kept[0]
+    add_answer_records(solution)   # its stability and what its power hinges on, beside the answer
     return _answer("ocp", True, True, best["specific_power_W_per_kg"], None, solution.morphology,
                    solution.frequency_hz, _trajectory_amplitudes(solution), f"from {best['start']}",
-                   attempts=attempts, seed_genes=best["seed_genes"], seed_pitch_rad=best["seed_pitch_rad"]), kept
+                   attempts=attempts, seed_genes=best["seed_genes"], seed_pitch_rad=best["seed_pitch_rad"],
+                   **answer_summary(solution.record)), kept
 
 
 def _free_joints(task: StudyTask, settings: StudySettings, model: FlightModel, seed: Seed,
