@@ -108,7 +108,7 @@ def _try(model: FlightModel, speed: float, entry: CatalogueEntry, settings: Sizi
     mechanism = MechanismSettings(motor=entry.motor, motor_source=f"catalogue entry {entry.name}")
     solution, record = solve_mechanism_wingbeat(model, flight, transcription, default_seed(model, speed), mechanism,
                                                 settings.ipopt, front_modes=settings.crank_modes,
-                                                rear_modes=settings.crank_modes)
+                                                rear_modes=settings.crank_modes, records=False)
     feasible = is_verified(record)
     drive = record["drive"]
     return {

@@ -76,12 +76,15 @@ def solve_mechanism_wingbeat(
     mechanism: MechanismSettings | None = None, ipopt: IpoptSettings | None = None, out: Path | None = None,
     front_modes: tuple[str, ...] = ("revolving",), rear_modes: tuple[str, ...] = ("revolving",),
     free_joint: tuple[OCPSolution, dict[str, Any]] | None = None, progress: Callable[[str], None] | None = None,
+    records: bool = True,
 ) -> tuple[OCPSolution, dict[str, Any]]:
     """The mechanism-in-the-loop optimum over the crank-mode combinations asked for, with the cost report.
 
     ``free_joint``: the free-joint optimum at the same speed and settings (solution, record), when the caller
     has it already (it is then neither solved again nor written to ``OUT/free_joints``).  ``progress``: called
-    with one line after the free-joint solve and after each combination (a solve at N = 25 takes minutes)."""
+    with one line after the free-joint solve and after each combination (a solve at N = 25 takes minutes).
+    ``records``: add the verified answer's stability and sensitivity records (off where only its power is
+    wanted: the motor sizing's many solves)."""
     progress = progress or (lambda line: None)
     mechanism = mechanism or MechanismSettings()
     for mode in (*front_modes, *rear_modes):
@@ -184,7 +187,7 @@ def solve_mechanism_wingbeat(
                          for r in (a.record for a in solved)],
         "retry": retry,
     }
-    if is_verified(record):   # its stability and what its power hinges on (motor and linkage constants too)
+    if records and is_verified(record):   # its stability and what its power hinges on (motor and linkage too)
         add_answer_records(solution)
     if out is not None:   # written only now: an interrupt before this point changes no file
         if free_joint is None:
