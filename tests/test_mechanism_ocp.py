@@ -219,7 +219,7 @@ def test_revolving_front_cranks_start_from_the_best_oscillating_answer():
     lines = []
     solution, record = solve_mechanism_wingbeat(model, settings, Collocation(8, 3, "radau"), default_seed(model, 10.0),
                                                 front_modes=("revolving", "oscillating"), rear_modes=("oscillating",),
-                                                progress=lines.append)
+                                                progress=lines.append, records=False)
     combinations = {(c["front"], c["rear"]): c for c in record["mechanism_cost"]["combinations"]}
     oscillating, revolving = combinations["oscillating", "oscillating"], combinations["revolving", "oscillating"]
     assert oscillating["started_from"] == "free-joint optimum"
@@ -258,7 +258,7 @@ def test_when_no_answer_from_the_free_joint_optimum_verifies_the_mechanism_start
     model, settings, lines = default_flight_model(), FlightOCPSettings(10.0), []
     solution, record = mechanism_run.solve_mechanism_wingbeat(
         model, settings, Collocation(8, 3, "radau"), default_seed(model, 10.0), front_modes=("oscillating",),
-        rear_modes=("oscillating",), progress=lines.append)
+        rear_modes=("oscillating",), progress=lines.append, records=False)
     combinations = record["mechanism_cost"]["combinations"]
     assert [c["started_from"] for c in combinations] == ["free-joint optimum", "free-joint optimum at N = 16"]
     assert combinations[0]["why_not_verified"] == ["made to fail by the test"]

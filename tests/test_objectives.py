@@ -69,7 +69,7 @@ def peak_and_power_answers() -> dict[str, tuple]:
     for objective in ("mean_power", "peak_motor_current"):
         answers[objective] = solve_mechanism_wingbeat(
             MODEL, FlightOCPSettings(10.0, objective=objective), Collocation(12), SEED, MechanismSettings(),
-            IpoptSettings(compile="cached"), None, ("oscillating",), ("oscillating",))
+            IpoptSettings(compile="cached"), None, ("oscillating",), ("oscillating",), records=False)
     return answers
 
 
