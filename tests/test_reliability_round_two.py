@@ -93,7 +93,7 @@ REFUSED = [
 OTHERS = [
     ["sweep", "--speeds", "10", "--N", "1"],
     ["export", "MISSING", "--out", "OUT/m.csv"],
-    ["sensitivity", "MISSING"],
+    ["sensitivity", "MISSING", "--out", "OUT/s"],
     ["demo", "--N", "1"],
     ["study", "--speeds", "10", "--runs", "0"],
     ["evolve", "--speed", "10", "--population", "3"],

@@ -144,10 +144,11 @@ def test_the_sensitivity_command_writes_the_solves_own_numbers(solved_wind_tunne
     assert [row["name"] for row in constants] == [r["name"] for r in record["sensitivity"]["parameters"]]
     assert float(constants[0]["dJ_dp"]) == record["sensitivity"]["parameters"][0]["dJ_dp"]
     assert (tmp_path / "out" / "sensitivity.png").stat().st_size > 10_000
+    assert not (tmp_path / "out" / "stability.png").exists()   # a held body's stability is not computed
     bare = tmp_path / "bare"
     shutil.copytree(solved_wind_tunnel, bare)
     record.pop("sensitivity")
     (bare / "solution.json").write_text(json.dumps(record))
     capsys.readouterr()
-    assert main(["sensitivity", str(bare)]) == EXIT_USAGE
+    assert main(["sensitivity", str(bare), "--out", str(tmp_path / "bare_out")]) == EXIT_USAGE
     assert len(capsys.readouterr().err.strip().splitlines()) == 1

@@ -86,3 +86,16 @@ def test_a_held_body_or_a_failed_resimulation_is_never_called_stable(answer, mon
     monkeypatch.setattr(BodyResimulation, "period_map", fails)
     failed = floquet_stability(answer[0])
     assert failed["computed"] is False and "stable" not in failed and "step size" in failed["reason"]
+
+
+def test_a_solve_folder_gets_its_multipliers_figure(tmp_path):
+    """``robur-opt solve`` records the stability and ``robur-opt sensitivity`` draws its multipliers."""
+    import json
+
+    from robur_opt.cli.main import main
+
+    assert main(["solve", "--speed", "10", "--N", "12", "--out", str(tmp_path / "solve")]) == 0
+    record = json.loads((tmp_path / "solve" / "solution.json").read_text())
+    assert record["stability"]["computed"] and record["stability"]["stable"] == (record["stability"]["spectral_radius"] < 1)
+    assert main(["sensitivity", str(tmp_path / "solve"), "--out", str(tmp_path / "hinges")]) == 0
+    assert (tmp_path / "hinges" / "stability.png").stat().st_size > 10_000

@@ -3,8 +3,9 @@
 The numbers are the solve's own (``solution.json``'s ``sensitivity``, taken at the optimum by the envelope
 theorem when the answer verified: :mod:`robur_opt.ocp.sensitivity`); the folder is read as one set, its
 digests checked, so an edited or mixed folder is refused.  Writes ``OUT/sensitivity.csv`` (every named
-constant, every active bound and, with the mechanism, every motor rating) and ``OUT/sensitivity.png`` (the
-largest elasticities), together.
+constant, every active bound and, with the mechanism, every motor rating), ``OUT/sensitivity.png`` (the
+largest elasticities) and, where the answer's open-loop stability was computed, ``OUT/stability.png`` (its
+Floquet multipliers against the unit circle), together.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from robur_opt.errors import UserInputError
 from robur_opt.io import FileSet, output_folder
@@ -27,7 +30,8 @@ TORNADO_ROWS = 12
 def register(subcommands: argparse._SubParsersAction) -> None:
     parser = subcommands.add_parser("sensitivity", help="what a solved answer's power hinges on (CSV + chart)")
     parser.add_argument("solve_dir", type=Path, help="a robur-opt solve output folder (a verified answer)")
-    parser.add_argument("--out", type=Path, default=None, help="output folder (default: SOLVE_DIR)")
+    parser.add_argument("--out", type=Path, required=True,
+                        help="output folder (not the solve's own: a later solve there would leave these behind)")
     parser.set_defaults(run=run)
 
 
@@ -62,16 +66,51 @@ def tornado_figure(record: dict[str, Any]) -> Any:
     return figure
 
 
+def stability_figure(record: dict[str, Any]) -> Any:
+    """The open-loop Floquet multipliers in the complex plane with the unit circle (inside: a disturbance
+    along that mode dies away from one beat to the next); the cyclic x and z apart."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    stability = record["stability"]
+    figure, axes = plt.subplots(figsize=(5.2, 5.0))
+    angle = np.linspace(0.0, 2.0 * np.pi, 361)
+    axes.plot(np.cos(angle), np.sin(angle), color="0.5", linewidth=1.0, label="unit circle")
+    for cyclic, style, label in ((False, "o", "modes"), (True, "x", "cyclic x, z (always 1)")):
+        points = [m["multiplier"] for m in stability["multipliers"] if m["cyclic"] == cyclic]
+        axes.plot([p[0] for p in points], [p[1] for p in points], style, markersize=8, label=label)
+    for mode in stability["multipliers"]:
+        if not mode["cyclic"] and mode["modulus"] > 0.05:
+            axes.annotate(", ".join(mode["moves"][:2]), mode["multiplier"], textcoords="offset points",
+                          xytext=(6, 6), fontsize=8)
+    axes.set_aspect("equal")
+    axes.set_xlim(-1.3, 1.3)
+    axes.set_ylim(-1.3, 1.3)
+    axes.set_xlabel("real part")
+    axes.set_ylabel("imaginary part")
+    verdict = "stable" if stability["stable"] else "unstable"
+    axes.set_title(f"Open-loop Floquet multipliers a beat: {verdict}, radius {stability['spectral_radius']:.3f}",
+                   fontsize=10)
+    axes.legend(loc="lower left", fontsize=8)
+    figure.tight_layout()
+    return figure
+
+
 def run(args: argparse.Namespace) -> int:
     solve = read_solve_set(args.solve_dir, "SOLVE_DIR")
     record = solve.record
     if "sensitivity" not in record:
         raise UserInputError(f"{args.solve_dir}: its solution.json has no sensitivity record (only a verified answer "
                              "of this version's robur-opt solve has one: solve it again)")
-    out = output_folder(args.out or args.solve_dir, "--out")
+    out = output_folder(args.out, "--out")
     rows = sensitivity_rows(record)
     with FileSet() as files:
         files.write_csv(out / "sensitivity.csv", COLUMNS, rows)
         files.save_figure(out / "sensitivity.png", tornado_figure(record), dpi=110)
-    print(f"wrote {out}/sensitivity.csv ({len(rows)} rows), sensitivity.png")
+        stable = record.get("stability", {}).get("computed", False)
+        if stable:
+            files.save_figure(out / "stability.png", stability_figure(record), dpi=110)
+    print(f"wrote {out}/sensitivity.csv ({len(rows)} rows), sensitivity.png" + (", stability.png" if stable else ""))
     return 0
