@@ -73,6 +73,7 @@ def peak_and_power_answers() -> dict[str, tuple]:
     return answers
 
 
+@pytest.mark.slow   # a mechanism solve in the virtual machine: 20-45 s (pytest -m slow)
 def test_the_peak_current_optimum_trades_power_for_current(peak_and_power_answers) -> None:
     power_solution, power_record = peak_and_power_answers["mean_power"]
     peak_solution, peak_record = peak_and_power_answers["peak_motor_current"]
