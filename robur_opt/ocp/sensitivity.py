@@ -21,6 +21,7 @@ import numpy as np
 
 from robur_opt.models.parameters import Parameter
 from robur_opt.models.vehicle import total_mass
+from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
 from robur_opt.ocp.solution import OCPSolution
 
 
@@ -124,8 +125,6 @@ def limit_sensitivities(solution: OCPSolution) -> list[dict[str, Any]]:
     mode, problem, result = solution.mode, solution.problem, solution.result
     if not hasattr(mode, "mechanism") or problem is None:
         return []
-    from robur_opt.ocp.periodic_flight import PeriodicFlightOCP   # here: the problem's own module imports this one
-
     def bounds(of: Any) -> np.ndarray:
         scale = of.constraint_scale()
         lbg, ubg = of.scaled_bounds()

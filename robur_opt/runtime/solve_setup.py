@@ -30,21 +30,17 @@ factorisation; above glibc's default thresholds each is a new ``mmap`` whose pag
 in the heap, the same memory is reused (the same iterates bit for bit)."""
 
 _lock = threading.Lock()
-_prepared: dict[str, object] = {}
+_prepared = threading.Event()
 
 
 def prepare_solve() -> None:
     """Set what a solve needs (see the module docstring), once per process; safe from any thread."""
     with _lock:
-        if _prepared:
+        if _prepared.is_set():
             return
-        _prepared["malloc_kept"] = _keep_freed_memory()
+        _keep_freed_memory()
         ensure_mumps_ordering()   # and MUMPS's BLAS before it
-
-
-def blas_threads() -> str:
-    """The BLAS thread setting MUMPS's BLAS loaded with (as it stands now, before it loads)."""
-    return blas_threads_setting()
+        _prepared.set()
 
 
 def solve_provenance(pivot_order: int, analyses: int | None) -> dict[str, object]:
@@ -52,7 +48,7 @@ def solve_provenance(pivot_order: int, analyses: int | None) -> dict[str, object
     counted as ``analyses`` (None: no count): ``blas``, ``mumps_ordering``, ``blas_threads``."""
     prepare_solve()
     return {"blas": ensure_mumps_blas(), "mumps_ordering": ordering_description(pivot_order, analyses),
-            "blas_threads": blas_threads(), "blas_threads_running": blas_threads_running()}
+            "blas_threads": blas_threads_setting(), "blas_threads_running": blas_threads_running()}
 
 
 def _keep_freed_memory() -> bool:

@@ -46,6 +46,7 @@ from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.power import power_expressions
 from robur_opt.models.vehicle import total_mass
 from robur_opt.models.wingbeat import N_GENES, check_genes, joint_motion, sample_joint_motion
+from robur_opt.simulation.aero_states import equilibrium_states
 
 LOG = logging.getLogger(__name__)
 N_STATE = 11
@@ -88,9 +89,7 @@ def with_aero_equilibrium(model: FlightModel, states: np.ndarray, genes: np.ndar
     for i, (state, row) in enumerate(zip(states.T, genes)):
         q_joint, qd_joint, _ = sample_joint_motion(np.array([state[10]]), row)
         Q[:, i], Qd[:, i] = np.concatenate([state[0:3], q_joint[:, 0]]), np.concatenate([state[3:6], qd_joint[:, 0]])
-    out = model.aero_equilibrium.map(states.shape[1])(Q=Q, Qdot=Qd, morphology=genes[:, 0:2].T,
-                                                       parameters=model.parameter_values)
-    return np.vstack([states[:N_STATE], np.asarray(out["aero_state"])])
+    return np.vstack([states[:N_STATE], equilibrium_states(model, Q, Qd, genes[:, 0:2].T)])
 
 
 @dataclass(frozen=True)

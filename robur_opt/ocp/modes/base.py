@@ -29,6 +29,7 @@ from robur_opt.ocp.flight_settings import FlightOCPSettings, Seed
 from robur_opt.ocp.layout import Layout
 from robur_opt.ocp.objectives import objective_named
 from robur_opt.ocp.structured_nlp import TranscribedProblem
+from robur_opt.simulation.aero_states import equilibrium_states
 
 JOINT_RANGE_KEYS = ("dihedral_range_rad", "shoulder_incidence_range_rad", "wrist_sweep_range_rad",
                     "wrist_incidence_range_rad")
@@ -141,9 +142,7 @@ class FlightMode(ABC):
         """The ``aero`` block's guess: where the states rest in the flow of the guess's motion (n x 7 each)."""
         if not self.model.n_aero_states:
             return {}
-        out = self.model.aero_equilibrium.map(len(Q))(Q=Q.T, Qdot=Qd.T, morphology=self.seed.genes[0:2],
-                                                       parameters=self.model.parameter_values)
-        return {"aero": np.asarray(out["aero_state"]).T}
+        return {"aero": equilibrium_states(self.model, Q.T, Qd.T, self.seed.genes[0:2]).T}
 
     def aero_symbols(self, x: Any) -> Any:
         """The ``aero`` block of a state symbol (empty where the model has no states)."""
