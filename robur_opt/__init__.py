@@ -20,7 +20,10 @@ _PUBLIC = {"evolve": "robur_opt.pipeline", "solve": "robur_opt.pipeline", "GARun
            "SolveFailed": "robur_opt.pipeline", "SetpointsRefused": "robur_opt.setpoints",
            "run_study": "robur_opt.study.runner", "StudySettings": "robur_opt.study.settings",
            "read_solve_set": "robur_opt.ocp.solve_files", "UserInputError": "robur_opt.errors",
-           "floquet_stability": "robur_opt.ocp.stability", "parameter_sensitivities": "robur_opt.ocp.sensitivity"}
+           "floquet_stability": "robur_opt.ocp.stability",
+           "parameter_sensitivities": "robur_opt.ocp.sensitivity",
+           "beat_to_beat_stability": "robur_opt.control.beat_to_beat",
+           "BeatToBeatSettings": "robur_opt.control.beat_to_beat"}
 __all__ = sorted(_PUBLIC)
 
 

@@ -106,6 +106,8 @@ def test_a_mechanism_answers_motor_rating_is_worth_what_re_solves_say():
                                                 IpoptSettings(compile="cached"), None, ("oscillating",),
                                                 ("oscillating",))
     assert record["verification"]["passed"] and record["stability"]["computed"]
+    closed = record["stability"]["closed_loop"]   # the mechanism's joints modulated too, re-simulated as predicted
+    assert closed["computed"] and closed["stable"] and closed["check"]["relative_error"] < 0.01
     ratings = {row["name"]: row for row in record["sensitivity"]["motor_ratings"]}
     names = {row["name"] for row in record["sensitivity"]["parameters"]}
     assert {"motor.winding_resistance_ohm", "front.L_m", "bevel.ratio"} <= names

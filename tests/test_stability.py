@@ -38,7 +38,7 @@ def test_the_record_says_stable_with_two_cyclic_multipliers_of_one(answer):
     assert all(m["multiplier"][0] == pytest.approx(1.0, abs=1e-6) for m in cyclic)
     others = [m["modulus"] for m in stability["multipliers"] if not m["cyclic"]]
     assert stability["spectral_radius"] == pytest.approx(max(others), rel=1e-12)
-    assert stability["stable"] == (max(others) < 1.0)
+    assert stability["stable"] == (max(others) < 1.0 - 1e-6)
 
 
 def test_the_monodromy_predicts_the_period_map_of_any_small_disturbance(answer):
@@ -96,6 +96,7 @@ def test_a_solve_folder_gets_its_multipliers_figure(tmp_path):
 
     assert main(["solve", "--speed", "10", "--N", "12", "--out", str(tmp_path / "solve")]) == 0
     record = json.loads((tmp_path / "solve" / "solution.json").read_text())
-    assert record["stability"]["computed"] and record["stability"]["stable"] == (record["stability"]["spectral_radius"] < 1)
+    stability = record["stability"]
+    assert stability["computed"] and stability["stable"] == (stability["spectral_radius"] < 1 - 1e-6)
     assert main(["sensitivity", str(tmp_path / "solve"), "--out", str(tmp_path / "hinges")]) == 0
     assert (tmp_path / "hinges" / "stability.png").stat().st_size > 10_000

@@ -67,8 +67,9 @@ def tornado_figure(record: dict[str, Any]) -> Any:
 
 
 def stability_figure(record: dict[str, Any]) -> Any:
-    """The open-loop Floquet multipliers in the complex plane with the unit circle (inside: a disturbance
-    along that mode dies away from one beat to the next); the cyclic x and z apart."""
+    """The Floquet multipliers in the complex plane with the unit circle (inside: a disturbance along that
+    mode dies away from one beat to the next): open loop (the joints as solved; the cyclic x and z apart)
+    and, where computed, closed by the beat-to-beat feedback (its cyclic x apart)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -78,9 +79,14 @@ def stability_figure(record: dict[str, Any]) -> Any:
     figure, axes = plt.subplots(figsize=(5.2, 5.0))
     angle = np.linspace(0.0, 2.0 * np.pi, 361)
     axes.plot(np.cos(angle), np.sin(angle), color="0.5", linewidth=1.0, label="unit circle")
-    for cyclic, style, label in ((False, "o", "modes"), (True, "x", "cyclic x, z (always 1)")):
-        points = [m["multiplier"] for m in stability["multipliers"] if m["cyclic"] == cyclic]
-        axes.plot([p[0] for p in points], [p[1] for p in points], style, markersize=8, label=label)
+    closed = stability.get("closed_loop", {})
+    sets = [(stability, False, "o", "tab:blue", "open loop"), (stability, True, "x", "tab:blue", "cyclic (always 1)")]
+    if closed.get("computed"):
+        sets.insert(1, (closed, False, "s", "tab:green", "beat-to-beat LQR"))
+    for record, cyclic, style, colour, label in sets:
+        points = [m["multiplier"] for m in record["multipliers"] if m["cyclic"] == cyclic]
+        axes.plot([p[0] for p in points], [p[1] for p in points], style, color=colour, markersize=8,
+                  fillstyle="none" if record is closed else "full", label=label)
     for mode in stability["multipliers"]:
         if not mode["cyclic"] and mode["modulus"] > 0.05:
             axes.annotate(", ".join(mode["moves"][:2]), mode["multiplier"], textcoords="offset points",
@@ -91,8 +97,11 @@ def stability_figure(record: dict[str, Any]) -> Any:
     axes.set_xlabel("real part")
     axes.set_ylabel("imaginary part")
     verdict = "stable" if stability["stable"] else "unstable"
-    axes.set_title(f"Open-loop Floquet multipliers a beat: {verdict}, radius {stability['spectral_radius']:.3f}",
-                   fontsize=10)
+    title = f"Floquet multipliers a beat: open loop {verdict}, radius {stability['spectral_radius']:.3f}"
+    if closed.get("computed"):
+        title += f"\nbeat-to-beat feedback: {'stable' if closed['stable'] else 'unstable'}, " \
+                 f"radius {closed['spectral_radius']:.3f}"
+    axes.set_title(title, fontsize=10)
     axes.legend(loc="lower left", fontsize=8)
     figure.tight_layout()
     return figure

@@ -175,6 +175,13 @@ def run_solve(args: argparse.Namespace) -> int:
         stability = record["stability"]
         print(f"open-loop stability: {'stable' if stability['stable'] else 'UNSTABLE'}, largest Floquet multiplier "
               f"{stability['spectral_radius']:.4f} a beat besides the cyclic x and z (solution.json: stability)")
+        closed = stability.get("closed_loop", {})
+        if closed.get("computed"):
+            print(f"with the beat-to-beat feedback (LQR gains): {'stable' if closed['stable'] else 'UNSTABLE'}, "
+                  f"largest multiplier {closed['spectral_radius']:.4f} a beat besides the cyclic x "
+                  "(solution.json: stability.closed_loop)")
+        elif closed:
+            print(f"with the beat-to-beat feedback: not computed ({closed.get('reason')})")
     if "sensitivity" in record:
         top = record["sensitivity"]["parameters"][:3]
         print("the power hinges most on " + ", ".join(f"{row['name']} ({row['elasticity']:+.2f} % per %)" for row in top)

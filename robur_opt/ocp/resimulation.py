@@ -19,6 +19,15 @@ default free-flight answer at 10 m/s re-simulates to 3e-12 of the power and 1e-6
 1e-12; one integration across the intervals' jumps took 10x the right-hand sides and came to 5e-10 and 5e-4."""
 
 
+def beat_bump(phase: float, period: float) -> tuple[float, float, float]:
+    """``(1 - cos 2 pi phase) / 2`` over one beat (phase in [0, 1]) with its time derivatives [1/s, 1/s^2]: a
+    joint offset that starts and ends the beat at zero with zero rate, so that beats modulated one by one
+    join without a jump in angle or rate."""
+    omega = 2.0 * np.pi / period
+    angle = 2.0 * np.pi * phase
+    return 0.5 * (1.0 - np.cos(angle)), 0.5 * omega * np.sin(angle), 0.5 * omega**2 * np.cos(angle)
+
+
 class ResimulationFailed(RuntimeError):
     """The integrator gave up (its message)."""
 
@@ -73,14 +82,17 @@ class BodyResimulation:
         """The integration pieces' ends over ``periods`` periods (one collocation interval each)."""
         return np.linspace(0.0, periods * self.period, periods * self.intervals + 1)
 
-    def simulate(self, y0: np.ndarray, periods: int, t_eval: np.ndarray) -> np.ndarray:
+    def simulate(self, y0: np.ndarray, periods: int, t_eval: np.ndarray,
+                 modulation: np.ndarray | None = None) -> np.ndarray:
         """The states at ``t_eval`` (increasing, within ``periods`` periods from 0) from ``y0``: (len x states).
+        ``modulation`` (periods x 4, radians): each beat's joint angles raised by that beat's row times
+        :func:`beat_bump` (what a beat-to-beat controller commands: :mod:`robur_opt.control.beat_to_beat`).
         Raises :class:`ResimulationFailed`."""
         # here, not at the top: scipy.integrate takes most of a second to import, and a solve imports it on a
         # second thread while IPOPT runs (robur_opt.runtime.background_import)
         from scipy.integrate import solve_ivp
 
-        rhs = self._rhs()
+        rhs = self._rhs(None if modulation is None else np.asarray(modulation, float).reshape(periods, -1))
         breaks = self.breaks(periods)
         owner = np.minimum(np.searchsorted(breaks, t_eval, side="right") - 1, len(breaks) - 2)
         state, samples = np.asarray(y0, float), []
@@ -96,14 +108,24 @@ class BodyResimulation:
             samples.append(simulation.y[:, :owned.size])
         return np.concatenate(samples, axis=1).T
 
-    def period_map(self, y0: np.ndarray, periods: int = 1) -> np.ndarray:
-        """The state after ``periods`` periods from ``y0`` (the Poincare map at the beat's phase)."""
-        return self.simulate(y0, periods, np.array([periods * self.period]))[-1]
+    def period_map(self, y0: np.ndarray, periods: int = 1, modulation: np.ndarray | None = None) -> np.ndarray:
+        """The state after ``periods`` periods from ``y0`` (the Poincare map at the beat's phase), the joints
+        modulated as :meth:`simulate` says."""
+        return self.simulate(y0, periods, np.array([periods * self.period]), modulation)[-1]
 
-    def _rhs(self) -> Any:
-        model, morphology = self.model, self.morphology
+    def _rhs(self, modulation: np.ndarray | None) -> Any:
+        model, morphology, period, intervals = self.model, self.morphology, self.period, self.intervals
         body_acceleration, parameters = model.body_acceleration, model.parameter_values
-        n_aero, joints = model.n_aero_states, self.joints   # the aerodynamic states, integrated with the body's
+        n_aero, solved_joints = model.n_aero_states, self.joints   # the aerodynamic states, with the body's
+
+        def joints(t: float, piece: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            q, qd, qdd = solved_joints(t, piece)
+            if modulation is None:
+                return q, qd, qdd
+            beat = piece // intervals
+            bump, rate, acceleration = beat_bump(t / period - beat, period)
+            row = modulation[beat]
+            return q + bump * row, qd + rate * row, qdd + acceleration * row
 
         def rhs(t: float, y: np.ndarray, piece: int) -> np.ndarray:
             q, qd, qdd = joints(t, piece)

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from robur_opt.control.beat_to_beat import beat_to_beat_stability
 from robur_opt.errors import UserInputError
 from robur_opt.io import first_difference
 from robur_opt.models.dynamics import FlightModel
@@ -22,6 +23,7 @@ from robur_opt.ocp.solve_files import read_solve_set
 from robur_opt.ocp.solution import OCPSolution, decode, prefetch_wingbeat_png, solution_record, write_solution
 from robur_opt.ocp.solver import WARM_START_MU_STRATEGY, IpoptSettings, solve_transcribed
 from robur_opt.ocp.sensitivity import bound_sensitivities, limit_sensitivities, parameter_sensitivities
+from robur_opt.ocp.resimulation import BodyResimulation
 from robur_opt.ocp.stability import floquet_stability
 from robur_opt.ocp.verification import verify
 from robur_opt.simulation.wind_tunnel import wind_tunnel
@@ -111,13 +113,17 @@ def solve_ocp(ocp: PeriodicFlightOCP, ipopt: IpoptSettings | None = None,
 
 
 def add_answer_records(solution: OCPSolution) -> None:
-    """Add to a verified answer's record its open-loop stability (``stability``) and what its objective
+    """Add to a verified answer's record its open-loop stability (``stability``; its ``closed_loop`` with the
+    LQR's beat-to-beat gains, :mod:`robur_opt.control.beat_to_beat`) and what its objective
     hinges on (``sensitivity``: every named constant and every active bound of its global variables).  A
     solution solved in another process gets its problem built again here (the same layout)."""
     if solution.problem is None:
         solution.problem = PeriodicFlightOCP.of(solution.mode, solution.beat.transcription).build()[0]
     record = solution.record
     record["stability"] = floquet_stability(solution)
+    if record["stability"]["computed"]:   # and with a beat-to-beat feedback closing the body's loop
+        open_loop = (np.array(record["stability"]["monodromy"]), BodyResimulation(solution).start_state())
+        record["stability"]["closed_loop"] = beat_to_beat_stability(solution, open_loop=open_loop)
     record["sensitivity"] = {"method": "envelope theorem: dJ/dp = lam_g' dg/dp at the optimum; a bound's: -lam_x",
                              "objective_unit": record["objective_unit"],
                              "parameters": parameter_sensitivities(solution),

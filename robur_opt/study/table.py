@@ -29,7 +29,8 @@ from robur_opt.study.settings import STAGES, StudyTask
 from robur_opt.study.stages import AMPLITUDE_COLUMNS
 
 STUDY_COLUMNS = ["speed_m_s", "run", "folding", *GENE_NAMES, "horizontality_m", "specific_power_W_per_kg", "found",
-                 "stage", "verified", *AMPLITUDE_COLUMNS, "source", "note", "spectral_radius_open_loop", "sensitivities",
+                 "stage", "verified", *AMPLITUDE_COLUMNS, "source", "note", "spectral_radius_open_loop",
+                 "spectral_radius_closed_loop", "sensitivities",
                  "bound_costs_W_per_kg"]
 SAVINGS_COLUMNS = ["speed_m_s", "best_power_folding_W_per_kg", "best_power_no_folding_W_per_kg", "saved_W_per_kg",
                    "saved_fraction", "stage", "spread_folding_W_per_kg", "spread_no_folding_W_per_kg",
@@ -62,6 +63,7 @@ def study_row(task: StudyTask, answer: dict[str, Any]) -> dict[str, Any]:
     row["source"] = answer.get("source", "")
     row["note"] = answer.get("note", "")
     row["spectral_radius_open_loop"] = _number(answer.get("spectral_radius_open_loop"))
+    row["spectral_radius_closed_loop"] = _number(answer.get("spectral_radius_closed_loop"))
     row["sensitivities"] = "; ".join(f"{s['name']} {s['elasticity']:+.3f}" for s in answer.get("sensitivities", []))
     row["bound_costs_W_per_kg"] = "; ".join(f"{b['name']} {b['dP_dbound_W_per_kg']:+.4g}"
                                             for b in answer.get("bound_costs", []))
