@@ -154,3 +154,52 @@ def test_the_sensitivity_command_writes_the_solves_own_numbers(solved_wind_tunne
     capsys.readouterr()
     assert main(["sensitivity", str(bare), "--out", str(tmp_path / "bare_out")]) == EXIT_USAGE
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_with_the_wing_free_the_largest_specific_power_slopes_are_re_solved_with_the_area_moving():
+    """The envelope's dJ/dp and the re-solves' agree; the re-solved specific-power slope is the chain rule
+    through the area's shift (dP = dJ/M - J/M^2 (dM/dp + dM/dS dS/dp)); the held-area slope lacks that term."""
+    from robur_opt.ocp.run import add_answer_records
+    from robur_opt.ocp.sensitivity import AREA_HELD, _area_mass_slope, _mass_slope
+    from robur_opt.models.parameters import VEHICLE_PARAMETERS
+
+    solution, record = solve_wingbeat(MODEL, FlightOCPSettings(10.0, free_morphology=True), GRID, SEED,
+                                      IpoptSettings(compile="cached", tol=1e-10), verify_solution=False)
+    add_answer_records(solution)
+    rows = record["sensitivity"]["parameters"]
+    top = [row for row in rows if "dP_dp_resolved_W_per_kg" in row]
+    assert len(top) == 5 and all(row["dP_dp_basis"] == AREA_HELD for row in rows)
+    J, M = solution.mean_power_W, solution.total_mass_kg
+    area_slope = _area_mass_slope(solution)
+    for row in top:
+        assert row["dJ_dp_resolved"] == pytest.approx(row["dJ_dp"], rel=1e-4)
+        parameter = next(p for p in VEHICLE_PARAMETERS if p.name == row["name"])
+        mass_slope = _mass_slope(MODEL.config, parameter, float(solution.morphology[0]))
+        chain = row["dJ_dp"] / M - J / M**2 * (mass_slope + area_slope * row["dS_dp_resolved_m2"])
+        assert row["dP_dp_resolved_W_per_kg"] == pytest.approx(chain, rel=2e-3)
+    mass = next(row for row in top if row["name"] == "body.mass_kg")
+    assert mass["dS_dp_resolved_m2"] > 0   # a heavier body wants a larger wing ...
+    assert mass["dP_dp_resolved_W_per_kg"] < mass["dP_dp_W_per_kg"]   # ... whose mass the held slope misses
+
+
+def test_the_area_bounds_cost_counts_the_wings_mass():
+    """At 16 m/s the wing sits on its smallest area: the specific power's slope in that bound, from its
+    multiplier and the wing's mass, is what re-solves with the bound moved say."""
+    from robur_opt.ocp.sensitivity import bound_sensitivities
+
+    settings = FlightOCPSettings(16.0, free_morphology=True)
+    seed = default_seed(MODEL, 16.0)
+    solution, record = solve_wingbeat(MODEL, settings, GRID, seed, IpoptSettings(compile="cached", tol=1e-10),
+                                      verify_solution=False)
+    rows = {row["name"]: row for row in bound_sensitivities(solution)}
+    row = rows["morphology[0] lower bound"]
+    warm = {"w": solution.result.w, "lam_g": solution.result.lam_g, "lam_x": solution.result.lam_x}
+    powers = []
+    for bound in (row["value"] + 1e-4, row["value"] - 1e-4):
+        config = load_vehicle_config()
+        config["genome"]["wing_area_m2"] = [bound, config["genome"]["wing_area_m2"][1]]
+        other, _ = solve_wingbeat(FlightModel(config), settings, GRID, seed, IpoptSettings(compile="cached", tol=1e-10),
+                                  warm_start=warm, verify_solution=False)
+        assert other.morphology[0] == pytest.approx(bound, rel=1e-6)
+        powers.append(other.specific_power_W_per_kg)
+    assert row["dP_dbound_W_per_kg"] == pytest.approx((powers[0] - powers[1]) / 2e-4, rel=2e-3)

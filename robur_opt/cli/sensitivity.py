@@ -20,10 +20,14 @@ from robur_opt.errors import UserInputError
 from robur_opt.io import FileSet, output_folder
 from robur_opt.ocp.solve_files import read_solve_set
 
-COLUMNS = ("name", "kind", "unit", "value", "dJ_dp", "dP_dp_W_per_kg", "elasticity")
+COLUMNS = ("name", "kind", "unit", "value", "dJ_dp", "dP_dp_W_per_kg", "elasticity", "dP_dp_basis",
+           "dP_dp_resolved_W_per_kg")
 """``sensitivity.csv``: ``kind`` is ``constant``, ``bound`` or ``rating``; ``dJ_dp`` the objective's change
-per unit of the parameter (its unit per the parameter's), ``dP_dp_W_per_kg`` the specific power's,
-``elasticity`` (% per %; empty for a bound)."""
+per unit of the parameter (its unit per the parameter's; exact), ``dP_dp_W_per_kg`` the specific power's,
+``elasticity`` (% per %; empty for a bound), ``dP_dp_basis`` what the specific power's derivative holds (with
+the wing free its area is held: :mod:`robur_opt.ocp.sensitivity`), ``dP_dp_resolved_W_per_kg`` the re-solve
+check where done (with the wing free, the largest five, the area's own shift counted:
+:mod:`robur_opt.ocp.resolve_check`)."""
 TORNADO_ROWS = 12
 
 
@@ -38,12 +42,12 @@ def register(subcommands: argparse._SubParsersAction) -> None:
 def sensitivity_rows(record: dict[str, Any]) -> list[list[Any]]:
     """The table's rows from a record's ``sensitivity``, in :data:`COLUMNS` order."""
     sensitivity = record["sensitivity"]
-    rows = [[r["name"], "constant", r["unit"], r["value"], r["dJ_dp"], r["dP_dp_W_per_kg"], r["elasticity"]]
-            for r in sensitivity["parameters"]]
-    rows += [[r["name"], "bound", "", r["value"], r["dJ_dbound"], r["dP_dbound_W_per_kg"], ""]
-             for r in sensitivity.get("active_bounds", [])]
-    rows += [[r["name"], "rating", "", r["value"], r["dJ_dp"], r["dP_dp_W_per_kg"], r["elasticity"]]
-             for r in sensitivity.get("motor_ratings", [])]
+    rows = [[r["name"], "constant", r["unit"], r["value"], r["dJ_dp"], r["dP_dp_W_per_kg"], r["elasticity"],
+             r.get("dP_dp_basis", ""), r.get("dP_dp_resolved_W_per_kg", "")] for r in sensitivity["parameters"]]
+    rows += [[r["name"], "bound", "", r["value"], r["dJ_dbound"], r["dP_dbound_W_per_kg"], "", r.get("dP_dp_basis", ""),
+              ""] for r in sensitivity.get("active_bounds", [])]
+    rows += [[r["name"], "rating", "", r["value"], r["dJ_dp"], r["dP_dp_W_per_kg"], r["elasticity"],
+              r.get("dP_dp_basis", ""), ""] for r in sensitivity.get("motor_ratings", [])]
     return rows
 
 
@@ -54,9 +58,9 @@ def tornado_figure(record: dict[str, Any]) -> Any:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = sorted((r for r in sensitivity_rows(record) if r[-1] != ""), key=lambda r: -abs(r[-1]))[:TORNADO_ROWS]
+    rows = sorted((r for r in sensitivity_rows(record) if r[6] != ""), key=lambda r: -abs(r[6]))[:TORNADO_ROWS]
     figure, axes = plt.subplots(figsize=(7.5, 0.38 * len(rows) + 1.4))
-    names, values = [r[0] for r in rows][::-1], [r[-1] for r in rows][::-1]
+    names, values = [r[0] for r in rows][::-1], [r[6] for r in rows][::-1]
     axes.barh(names, values, color=["tab:red" if v > 0 else "tab:blue" for v in values])
     axes.axvline(0.0, color="black", linewidth=0.8)
     axes.set_xlabel("elasticity of the objective [% per %] (red: more of it costs power)")

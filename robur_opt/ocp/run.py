@@ -22,8 +22,11 @@ from robur_opt.ocp.periodic_flight import FlightOCPSettings, PeriodicFlightOCP, 
 from robur_opt.ocp.solve_files import read_solve_set
 from robur_opt.ocp.solution import OCPSolution, decode, prefetch_wingbeat_png, solution_record, write_solution
 from robur_opt.ocp.solver import WARM_START_MU_STRATEGY, IpoptSettings, solve_transcribed
-from robur_opt.ocp.sensitivity import bound_sensitivities, limit_sensitivities, parameter_sensitivities
 from robur_opt.ocp.resimulation import BodyResimulation
+from robur_opt.ocp.resolve_check import RESOLVED_TOP, resolved_slopes
+from robur_opt.ocp.sensitivity import (
+    bound_sensitivities, limit_sensitivities, parameter_sensitivities, wing_area_moves,
+)
 from robur_opt.ocp.stability import floquet_stability
 from robur_opt.ocp.verification import verify
 from robur_opt.simulation.wind_tunnel import wind_tunnel
@@ -124,9 +127,23 @@ def add_answer_records(solution: OCPSolution) -> None:
     if record["stability"]["computed"]:   # and with a beat-to-beat feedback closing the body's loop
         open_loop = (np.array(record["stability"]["monodromy"]), BodyResimulation(solution).start_state())
         record["stability"]["closed_loop"] = beat_to_beat_stability(solution, open_loop=open_loop)
-    record["sensitivity"] = {"method": "envelope theorem: dJ/dp = lam_g' dg/dp at the optimum; a bound's: -lam_x",
+    parameters = parameter_sensitivities(solution)
+    if wing_area_moves(solution):   # the specific power also moves through the free area: re-solve the largest
+        top = parameters[:RESOLVED_TOP]
+        resolved = resolved_slopes(solution, [row["name"] for row in top], solve_ocp)
+        for row in top:
+            if row["name"] in resolved:
+                slopes = resolved[row["name"]]
+                row["dP_dp_resolved_W_per_kg"] = slopes.get("dP_dp_W_per_kg", float("nan"))
+                row["dJ_dp_resolved"] = slopes.get("dJ_dp", float("nan"))
+                row["dS_dp_resolved_m2"] = slopes.get("dS_dp_m2", float("nan"))
+                if "failed" in slopes:
+                    row["resolve_failed"] = slopes["failed"]
+    record["sensitivity"] = {"method": "envelope theorem: dJ/dp = lam_g' dg/dp at the optimum; a bound's: -lam_x; "
+                                       "with the wing's area free, the largest specific-power slopes also by warm "
+                                       "re-solves (dP_dp_resolved_W_per_kg: the area's own shift counted)",
                              "objective_unit": record["objective_unit"],
-                             "parameters": parameter_sensitivities(solution),
+                             "parameters": parameters,
                              "active_bounds": bound_sensitivities(solution),
                              "motor_ratings": limit_sensitivities(solution)}
 

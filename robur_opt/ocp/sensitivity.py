@@ -8,6 +8,13 @@ not depend on the constants; only the collocation intervals' equations do, throu
 interval's term is one reverse-mode derivative of its own Function; their sum is exact to the solver's
 tolerance.  Reported per parameter: ``dJ/dp`` in the objective's unit, the specific power's derivative (the
 mass's own dependence on the parameter included) and the elasticity ``(p / J) dJ/dp`` (% per %).
+
+The specific power ``J* / M(S*)`` is not the objective: where the wing's area ``S*`` is free and off its
+bounds it moves with the constant too, and its mass with it, which the envelope theorem does not give (a
+primal sensitivity; the KKT system at the optimum is ill-conditioned along the wingbeat's flat directions
+here).  Its derivative is then reported with the area held as solved (``dP_dp_basis``); warm re-solves with
+the area free differ by up to 10-20 % on some constants (benchmarks/stability_and_sensitivity.py).  A bound of
+the area itself moves the area with it, so its cost counts the wing's mass exactly.
 """
 
 from __future__ import annotations
@@ -68,14 +75,43 @@ def parameter_sensitivities(solution: OCPSolution) -> list[dict[str, Any]]:
     values = mode.constants
     mass = solution.total_mass_kg
     power = solution.mean_power_W
+    basis = specific_power_basis(solution)
     rows = []
     for parameter, value, derivative in zip(named_parameters(solution), values, gradient):
         mass_slope = _mass_slope(mode.model.config, parameter, float(solution.morphology[0]))
         specific = derivative / mass - power / mass**2 * mass_slope
         rows.append({"name": parameter.name, "unit": parameter.unit, "value": float(value),
-                     "dJ_dp": float(derivative), "dP_dp_W_per_kg": float(specific),
+                     "dJ_dp": float(derivative), "dP_dp_W_per_kg": float(specific), "dP_dp_basis": basis,
                      "elasticity": float(value * derivative / result.objective) if result.objective else float("nan")})
     return sorted(rows, key=lambda row: -abs(row["elasticity"]) if np.isfinite(row["elasticity"]) else 0.0)
+
+
+EXACT = "exact (the wing's area fixed)"
+AREA_HELD = "the wing's area held as solved (it is free: its own shift is not counted)"
+
+
+def wing_area_moves(solution: OCPSolution) -> bool:
+    """Whether the answer's wing area is a free variable off its bounds (it then moves with any constant)."""
+    problem = solution.problem
+    if problem is None or "morphology" not in problem.blocks:
+        return False
+    index = int(problem.indices("morphology")[0])
+    lower, upper = np.concatenate(problem.w_lower)[index], np.concatenate(problem.w_upper)[index]
+    area = float(solution.result.w[index])
+    gap = ACTIVE_GAP * max(1.0, abs(area))
+    return bool(lower < upper and area - lower > gap and upper - area > gap)
+
+
+def specific_power_basis(solution: OCPSolution) -> str:
+    """What a specific-power derivative of this answer holds: :data:`EXACT` or :data:`AREA_HELD`."""
+    return AREA_HELD if wing_area_moves(solution) else EXACT
+
+
+def _area_mass_slope(solution: OCPSolution) -> float:
+    """d(total mass)/d(wing area) [kg/m^2] at the answer's area (central difference of total_mass)."""
+    area, config = float(solution.morphology[0]), solution.mode.model.config
+    step = 1e-6 * area
+    return float(total_mass(config, area + step) - total_mass(config, area - step)) / (2.0 * step)
 
 
 GRID_BLOCKS = ("X0", "Xc", "Uc", "I")
@@ -92,11 +128,13 @@ def bound_sensitivities(solution: OCPSolution) -> list[dict[str, Any]]:
     """The active bounds of the problem's global variables (morphology, period, pitch, gear ratios, linkage
     lengths, ...): ``name`` (``block[k] lower|upper bound``), ``value`` (the bound), ``dJ_dbound`` (``-lam_x``,
     CasADi's multiplier: what moving the bound outwards by one unit changes the objective by), and the
-    specific power's.  An inactive bound is worth nothing and not listed."""
+    specific power's (exact for the area's own bound, whose area moves with it; else with the area held: see
+    the module docstring).  An inactive bound is worth nothing and not listed."""
     problem, result = solution.problem, solution.result
     if problem is None:
         raise ValueError("the solution carries no transcribed problem (it was solved in another process)")
     lower, upper = np.concatenate(problem.w_lower), np.concatenate(problem.w_upper)
+    mass, basis = solution.total_mass_kg, specific_power_basis(solution)
     rows = []
     for name in problem.blocks:
         if name in GRID_BLOCKS:
@@ -108,8 +146,12 @@ def bound_sensitivities(solution: OCPSolution) -> list[dict[str, Any]]:
             at_bound = abs(result.w[index] - bound) <= ACTIVE_GAP * max(1.0, abs(bound))
             if abs(multiplier) <= ACTIVE or not at_bound or lower[index] == upper[index]:
                 continue   # inactive, or a fixed value (a setting, not a bound)
-            rows.append({"name": f"{name}[{k}] {side} bound", "value": float(bound),
-                         "dJ_dbound": -multiplier, "dP_dbound_W_per_kg": -multiplier / solution.total_mass_kg})
+            specific, row_basis = -multiplier / mass, basis
+            if name == "morphology" and k == 0:   # the area on its bound: it moves with it, and its mass
+                specific -= solution.mean_power_W / mass**2 * _area_mass_slope(solution)
+                row_basis = "exact (the area moves with its bound)"
+            rows.append({"name": f"{name}[{k}] {side} bound", "value": float(bound), "dJ_dbound": -multiplier,
+                         "dP_dbound_W_per_kg": specific, "dP_dp_basis": row_basis})
     return rows
 
 
@@ -148,6 +190,7 @@ def limit_sensitivities(solution: OCPSolution) -> list[dict[str, Any]]:
         derivative = -float(np.sum(lam * np.where(lam < 0, lower_slope, upper_slope)))
         rows.append({"name": f"motor.{rating}", "value": value, "dJ_dp": derivative,
                      "dP_dp_W_per_kg": derivative / solution.total_mass_kg,
+                     "dP_dp_basis": specific_power_basis(solution),
                      "elasticity": value * derivative / result.objective if result.objective else float("nan")})
     return rows
 

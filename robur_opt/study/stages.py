@@ -52,13 +52,14 @@ SENSITIVITIES_KEPT = 5
 
 def answer_summary(record: dict[str, Any]) -> dict[str, Any]:
     """What the study keeps of an answer's records: the open- and closed-loop (beat-to-beat LQR) spectral
-    radii (None where not computed),
-    its :data:`SENSITIVITIES_KEPT` largest elasticities and its active bounds' costs."""
+    radii (None where not computed), its :data:`SENSITIVITIES_KEPT` largest elasticities (with their
+    re-solved specific-power slopes where the wing is free) and its active bounds' costs."""
     stability, sensitivity = record.get("stability", {}), record.get("sensitivity", {})
     closed = stability.get("closed_loop", {})
     return {"spectral_radius_open_loop": stability.get("spectral_radius") if stability.get("computed") else None,
             "spectral_radius_closed_loop": closed.get("spectral_radius") if closed.get("computed") else None,
-            "sensitivities": [{k: row[k] for k in ("name", "elasticity", "dP_dp_W_per_kg")}
+            "sensitivities": [{k: row[k] for k in ("name", "elasticity", "dP_dp_W_per_kg", "dP_dp_resolved_W_per_kg")
+                               if k in row}
                               for row in sensitivity.get("parameters", [])[:SENSITIVITIES_KEPT]],
             "bound_costs": [{k: row[k] for k in ("name", "value", "dP_dbound_W_per_kg")}
                             for row in sensitivity.get("active_bounds", [])]}

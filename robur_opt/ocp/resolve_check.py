@@ -1,0 +1,81 @@
+"""The specific power's sensitivities where the envelope theorem cannot give them: warm re-solves.
+
+The envelope theorem gives the objective's derivative ``dJ*/dp`` exactly (:mod:`robur_opt.ocp.sensitivity`,
+checked to 1e-6 against re-solves).  The specific power ``J* / M(S*)`` moves also through the wing's area
+``S*`` where the area is free, and the wing's mass with it: at 10 m/s the body mass's specific-power
+derivative is -1.77 W/kg per kg with the area held and -3.74 with it free (a heavier body wants a larger,
+heavier wing).  The KKT system that would give ``dS*/dp`` is ill-conditioned along the wingbeat's flat
+directions (its prediction differs from re-solves by 0.4-13 %), so the answer's largest sensitivities are
+re-solved: two warm starts from the optimum at ``p (1 +- step)`` each, a few iterations, on the same compiled
+library (the constants are its inputs).  Flight-model constants of free-joint and sinusoid answers only
+(the mechanism's wing is fixed; an aerodynamic model's own constants are not in the vehicle file).
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any, Callable
+
+from robur_opt.models.dynamics import FlightModel
+from robur_opt.models.parameters import VEHICLE_PARAMETERS
+from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
+from robur_opt.ocp.solution import OCPSolution
+from robur_opt.ocp.solver import IpoptSettings
+
+RELATIVE_STEP = 1e-3
+"""The re-solves' step, relative to the constant (1e-4 absolute for a constant that is zero): at 1e-3 and 1e-4
+the slopes agree to 1e-5 on the default answer."""
+RESOLVE_TOLERANCE = 1e-10
+RESOLVED_TOP = 5
+"""How many of an answer's largest sensitivities its record re-solves (the study keeps five)."""
+
+
+def resolvable(solution: OCPSolution, name: str) -> bool:
+    """Whether the constant ``name`` can be moved in the vehicle file and the answer re-solved with it."""
+    return not hasattr(solution.mode, "mechanism") and any(p.name == name for p in VEHICLE_PARAMETERS)
+
+
+def moved_config(config: dict[str, Any], name: str, value: float) -> dict[str, Any]:
+    """A copy of the vehicle ``config`` with the named constant at ``value``."""
+    parameter = next(p for p in VEHICLE_PARAMETERS if p.name == name)
+    moved = copy.deepcopy(config)
+    if parameter.index is None:
+        moved[parameter.section][parameter.key] = value
+    else:
+        entries = list(moved[parameter.section][parameter.key])
+        entries[parameter.index] = value
+        moved[parameter.section][parameter.key] = entries
+    return moved
+
+
+def resolved_slopes(solution: OCPSolution, names: list[str], solve: Callable[..., tuple[OCPSolution, dict]],
+                    relative_step: float = RELATIVE_STEP) -> dict[str, dict[str, Any]]:
+    """``{name: {"dJ_dp", "dP_dp_W_per_kg", "dS_dp_m2", "step"}}`` (``dS_dp_m2``: how the optimal wing area
+    moves, m^2 per unit of the constant) by central differences of warm re-solves, for each
+    :func:`resolvable` name; a pair that does not converge gives ``{"failed": reason}``.  ``solve`` is
+    :func:`robur_opt.ocp.run.solve_ocp` (passed in: it is the module that calls this one)."""
+    mode, result = solution.mode, solution.result
+    warm = {"w": result.w, "lam_g": result.lam_g, "lam_x": result.lam_x}
+    ipopt = IpoptSettings(compile="cached", tol=RESOLVE_TOLERANCE)
+    out: dict[str, dict[str, Any]] = {}
+    for name in names:
+        if not resolvable(solution, name):
+            continue
+        value = next(p.value(mode.model.config) for p in VEHICLE_PARAMETERS if p.name == name)
+        step = relative_step * abs(value) or 1e-4
+        ends = []
+        for sign in (1.0, -1.0):
+            model = FlightModel(moved_config(mode.model.config, name, value + sign * step), mode.model.aerodynamics)
+            ocp = PeriodicFlightOCP(model, mode.settings, solution.beat.transcription, mode.seed)
+            other, record = solve(ocp, ipopt, warm, verify_solution=False)
+            if not record["converged"]:
+                break
+            ends.append((record["objective_value"], other.specific_power_W_per_kg, float(other.morphology[0])))
+        if len(ends) < 2:
+            out[name] = {"failed": f"the re-solve at {name} = {value + sign * step:g} did not converge "
+                                   f"({record['status']})"}
+            continue
+        (j_plus, p_plus, s_plus), (j_minus, p_minus, s_minus) = ends
+        out[name] = {"dJ_dp": (j_plus - j_minus) / (2 * step), "dP_dp_W_per_kg": (p_plus - p_minus) / (2 * step),
+                     "dS_dp_m2": (s_plus - s_minus) / (2 * step), "step": step}
+    return out
