@@ -72,8 +72,8 @@ WARM_START_MU_STRATEGY = "adaptive"
 strategy took 178-710 iterations a speed, the adaptive one a few tens (docs/ocp.md)."""
 
 LINEAR_SOLVERS = ("mumps", "ma27", "ma57", "ma77", "ma86", "ma97", "pardiso", "pardisomkl", "spral", "wsmp")
-"""IPOPT's ``linear_solver`` values.  The casadi wheel ships MUMPS and SPRAL (SPRAL ran 7x slower per
-iteration here, docs/measurements.md); the HSL solvers, Pardiso and WSMP need a library it does not ship."""
+"""IPOPT's ``linear_solver`` values.  The casadi wheel ships MUMPS and SPRAL (MUMPS is the faster:
+docs/measurements.md); the HSL solvers, Pardiso and WSMP need a library it does not ship."""
 
 
 @functools.lru_cache(maxsize=8)

@@ -1,8 +1,8 @@
 """Figures drawn to PNG bytes in a forked process that imported matplotlib while this one computed.
 
 A command that ends by writing a figure (``robur-opt solve``: ``wingbeat.png``) starts the renderer first
-(:func:`start`): the forked process imports matplotlib (half a second to a second on this machine, a tenth of
-a cached solve) on the other core while this one solves, then draws each figure it is sent.  The figure is
+(:func:`start`): the forked process imports matplotlib (up to a second, a tenth of a cached solve) on the
+other core while this one solves, then draws each figure it is sent.  The figure is
 the same bit for bit as one drawn here (:func:`render_png` draws here when no renderer runs, in a process
 forked from the one that started it, or when the renderer failed: logged).  A caller that knows its figure
 before it is done computing sends it ahead (:func:`prefetch`: ``solve`` sends ``wingbeat.png`` before it

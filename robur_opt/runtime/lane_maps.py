@@ -39,17 +39,13 @@ PART_LINES = 1000
 length; docs/ocp.md)."""
 OPTIMISATION = "O1"
 """gcc's optimisation level for the lane code (``#pragma GCC optimize``, whatever the library's own flags):
-the free-flight interval Hessian ran 2.1x faster than CasADi's scalar C at -O1 (1.4x at -Og, 2.5x at
--O2), for 63 s of gcc (57 s at -Og, 89 s at -O2; docs/ocp.md)."""
+most of -O2's speed for little more than -Og's compile time (docs/measurements.md)."""
 WORK_BYTES_LIMIT = 384 * 1024
 """The largest work array (``sz_w`` values of :data:`LANES` doubles) of a point Function written as lane
 code; one with a larger one is called one point at a time, as the virtual machine calls it (no map, so no
 padding lane either).  The lane code keeps its work array in memory, four times the
-scalar code's: the free-flight point Hessian's (7,402 values, 237 kB) fits this machine's 512 kB L2 cache
-and ran 2.1x faster than the scalar C; the mechanism's check-point Hessian's, written as the full matrix
-(26,941 values, 862 kB), did not, and the mechanism's whole interval Hessian ran only 1.2x faster, for 1.6x
-the memory of gcc (docs/ocp.md).  Its upper triangle alone needs 5,343 values
-(:func:`robur_opt.ocp.interval_assembly._check_point_hessian`)."""
+scalar code's: one that does not fit a core's L2 cache gains little for much more of gcc's memory
+(docs/measurements.md)."""
 VISIBILITY = '__attribute__((visibility("hidden")))'
 """The lane code's entry point is shared by two files of one library, not exported from it."""
 CFLAGS = ("-ffp-contract=off",)

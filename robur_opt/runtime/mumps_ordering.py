@@ -4,11 +4,10 @@ A KKT system's constraint rows have zero diagonals, so MUMPS can only eliminate 
 variable, as a 2x2 pivot.  IPOPT's MUMPS interface chooses the fill-reducing ordering (``ICNTL(7)``,
 ``mumps_pivot_order``) but leaves how a symmetric indefinite matrix is ordered (``ICNTL(12)``) at MUMPS's
 automatic choice: the usual ordering of the whole graph, which sends a constraint row's pivot to fronts where
-its partner is not yet: of the 9,504 pivots of an N = 50 free-flight KKT system, 2,400 were delayed up the
-tree, and the factorisation did 35.4 Mflop where its analysis had planned 22.7.  ``ICNTL(12) = 2`` pairs
+its partner is not yet, so that a quarter of the pivots are delayed up the tree.  ``ICNTL(12) = 2`` pairs
 each such row with a variable by MUMPS's weighted matching and orders the compressed graph of the pairs
-(AMF here: METIS on the compressed graph fills more): 155 delayed pivots, 40 Mflop, 6.2 ms a factorisation
-instead of 7.5 (docs/measurements.md).
+(AMF here: METIS on the compressed graph fills more), which delays almost none and factorises faster
+(docs/measurements.md).
 
 IPOPT has no option for ``ICNTL(12)``.  A small C library, compiled once and cached, whose SONAME is the
 casadi wheel's MUMPS (``libcoinmumps.so.3``) defines ``dmumps_c``; loaded before the first IPOPT solver is

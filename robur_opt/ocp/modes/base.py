@@ -102,7 +102,8 @@ class FlightMode(ABC):
     record_mode = "free_flight"
     mode_name: str = ""   # its name in the registry (robur_opt.ocp.modes.registry), set by register_mode
     mumps_compressed_ordering = True
-    """Free flight at N = 50: the same 77 iterations and optimum in 0.87x the time (docs/measurements.md)."""
+    """Order MUMPS's compressed graph (:mod:`robur_opt.runtime.mumps_ordering`): the faster for free flight,
+    the same iterates (docs/measurements.md); the mechanism keeps METIS."""
     cold_start_mu_strategy = "adaptive"
     objective_description = ("mean of 2 sum_j |tau_j qdot_j| (both wings), split p+ - p- = tau qdot; "
                              "plus rho mean(sum qddot^2) reported as regularisation_W")
