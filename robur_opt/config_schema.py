@@ -33,15 +33,20 @@ PI = math.pi
 
 @dataclass(frozen=True)
 class Key:
-    """One allowed entry: ``kind`` in float, int, bool, vector3, range; unit; closed interval [low, high]."""
+    """One allowed entry: ``kind`` in float, int, bool, vector3, range, choice (one of ``choices``); unit;
+    closed interval [low, high]; ``default`` (None: required) for a key added after files were written."""
 
     kind: str
     unit: str
     low: float = -math.inf
     high: float = math.inf
     strict_order: bool = False     # range: lower < upper (a positive width)
+    choices: tuple[str, ...] = ()
+    default: Any = None
 
     def describe(self) -> str:
+        if self.kind == "choice":
+            return "one of " + ", ".join(f'"{choice}"' for choice in self.choices)
         what = {"float": "a number", "int": "an integer", "bool": "true or false",
                 "vector3": "a list of 3 numbers", "range": "[lower, upper] with lower " +
                 ("<" if self.strict_order else "<=") + " upper"}[self.kind]
@@ -95,6 +100,8 @@ VEHICLE_SCHEMA: dict[str, dict[str, Key]] = {
     "aerodynamics": {
         "speed_regularisation_m_s": _f("m/s", 1e-9, 0.1),
         "angle_regularisation_m_s": _f("m/s", 1e-15, 1e-3),
+        "model": Key("choice", "", choices=("quasi_steady_strips", "lagged_strips", "lifting_line"),
+                     default="quasi_steady_strips"),
     },
     "flight": {
         "speed_m_s": _f("m/s", *SIMULATION_SPEED_RANGE_M_S),
@@ -165,6 +172,10 @@ def _is_number(value: Any) -> bool:
 def _check_value(where: str, key: Key, value: Any) -> Any:
     """The value, normalised (floats as float), or ConfigError naming ``where``."""
     bad = ConfigError(f"{where}={value!r} must be {key.describe()}")
+    if key.kind == "choice":
+        if value not in key.choices:
+            raise bad
+        return value
     if key.kind == "bool":
         if not isinstance(value, bool):
             raise bad
@@ -202,6 +213,8 @@ def check(config: dict[str, Any], schema: dict[str, dict[str, Key]], source: str
             raise ConfigError(f"{source}: unknown key {prefix}{unknown[0]} (allowed: {', '.join(keys)})")
         for name, key in keys.items():
             where = f"{source}: {name}" if section == "" else f"{source}: {section}.{name}"
+            if name not in table and key.default is not None:
+                table[name] = key.default
             if name not in table:
                 raise ConfigError(f"{where} is missing: must be {key.describe()}")
             table[name] = _check_value(where, key, table[name])

@@ -8,6 +8,9 @@ the GA, every OCP mode (periodicity on the states), decoding, verification and t
 states by their count and names only.  Two models:
 
 * :class:`QuasiSteadyStrips` (the default): the quasi-steady force itself; no states.
+* :class:`LiftingLine`: every strip's bound circulation from the induced flow of both wings' horseshoe
+  vortices on their instantaneous geometry, the force from the section polar at each strip's effective
+  angle; no states (see the class).
 * :class:`LaggedStrips`: each strip's bound circulation ``Gamma`` follows its quasi-steady value
   ``Gamma_qs = V c Cl / 2`` through a first-order lag, ``dGamma/dt = (Gamma_qs - Gamma) / tau``, and the lift
   is ``rho Gamma`` times the in-plane relative wind (Kutta-Joukowski), perpendicular to it: passive, like the
@@ -23,8 +26,10 @@ from typing import Any
 
 import casadi as ca
 
+from robur_opt.models.airfoil import AirfoilModel
 from robur_opt.models.parameters import Parameter
-from robur_opt.models.strip_aero import StripAir, StripForce
+from robur_opt.models.strip_aero import StripAir, StripForce, strip_force
+from robur_opt.models.vortex import horseshoe_velocity
 
 
 @dataclass(frozen=True)
@@ -37,6 +42,30 @@ class StripFlow:
     normal_axis: Any
     chord: Any
     width: Any
+
+
+@dataclass(frozen=True)
+class WingStrip:
+    """One strip of one wing (the +y one) with what a model that couples the strips needs besides its
+    :class:`StripFlow`: the relative air velocity (air minus surface) at its centre of pressure, its quarter-
+    chord point at mid-width (where its bound vortex lies), its outboard span axis (world) and the wing's
+    aspect ratio."""
+
+    flow: StripFlow
+    air_velocity: Any
+    quarter_chord: Any
+    span_axis: Any
+    aspect_ratio: Any
+
+
+@dataclass(frozen=True)
+class WingFlow:
+    """What a wing-level model gets: the +y wing's strips in order (inner panel root to tip, then the outer
+    panel), the free stream's direction (world, unit: where the wake goes) and the airfoil."""
+
+    strips: list[WingStrip]
+    downstream: Any
+    airfoil: AirfoilModel
 
 
 class QuasiSteadyStrips:
@@ -60,6 +89,18 @@ class QuasiSteadyStrips:
     def equilibrium(self, flow: StripFlow) -> Any:
         """The strip's states where they rest in a steady flow (the initial state and the guess)."""
         return ca.SX(0, 1)
+
+    def wing(self, wing: WingFlow, state: Any, air: StripAir, constants: dict[str, Any]
+             ) -> tuple[list[Any], list[Any], list[Any]]:
+        """Every strip's force, state rates and equilibrium states, in order (``state``: the wing's states,
+        strip by strip).  Strip by strip through :meth:`strip` unless the model couples them."""
+        per_strip, forces, rates, equilibria = self.states_per_strip(), [], [], []
+        for k, strip in enumerate(wing.strips):
+            force, rate = self.strip(strip.flow, state[k * per_strip:(k + 1) * per_strip], air, constants)
+            forces.append(force)
+            rates.append(rate)
+            equilibria.append(self.equilibrium(strip.flow))
+        return forces, rates, equilibria
 
 
 @dataclass(frozen=True)
@@ -91,5 +132,78 @@ class LaggedStrips(QuasiSteadyStrips):
         return 0.5 * flow.quasi_steady.speed * flow.chord * flow.quasi_steady.cl
 
 
-AERODYNAMIC_MODELS = {model.name: model for model in (QuasiSteadyStrips, LaggedStrips)}
+SECTION_ASPECT_RATIO = 1e12
+"""The aspect ratio at which the polar gives section (2-D) coefficients: no finite-span factor, no induced
+drag term (the lifting line resolves both)."""
+
+
+@dataclass(frozen=True)
+class LiftingLine(QuasiSteadyStrips):
+    """Bound circulation from the induced flow of both wings' horseshoe vortices (a lifting line on the
+    instantaneous geometry, the folded outer panel and the twisted sections where they are).
+
+    Each strip ``i`` carries a horseshoe vortex: its bound filament along its quarter-chord line across its
+    width, and two trailing filaments from its ends to infinity along the free stream; the -y wing's are
+    the mirror images (equal circulations by symmetry).  With ``V_ij`` the velocity a unit horseshoe ``j``
+    (and its mirror image) induces at strip ``i``'s quarter-chord point and ``G_ij = n_i . V_ij``, the
+    circulation satisfies, linearised about each strip's 2-D section lift at its geometric angle::
+
+        Gamma_i = 1/2 c_i [V_i Cl_2D(alpha_i) + a_i w_i (G Gamma)_i],   i.e.   (I - D G) Gamma = Gamma_0,
+        Gamma_0,i = 1/2 c_i V_i Cl_2D(alpha_i),   D_ii = 1/2 c_i a_i w_i
+
+    (``a_i`` the section's lift slope at its Reynolds number, ``w_i`` its attached-flow weight: a stalled
+    section's circulation does not answer the induced flow, which keeps the system regular).  The induced
+    velocity ``v_i = sum_j V_ij Gamma_j`` is added to the strip's relative wind, and its force is the
+    section polar's (2-D: no finite-span factor, no induced-drag term; the flat plate's broadside drag of
+    the finite wing) at that effective wind: lift perpendicular to it, so that the induced drag and the
+    tip loss come out of the vortex system.  Exact for a planar wing in attached flow as the strips grow
+    in number (Prandtl's lifting line; tested against its closed forms); in stall, one linearised step of
+    the nonlinear lifting line.  The centre of pressure stays where the geometric quarter-chord flow puts it.
+    Written once in CasADi (differentiable, no branch).  ``core_m``: the filaments' core radius, a named
+    parameter (``aerodynamics.vortex_core_m``).  No states; the tail stays quasi-steady.
+    """
+
+    core_m: float = 1e-3
+    name = "lifting_line"
+    parameters = (Parameter("aerodynamics", "vortex_core_m", "m"),)
+
+    def __post_init__(self) -> None:
+        if not self.core_m > 0:
+            raise ValueError(f"LiftingLine core_m={self.core_m!r} must be > 0 m")
+
+    def parameter_config(self) -> dict[str, dict[str, float]]:
+        return {"aerodynamics": {"vortex_core_m": float(self.core_m)}}
+
+    def wing(self, wing: WingFlow, state: Any, air: StripAir, constants: dict[str, Any]
+             ) -> tuple[list[Any], list[Any], list[Any]]:
+        core, strips, airfoil = constants["aerodynamics"]["vortex_core_m"], wing.strips, wing.airfoil
+        mirror = ca.diag(ca.DM([1.0, -1.0, 1.0]))
+        outer = [s.quarter_chord + 0.5 * s.flow.width * s.span_axis for s in strips]
+        inner = [s.quarter_chord - 0.5 * s.flow.width * s.span_axis for s in strips]
+        # the +y wing's horseshoe runs root-ward along the bound filament (lift up: circulation vector -span);
+        # its mirror image runs the other way round
+        induced = [[horseshoe_velocity(point.quarter_chord, outer[j], inner[j], wing.downstream, core)
+                    + horseshoe_velocity(point.quarter_chord, ca.mtimes(mirror, inner[j]),
+                                         ca.mtimes(mirror, outer[j]), wing.downstream, core)
+                    for j in range(len(strips))] for point in strips]
+        sections = [strip_force(s.air_velocity, s.flow.chord_axis, s.flow.normal_axis, s.flow.chord, s.flow.width,
+                                SECTION_ASPECT_RATIO, airfoil, air, s.aspect_ratio) for s in strips]
+        n = len(strips)
+        coupling = ca.SX(n, n)
+        for i, (strip, section) in enumerate(zip(strips, sections)):
+            slope = airfoil.lift_slope * airfoil.reynolds_factor(section.reynolds) * airfoil.attached_weight(section.alpha)
+            for j in range(n):
+                coupling[i, j] = 0.5 * strip.flow.chord * slope * ca.dot(strip.flow.normal_axis, induced[i][j])
+        start = ca.vertcat(*[0.5 * s.flow.chord * section.speed * section.cl for s, section in zip(strips, sections)])
+        circulation = ca.solve(ca.SX.eye(n) - coupling, start)
+        forces = []
+        for i, strip in enumerate(strips):
+            velocity = sum((induced[i][j] * circulation[j] for j in range(n)), ca.SX.zeros(3))
+            forces.append(strip_force(strip.air_velocity + velocity, strip.flow.chord_axis, strip.flow.normal_axis,
+                                      strip.flow.chord, strip.flow.width, SECTION_ASPECT_RATIO, airfoil, air,
+                                      strip.aspect_ratio).force)
+        return forces, [ca.SX(0, 1)] * n, [ca.SX(0, 1)] * n
+
+
+AERODYNAMIC_MODELS = {model.name: model for model in (QuasiSteadyStrips, LaggedStrips, LiftingLine)}
 """The aerodynamic models by name."""

@@ -97,11 +97,13 @@ class AirfoilModel:
 
     def coefficients(
         self, alpha: Any, reynolds: Any, aspect_ratio: Any, oswald: float = 0.9,
-        cos_alpha: Any = None, sin_alpha: Any = None,
+        cos_alpha: Any = None, sin_alpha: Any = None, flat_plate_aspect_ratio: Any = None,
     ) -> tuple[Any, Any, Any]:
         """``(Cl, Cd, x_cp/c)`` at angle of attack ``alpha`` [rad, any value in (-pi, pi]], Reynolds number
         ``reynolds`` (> 0) and wing aspect ratio ``aspect_ratio`` (finite-span corrections); ``cos_alpha`` and
-        ``sin_alpha`` may be given when the caller has them."""
+        ``sin_alpha`` may be given when the caller has them; ``flat_plate_aspect_ratio`` (default
+        ``aspect_ratio``) sets the broadside drag alone, for a caller that resolves the induced flow itself
+        (section coefficients, ``aspect_ratio`` infinite) but keeps the finite wing's empirical Cd90."""
         cos_alpha = ca.cos(alpha) if cos_alpha is None else cos_alpha
         sin_alpha = ca.sin(alpha) if sin_alpha is None else sin_alpha
         slope = self.lift_slope * self.reynolds_factor(reynolds)
@@ -117,12 +119,19 @@ class AirfoilModel:
         weight = _smooth_step((d3 + stall_excess) / self.stall_width) * _smooth_step(
             (stall_excess - d3) / self.stall_width
         )
-        cd90 = 1.11 + 0.018 * ca.fmin(aspect_ratio, 50.0)
+        cd90 = 1.11 + 0.018 * ca.fmin(aspect_ratio if flat_plate_aspect_ratio is None else flat_plate_aspect_ratio,
+                                      50.0)
         cl_fp = cd90 * sin_alpha * cos_alpha
         cd_fp = self.flat_plate_cd0 + cd90 * sin_alpha**2
         cl = weight * cl_att + (1.0 - weight) * cl_fp
         cd = weight * cd_att + (1.0 - weight) * cd_fp
         return cl, cd, self.centre_of_pressure(cos_alpha)
+
+    def attached_weight(self, alpha: Any) -> Any:
+        """The 2-D section's attached-flow weight ``w(alpha)`` of the blend (1 attached, 0 stalled)."""
+        stall_excess = self.stall_angle - self.zero_lift_angle
+        d = alpha - self.zero_lift_angle
+        return _smooth_step((d + stall_excess) / self.stall_width) * _smooth_step((stall_excess - d) / self.stall_width)
 
     @staticmethod
     def centre_of_pressure(cos_alpha: Any) -> Any:

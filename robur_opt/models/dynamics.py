@@ -30,12 +30,13 @@ import casadi as ca
 import numpy as np
 
 from robur_opt.runtime import compile_beside, direct_call
-from robur_opt.models.aero_models import QuasiSteadyStrips, StripFlow
+from robur_opt.models.aero_models import AERODYNAMIC_MODELS, QuasiSteadyStrips
 from robur_opt.models.airfoil import AirfoilModel, flat_plate, s4083
 from robur_opt.models.parameters import VEHICLE_PARAMETERS, NamedParameters
 from robur_opt.models.strip_aero import StripAir, centre_of_pressure, strip_force
+from robur_opt.models.wing_aero import wing_aero
 from robur_opt.models.vehicle import WingGeometry, load_vehicle_config, tail_area, tail_mass, total_mass, wing_mass
-from robur_opt.models.wing import panel_inertia, rot_y, strip_stations, wing_panels
+from robur_opt.models.wing import body_rotation, panel_inertia, rot_y, strip_stations, to_world, wing_panels
 
 N_BODY = 3
 N_JOINTS = 4
@@ -65,17 +66,6 @@ def strip_air(config: dict[str, Any]) -> StripAir:
         angle_regularisation=config["aerodynamics"]["angle_regularisation_m_s"],
         oswald_efficiency=config["wing"]["oswald_efficiency"],
     )
-
-
-def body_rotation(pitch: Any) -> Any:
-    """Body-to-world rotation for pitch ``pitch`` [rad] (nose up positive)."""
-    return rot_y(-pitch)
-
-
-def to_world(coordinates: Any, body_point: Any) -> Any:
-    """World position of a body-axes point."""
-    origin = ca.vertcat(coordinates[0], 0.0, coordinates[1])
-    return origin + ca.mtimes(body_rotation(coordinates[2]), body_point)
 
 
 def _angular_velocity(rotation_world: Any, coordinates: Any, rates: Any) -> Any:
@@ -134,7 +124,8 @@ class FlightModel:
     def __init__(self, config: dict[str, Any] | None = None, aerodynamics: QuasiSteadyStrips | None = None) -> None:
         self.config = load_vehicle_config() if config is None else config
         self.airfoil = s4083()
-        self.aerodynamics = aerodynamics or QuasiSteadyStrips()
+        self.aerodynamics = aerodynamics or AERODYNAMIC_MODELS[self.config["aerodynamics"].get("model",
+                                                                                              "quasi_steady_strips")]()
         constants = {section: dict(values) if isinstance(values, dict) else values
                      for section, values in self.config.items()}
         for section, values in self.aerodynamics.parameter_config().items():
@@ -153,43 +144,7 @@ class FlightModel:
     # -- parts -----------------------------------------------------------------------------------
     def _wing_aero(self, q: Any, qd: Any, geometry: WingGeometry, side: int, physics: Physics,
                    aero_state: Any) -> tuple[Any, ...]:
-        wing_cfg, air = physics.config["wing"], physics.air
-        per_strip, rates, equilibria = self.aerodynamics.states_per_strip(), [], []
-        panels = wing_panels(q[N_BODY:], geometry, wing_cfg["shoulder_position_m"],
-                             wing_cfg["twist_axis_chord_fraction"], side)
-        sweep = q[N_BODY + 2]
-        if wing_cfg["effective_aspect_ratio_with_folding"]:
-            aspect_ratio = (geometry.semispan * (1.0 + ca.cos(sweep))) ** 2 / geometry.wing_area
-        else:
-            aspect_ratio = geometry.aspect_ratio
-        rotation = body_rotation(q[2])
-        generalised = ca.SX.zeros(N_COORDINATES)
-        force_world = ca.SX.zeros(3)
-        moment_world = ca.SX.zeros(3)
-        origin = ca.vertcat(q[0], 0.0, q[1])
-        h = wing_cfg["twist_axis_chord_fraction"]
-        for panel in panels:
-            chord_world = ca.mtimes(rotation, panel.chord_axis)
-            normal_world = ca.mtimes(rotation, panel.normal_axis)
-            jac_chord = ca.jacobian(chord_world, q)
-            for eta, width in strip_stations(panel.span, wing_cfg["strips_per_panel"]):
-                axis_world = to_world(q, panel.origin + eta * panel.span_axis)
-                jac_axis = ca.jacobian(axis_world, q)
-                quarter = ca.mtimes(jac_axis + (h - 0.25) * panel.chord * jac_chord, qd)
-                xi = centre_of_pressure(-quarter, chord_world, normal_world, self.airfoil, air)
-                lever = (h - xi) * panel.chord
-                jac_cp = jac_axis + lever * jac_chord
-                strip = strip_force(-ca.mtimes(jac_cp, qd), chord_world, normal_world, panel.chord, width,
-                                    aspect_ratio, self.airfoil, air)
-                flow = StripFlow(strip, chord_world, normal_world, panel.chord, width)
-                start = len(rates) * per_strip
-                force, rate = self.aerodynamics.strip(flow, aero_state[start:start + per_strip], air, physics.config)
-                rates.append(rate)
-                equilibria.append(self.aerodynamics.equilibrium(flow))
-                generalised += ca.mtimes(jac_cp.T, force)
-                force_world += force
-                moment_world += ca.cross(axis_world + lever * chord_world - origin, force)
-        return generalised, force_world, moment_world, ca.vertcat(*rates), ca.vertcat(*equilibria)
+        return wing_aero(self, q, qd, geometry, side, physics, aero_state, N_BODY)
 
     def _tail_aero(self, q: Any, qd: Any, wing_area: Any, physics: Physics) -> Any:
         tail, air, airfoil = physics.config["tail"], physics.air, physics.tail_airfoil

@@ -81,6 +81,17 @@ class Panel:
         return self.origin + eta * self.span_axis + (self.twist_axis_fraction - xi) * self.chord * self.chord_axis
 
 
+def body_rotation(pitch: Any) -> Any:
+    """Body-to-world rotation for pitch ``pitch`` [rad] (nose up positive)."""
+    return rot_y(-pitch)
+
+
+def to_world(coordinates: Any, body_point: Any) -> Any:
+    """World position of a body-axes point (``coordinates``: x, z, pitch first)."""
+    origin = ca.vertcat(coordinates[0], 0.0, coordinates[1])
+    return origin + ca.mtimes(body_rotation(coordinates[2]), body_point)
+
+
 def wing_panels(
     joints: Any, geometry: WingGeometry, shoulder_position: Any, twist_axis_fraction: float, side: int = 1
 ) -> tuple[Panel, Panel]:

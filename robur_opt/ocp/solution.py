@@ -244,10 +244,24 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
         "verification": verification,
         "objective": mode.objective_text, "objective_name": settings.objective,
         "objective_value": r.objective, "objective_unit": mode.objective.unit,
-        "aerodynamics": {"model": mode.model.aerodynamics.name, "states": list(mode.model.aero_state_names)},
+        "aerodynamics": {"model": mode.model.aerodynamics.name, "states": list(mode.model.aero_state_names),
+                         **unsteadiness(solution, tr["q"])},
         "model_parameters": dict(zip(mode.model.parameters.names, map(float, mode.model.parameter_values))),
         **mode.extra_record(solution.beat, tr, solution.specific_power_W_per_kg),
     }
+
+
+def unsteadiness(solution: OCPSolution, joints: np.ndarray) -> dict[str, float]:
+    """How unsteady the answer's flow is: the reduced frequency ``k = pi f c / V`` (mean chord ``c``) and the
+    Strouhal number ``St = f A / V``, ``A`` the wingtip's peak-to-peak height in body axes (inner panel at
+    its dihedral, outer panel swept by the wrist: ``(1 + cos sweep) semispan / 2 sin dihedral``).  The
+    quasi-steady models hold for ``k`` below about 0.1-0.15 (docs/flight_model.md)."""
+    area, aspect = float(solution.morphology[0]), float(solution.morphology[1])
+    semispan = 0.5 * math.sqrt(area * aspect)
+    speed, frequency = solution.mode.settings.speed_m_s, solution.frequency_hz
+    tip = 0.5 * semispan * (1.0 + np.cos(joints[:, 2])) * np.sin(joints[:, 0])
+    return {"reduced_frequency": math.pi * frequency * math.sqrt(area / aspect) / speed,
+            "strouhal_number": frequency * float(np.max(tip) - np.min(tip)) / speed}
 
 
 SOLUTION_FILES = ("solution.json", "trajectory.npz", "ocp_solution.npz", "wingbeat.png")

@@ -1,0 +1,71 @@
+"""One wing's aerodynamic forces: its strips' flow from the joints' motion, the aerodynamic model's forces,
+and their generalised force on the flight model's coordinates (CasADi).
+
+Each strip's centre of pressure is placed from the angle of attack seen at the quarter chord; the strip's
+relative wind is taken at that same material point and its force applied there (``J_i``, its Jacobian,
+maps it to the coordinates).  The aerodynamic model (:mod:`robur_opt.models.aero_models`) gets the strips of
+the +y wing together (a model that couples them, the lifting line, needs them all), with the free stream's
+direction for the wake.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+
+from robur_opt.models.aero_models import StripFlow, WingFlow, WingStrip
+from robur_opt.models.strip_aero import centre_of_pressure, strip_force
+from robur_opt.models.vehicle import WingGeometry
+from robur_opt.models.wing import body_rotation, strip_stations, to_world, wing_panels
+
+
+def wing_aero(model: Any, q: Any, qd: Any, geometry: WingGeometry, side: int, physics: Any,
+              aero_state: Any, n_body: int) -> tuple[Any, ...]:
+    """``(generalised force, world force, world moment about the body origin, state rates, equilibrium
+    states)`` of the wing on ``side`` for the :class:`robur_opt.models.dynamics.FlightModel` ``model``, whose
+    coordinates ``q`` are ``n_body`` body coordinates and then the four joints."""
+    wing_cfg, air = physics.config["wing"], physics.air
+    n_coordinates = q.shape[0]
+    panels = wing_panels(q[n_body:], geometry, wing_cfg["shoulder_position_m"],
+                         wing_cfg["twist_axis_chord_fraction"], side)
+    sweep = q[n_body + 2]
+    if wing_cfg["effective_aspect_ratio_with_folding"]:
+        aspect_ratio = (geometry.semispan * (1.0 + ca.cos(sweep))) ** 2 / geometry.wing_area
+    else:
+        aspect_ratio = geometry.aspect_ratio
+    rotation = body_rotation(q[2])
+    origin = ca.vertcat(q[0], 0.0, q[1])
+    h = wing_cfg["twist_axis_chord_fraction"]
+    strips, levers = [], []
+    for panel in panels:
+        chord_world = ca.mtimes(rotation, panel.chord_axis)
+        normal_world = ca.mtimes(rotation, panel.normal_axis)
+        span_world = ca.mtimes(rotation, panel.span_axis)
+        jac_chord = ca.jacobian(chord_world, q)
+        for eta, width in strip_stations(panel.span, wing_cfg["strips_per_panel"]):
+            axis_world = to_world(q, panel.origin + eta * panel.span_axis)
+            jac_axis = ca.jacobian(axis_world, q)
+            quarter = ca.mtimes(jac_axis + (h - 0.25) * panel.chord * jac_chord, qd)
+            xi = centre_of_pressure(-quarter, chord_world, normal_world, model.airfoil, air)
+            lever = (h - xi) * panel.chord
+            jac_cp = jac_axis + lever * jac_chord
+            air_velocity = -ca.mtimes(jac_cp, qd)
+            strip = strip_force(air_velocity, chord_world, normal_world, panel.chord, width, aspect_ratio,
+                                model.airfoil, air)
+            flow = StripFlow(strip, chord_world, normal_world, panel.chord, width)
+            strips.append(WingStrip(flow, air_velocity, axis_world + (h - 0.25) * panel.chord * chord_world,
+                                    span_world, aspect_ratio))
+            levers.append((jac_cp, axis_world + lever * chord_world))
+    body_velocity = ca.vertcat(qd[0], 0.0, qd[1])
+    downstream = -body_velocity / ca.sqrt(ca.dot(body_velocity, body_velocity) + air.speed_regularisation**2)
+    forces, rates, equilibria = model.aerodynamics.wing(WingFlow(strips, downstream, model.airfoil), aero_state,
+                                                        air, physics.config)
+    generalised = ca.SX.zeros(n_coordinates)
+    force_world = ca.SX.zeros(3)
+    moment_world = ca.SX.zeros(3)
+    for force, (jac_cp, point) in zip(forces, levers):
+        generalised += ca.mtimes(jac_cp.T, force)
+        force_world += force
+        moment_world += ca.cross(point - origin, force)
+    return generalised, force_world, moment_world, ca.vertcat(*rates), ca.vertcat(*equilibria)

@@ -1,0 +1,128 @@
+"""The lifting-line aerodynamic model against Prandtl's closed forms and Glauert's series, its convergence in
+the number of strips, its passivity on the vehicle, and its selection from vehicle.toml.
+
+A planar wing in attached flow is flown through the model's own wing-level call (one wing given, its
+mirror image added by the model) with a thin section of slope 2 pi and no Reynolds dependence."""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from robur_opt.models.aero_models import LiftingLine, StripFlow, WingFlow, WingStrip
+from robur_opt.models.airfoil import flat_plate
+from robur_opt.models.dynamics import FlightModel
+from robur_opt.models.strip_aero import StripAir
+from robur_opt.models.vehicle import load_vehicle_config
+from robur_opt.models.vortex import segment_velocity, semi_infinite_velocity
+
+AIR = StripAir(density=1.2, kinematic_viscosity=1.5e-5)
+SECTION = flat_plate(2.0 * math.pi, 5.0, 0.6, 0.05, 0.0, 0.0)   # linear far past the angles used
+SLOPE = 2.0 * math.pi
+ALPHA = math.radians(2.0)
+
+
+def planar_wing(chords: np.ndarray, semispan: float, alpha: float = ALPHA, speed: float = 10.0
+                ) -> tuple[float, float, float]:
+    """``(CL, CDi, aspect ratio)`` of a planar wing of equal-width strips with ``chords`` from root to tip
+    (root on the plane of symmetry), at ``alpha`` in a uniform stream."""
+    edges = np.linspace(0.0, semispan, len(chords) + 1)
+    wind = ca.DM([-speed * math.cos(alpha), 0.0, speed * math.sin(alpha)])
+    strips = [WingStrip(StripFlow(None, ca.DM([1.0, 0.0, 0.0]), ca.DM([0.0, 0.0, 1.0]), chord, right - left), wind,
+                        ca.DM([0.0, 0.5 * (left + right), 0.0]), ca.DM([0.0, 1.0, 0.0]), 1e12)
+              for chord, left, right in zip(chords, edges[:-1], edges[1:])]
+    downstream = ca.DM([-math.cos(alpha), 0.0, math.sin(alpha)])
+    forces, _, _ = LiftingLine().wing(WingFlow(strips, downstream, SECTION), ca.SX(0, 1), AIR,
+                                      {"aerodynamics": {"vortex_core_m": 1e-4}})
+    fx, _, fz = 2.0 * sum(np.array(ca.evalf(force)).ravel() for force in forces)   # both wings
+    area = 2.0 * float(np.sum(chords * np.diff(edges)))
+    q = 0.5 * AIR.density * speed**2
+    lift = fz * math.cos(alpha) + fx * math.sin(alpha)
+    drag = -fx * math.cos(alpha) + fz * math.sin(alpha)
+    return lift / (q * area), drag / (q * area), (2.0 * semispan) ** 2 / area
+
+
+def elliptic_chords(strips: int, semispan: float, root_chord: float) -> np.ndarray:
+    edges = np.linspace(0.0, semispan, strips + 1)
+    middle = 0.5 * (edges[1:] + edges[:-1])
+    return root_chord * np.sqrt(1.0 - (middle / semispan) ** 2)
+
+
+def glauert_rectangular(aspect_ratio: float, terms: int = 60) -> tuple[float, float]:
+    """Lift slope and induced-drag factor ``CDi / (CL^2 / pi AR)`` of a rectangular wing of section slope
+    2 pi by Glauert's series (``Gamma = 2 b V sum A_n sin n theta``, odd n, collocated on the half span)."""
+    n = np.arange(1, 2 * terms, 2)
+    theta = np.arange(1, terms + 1) * math.pi / (2 * terms)
+    mu = SLOPE / (4.0 * aspect_ratio)   # a c / (4 b)
+    matrix = np.sin(np.outer(theta, n)) * (mu * n[None, :] + np.sin(theta)[:, None])
+    coefficients = np.linalg.solve(matrix, mu * ALPHA * np.sin(theta))
+    lift = math.pi * aspect_ratio * coefficients[0]
+    return lift / ALPHA, math.pi * aspect_ratio * float(np.sum(n * coefficients**2)) / (lift**2 / (math.pi * aspect_ratio))
+
+
+def test_an_elliptic_wing_has_prandtls_lift_slope_and_induced_drag_converging_in_the_strips():
+    errors = []
+    for strips in (10, 20, 40):
+        lift, drag, aspect = planar_wing(elliptic_chords(strips, 3.0, 0.6366), 3.0)
+        slope = SLOPE / (1.0 + SLOPE / (math.pi * aspect))
+        errors.append(abs(lift / ALPHA - slope) / slope)
+        assert drag == pytest.approx(lift**2 / (math.pi * aspect), rel=0.05)
+    assert errors[2] < 0.005 and errors[0] > errors[1] > errors[2]   # first order in the strip width
+    lift, drag, aspect = planar_wing(elliptic_chords(40, 3.0, 0.6366), 3.0)
+    assert drag / (lift**2 / (math.pi * aspect)) == pytest.approx(1.0, abs=0.015)   # span efficiency 1
+
+
+@pytest.mark.parametrize("aspect_ratio", [6.0, 10.0])
+def test_a_rectangular_wing_matches_glauerts_series(aspect_ratio):
+    slope, factor = glauert_rectangular(aspect_ratio)
+    chord = 2.0 / aspect_ratio
+    lift, drag, _ = planar_wing(np.full(80, chord), 1.0)
+    assert lift / ALPHA == pytest.approx(slope, rel=0.006)
+    assert drag / (lift**2 / (math.pi * aspect_ratio)) == pytest.approx(factor, rel=0.01)
+    assert factor > 1.0 and slope < SLOPE / (1.0 + SLOPE / (math.pi * aspect_ratio))   # worse than elliptic
+
+
+def test_the_filaments_induce_what_biot_savart_gives_in_closed_form():
+    """A long straight filament: 1 / (2 pi r) around it; a semi-infinite one: half that abeam its start."""
+    point, core = ca.DM([0.0, 0.0, 0.3]), 1e-6
+    long = np.array(ca.evalf(segment_velocity(point, ca.DM([-1e4, 0, 0]), ca.DM([1e4, 0, 0]), core))).ravel()
+    np.testing.assert_allclose(long, [0.0, -1.0 / (2 * math.pi * 0.3), 0.0], rtol=1e-6, atol=1e-12)
+    half = np.array(ca.evalf(semi_infinite_velocity(point, ca.DM([0, 0, 0]), ca.DM([1, 0, 0]), core))).ravel()
+    np.testing.assert_allclose(half, 0.5 * long, rtol=1e-9, atol=1e-12)
+    on_line = np.array(ca.evalf(segment_velocity(ca.DM([0.5, 0, 0]), ca.DM([0, 0, 0]), ca.DM([1, 0, 0]), 1e-3)))
+    assert np.all(np.abs(on_line) < 1e-12)   # a point on the filament's own line: nothing, not a division by 0
+
+
+def test_on_the_vehicle_it_does_no_work_on_a_rigid_glide_and_lifts_less_than_the_strips():
+    model = FlightModel(aerodynamics=LiftingLine())
+    strips = FlightModel()
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        Q = np.concatenate([rng.normal(size=2), [rng.uniform(-0.3, 0.3)], rng.uniform(-0.4, 0.4, size=4)])
+        Qdot = np.concatenate([[rng.uniform(4, 15)], rng.normal(scale=1.0, size=1), rng.normal(scale=0.5, size=1),
+                               np.zeros(4)])   # the joints held: a rigid glide in any attitude and flight path
+        out = model.dynamics(Q=Q, Qdot=Qdot, joint_acceleration=np.zeros(4), morphology=[0.15, 8.0],
+                             parameters=model.parameter_values)
+        assert float(np.dot(np.array(out["aero_generalised_force"]).ravel(), Qdot)) < 0.0
+    level = dict(Q=[0, 0, 0.06, 0, 0, 0, 0], Qdot=[10.0, 0, 0, 0, 0, 0, 0], joint_acceleration=np.zeros(4),
+                 morphology=[0.15, 8.0])
+    lift = float(model.dynamics(**level, parameters=model.parameter_values)["aero_generalised_force"][1])
+    lift_strips = float(strips.dynamics(**level, parameters=strips.parameter_values)["aero_generalised_force"][1])
+    assert 0.85 * lift_strips < lift < lift_strips   # tip and root losses the single span factor does not see
+
+
+def test_the_model_is_chosen_in_vehicle_toml():
+    config = load_vehicle_config()
+    config["aerodynamics"]["model"] = "lifting_line"
+    model = FlightModel(config)
+    assert model.aerodynamics.name == "lifting_line" and "aerodynamics.vortex_core_m" in model.parameters.names
+    assert FlightModel().aerodynamics.name == "quasi_steady_strips"
+    from robur_opt.config_schema import VEHICLE_SCHEMA, check
+    from robur_opt.errors import ConfigError
+
+    config["aerodynamics"]["model"] = "vortex_lattice"
+    with pytest.raises(ConfigError, match='aerodynamics.model=.* must be one of "quasi_steady_strips"'):
+        check(config, VEHICLE_SCHEMA, "vehicle.toml")
