@@ -155,22 +155,3 @@ def test_energy_corrected_power_of_a_pure_glide_is_weight_times_sink_rate():
     # the correction is the energy's exact change: the height lost times the weight, the speed unchanged
     height_lost = -result.final_state[1, 0]
     assert result.energy_change_J[0] == pytest.approx(-MODEL.total_mass(genes[0]) * MODEL.gravity * height_lost, rel=1e-6)
-
-
-def test_one_compiled_chunk_serves_every_vehicle():
-    """The vehicle's constants are inputs of the simulator's RK4 chunk, not numbers inside it: a heavier
-    vehicle builds the same chunk (so the same compiled library), and flies it as the virtual machine flies
-    that vehicle, sinking where the default holds its height."""
-    config = load_vehicle_config()
-    config["body"]["mass_kg"] *= 1.3
-    heavy = FlightModel(config)
-    default_simulator = FlightSimulator(MODEL, duration_s=0.5)
-    heavy_simulator = FlightSimulator(heavy, duration_s=0.5)
-    assert heavy_simulator._rhs.serialize() == default_simulator._rhs.serialize()
-    assert heavy_simulator._chunk.serialize() == default_simulator._chunk.serialize()
-    genes = default_genes(MODEL.config)[None, :]
-    compiled_run = heavy_simulator.run(genes, 10.0)[0]
-    interpreted = FlightSimulator(heavy, duration_s=0.5, compile_to_c=False).run(genes, 10.0)[0]
-    np.testing.assert_allclose(compiled_run.final_state[:, 0], interpreted.final_state[:, 0], rtol=1e-11, atol=1e-11)
-    light = default_simulator.run(genes, 10.0)[0]
-    assert compiled_run.final_state[4, 0] < light.final_state[4, 0]   # the heavier one sinks faster

@@ -58,16 +58,14 @@ def state_size(model: FlightModel) -> int:
     return N_STATE + model.n_aero_states
 
 
-def state_derivative(model: FlightModel, state: Any, genes: Any, speed: Any, parameters: Any = None) -> Any:
-    """Time derivative of the simulator state (CasADi), for one individual; ``parameters``: the flight model's
-    named constants (a symbol, so that one compiled chunk serves every vehicle; its values if None)."""
+def state_derivative(model: FlightModel, state: Any, genes: Any, speed: Any) -> Any:
+    """Time derivative of the simulator state (CasADi), for one individual."""
     t = state[10]
     q_joint, qd_joint, qdd_joint = joint_motion(t, genes)
     q = ca.vertcat(state[0:3], q_joint)
     qd = ca.vertcat(state[3:6], qd_joint)
     out = model.dynamics(Q=q, Qdot=qd, joint_acceleration=qdd_joint, morphology=genes[0:2],
-                         parameters=model.parameter_values if parameters is None else parameters,
-                         aero_state=state[N_STATE:])
+                         parameters=model.parameter_values, aero_state=state[N_STATE:])
     body_acc, tau, tau_aero = out["body_acceleration"], out["joint_torque"], out["aero_joint_torque"]
     p_abs, p_aero, p_positive = power_expressions(tau, tau_aero, qd_joint)
     error = (state[0] - speed * t) ** 2 + state[1] ** 2
@@ -173,14 +171,10 @@ class FlightSimulator:
 
     def _build_step(self) -> ca.Function:
         self.n_state = n_state = state_size(self.model)
-        # the "genes" input carries the wingbeat's genes and then the vehicle's named constants, per individual:
-        # the compiled chunk (and the lane code's) takes no number of the vehicle file, so one serves them all
-        self.n_inputs = n_inputs = N_GENES + self.model.parameters.size
-        state, inputs, speed = ca.SX.sym("state", n_state), ca.SX.sym("genes", n_inputs), ca.SX.sym("speed")
-        derivative = state_derivative(self.model, state, inputs[:N_GENES], speed, inputs[N_GENES:])
-        rhs = ca.Function("flight_rhs", [state, inputs, speed], ca.cse([derivative]))
+        state, genes, speed = ca.SX.sym("state", n_state), ca.SX.sym("genes", N_GENES), ca.SX.sym("speed")
+        rhs = ca.Function("flight_rhs", [state, genes, speed], ca.cse([state_derivative(self.model, state, genes, speed)]))
         self._rhs = rhs
-        s, g, v, h = ca.MX.sym("state", n_state), ca.MX.sym("genes", n_inputs), ca.MX.sym("speed"), ca.MX.sym("dt")
+        s, g, v, h = ca.MX.sym("state", n_state), ca.MX.sym("genes", N_GENES), ca.MX.sym("speed"), ca.MX.sym("dt")
         k1 = rhs(s, g, v)
         k2 = rhs(s + h / 2 * k1, g, v)
         k3 = rhs(s + h / 2 * k2, g, v)
@@ -192,7 +186,7 @@ class FlightSimulator:
         """One individual, ``chunk_steps`` RK4 steps; outputs every intermediate state (N_STATE x steps)."""
         steps = self.chunk_steps
         function = self._step.mapaccum("flight_steps", steps)
-        state, genes = ca.MX.sym("state", self.n_state), ca.MX.sym("genes", self.n_inputs)
+        state, genes = ca.MX.sym("state", self.n_state), ca.MX.sym("genes", N_GENES)
         speed, dt = ca.MX.sym("speed"), ca.MX.sym("dt")
         wrapped = ca.Function(
             f"flight_chunk_{steps}", [state, genes, speed, dt],
@@ -206,7 +200,7 @@ class FlightSimulator:
         if not self.vectorised or not compilation_enabled():
             return None
         try:
-            return VectorisedChunk(self._rhs, self.n_state, self.n_inputs, self.chunk_steps, self.threads)
+            return VectorisedChunk(self._rhs, self.n_state, N_GENES, self.chunk_steps, self.threads)
         except (UnsupportedOperation, OSError) as error:
             LOG.warning("vectorised simulator unavailable (%s): running CasADi's mapped chunk", error)
             return None
@@ -216,7 +210,6 @@ class FlightSimulator:
         """One chunk of the individuals given (columns): their last states and, with ``record``, every
         state of the chunk (N_STATE x n x chunk_steps)."""
         n = states.shape[1]
-        genes = np.hstack([genes, np.broadcast_to(self.model.parameter_values, (n, self.model.parameters.size))])
         vector = self._vector_chunk
         if vector is not None:
             return vector(states, genes.T, np.full(n, float(speed)), dt, record)
