@@ -126,3 +126,12 @@ def test_the_model_is_chosen_in_vehicle_toml():
     config["aerodynamics"]["model"] = "vortex_lattice"
     with pytest.raises(ConfigError, match='aerodynamics.model=.* must be one of "quasi_steady_strips"'):
         check(config, VEHICLE_SCHEMA, "vehicle.toml")
+
+
+def test_the_model_is_chosen_on_the_command_line_too():
+    from robur_opt.errors import ConfigError
+
+    config = load_vehicle_config(overrides={"aerodynamics.model": "lifting_line"})
+    assert FlightModel(config).aerodynamics.name == "lifting_line"
+    with pytest.raises(ConfigError, match="aerodynamics.model='lifting-line' must be one of"):
+        load_vehicle_config(overrides={"aerodynamics.model": "lifting-line"})

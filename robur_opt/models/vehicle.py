@@ -57,7 +57,8 @@ def load_vehicle_config(path: str | Path | None = None, overrides: dict[str, Any
         if section not in VEHICLE_SCHEMA or key not in VEHICLE_SCHEMA[section]:
             raise ConfigError(f"--set {dotted}: no such vehicle config entry (sections: "
                               f"{', '.join(VEHICLE_SCHEMA)}; keys as in {DEFAULT_VEHICLE_CONFIG})")
-        config[section][key] = _coerce(value) if isinstance(value, str) else value
+        choice = VEHICLE_SCHEMA[section][key].kind == "choice"   # a name (aerodynamics.model): kept as text
+        config[section][key] = (value.strip() if choice else _coerce(value)) if isinstance(value, str) else value
     return check(config, VEHICLE_SCHEMA, f"{source} with --set")
 
 
