@@ -135,3 +135,20 @@ def test_the_model_is_chosen_on_the_command_line_too():
     assert FlightModel(config).aerodynamics.name == "lifting_line"
     with pytest.raises(ConfigError, match="aerodynamics.model='lifting-line' must be one of"):
         load_vehicle_config(overrides={"aerodynamics.model": "lifting-line"})
+
+
+def test_a_plunging_wing_makes_thrust_and_the_lifting_line_less_than_the_strips():
+    """Knoller-Betz: a symmetric wing flapping in a stream tilts its lift forward, so its mean lift is zero
+    and its mean thrust positive; the lifting line's induced flow takes some of it back (against Ptera's
+    unsteady lattice the strips gave 1.6x its thrust, the lifting line 1.15x: benchmarks/ptera_unsteady.py)."""
+    from robur_opt.models.aero_models import QuasiSteadyStrips
+    from robur_opt.simulation.prescribed_flapping import mean_wing_loads
+
+    thin = flat_plate(2.0 * math.pi, 10.0, 1.2, 0.05, 0.0, 0.0)   # no camber, no stall, no profile drag
+    thrusts = {}
+    for aerodynamics in (QuasiSteadyStrips(), LiftingLine()):
+        model = FlightModel(aerodynamics=aerodynamics, airfoil=thin)
+        loads = mean_wing_loads(model, 0.1, 10.0, 4.0, math.radians(20.0))
+        assert abs(loads.lift_N) < 1e-9 and loads.thrust_N > 0 and loads.motion_power_W > 0
+        thrusts[aerodynamics.name] = loads.thrust_N
+    assert 0.5 < thrusts["lifting_line"] / thrusts["quasi_steady_strips"] < 0.9

@@ -121,9 +121,10 @@ class FlightModel:
     the Functions by name (``model.dynamics(Q=..., ..., parameters=model.parameter_values)``).
     """
 
-    def __init__(self, config: dict[str, Any] | None = None, aerodynamics: QuasiSteadyStrips | None = None) -> None:
+    def __init__(self, config: dict[str, Any] | None = None, aerodynamics: QuasiSteadyStrips | None = None,
+                 airfoil: AirfoilModel | None = None) -> None:
         self.config = load_vehicle_config() if config is None else config
-        self.airfoil = s4083()
+        self.airfoil = airfoil or s4083()   # another section: for comparisons (an inviscid thin plate)
         self.aerodynamics = aerodynamics or AERODYNAMIC_MODELS[self.config["aerodynamics"].get("model",
                                                                                               "quasi_steady_strips")]()
         constants = {section: dict(values) if isinstance(values, dict) else values
