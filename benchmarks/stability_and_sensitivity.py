@@ -16,7 +16,7 @@ from robur_opt.models.dynamics import FlightModel, default_flight_model
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings
 from robur_opt.ocp.resolve_check import resolved_slopes
-from robur_opt.ocp.run import add_answer_records, solve_ocp, solve_wingbeat
+from robur_opt.ocp.run import add_answer_records, solve_wingbeat
 from robur_opt.ocp.seed import default_seed
 from robur_opt.ocp.solver import IpoptSettings
 
@@ -37,7 +37,7 @@ def check_envelope(model: FlightModel, speed: float, intervals: int) -> None:
           "[W/kg per unit] | dP/dp re-solves (area free) | relative difference |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for row in record["sensitivity"]["parameters"][:10]:
-        slopes = resolved_slopes(solution, [row["name"]], solve_ocp).get(row["name"], {"failed": "not resolvable"})
+        slopes = resolved_slopes(solution, [row["name"]]).get(row["name"], {"failed": "not resolvable"})
         if "failed" in slopes:
             print(f"| {row['name']} | {row['value']:.4g} | {row['dJ_dp']:.6g} | {slopes['failed']} |")
             continue

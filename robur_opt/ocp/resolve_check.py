@@ -6,21 +6,25 @@ checked to 1e-6 against re-solves).  The specific power ``J* / M(S*)`` moves als
 derivative is -1.77 W/kg per kg with the area held and -3.74 with it free (a heavier body wants a larger,
 heavier wing).  The KKT system that would give ``dS*/dp`` is ill-conditioned along the wingbeat's flat
 directions (its prediction differs from re-solves by 0.4-13 %), so the answer's largest sensitivities are
-re-solved: two warm starts from the optimum at ``p (1 +- step)`` each, a few iterations, on the same compiled
-library (the constants are its inputs).  Flight-model constants of free-joint and sinusoid answers only
+re-solved: two warm starts from the optimum at ``p (1 +- step)`` each, a few iterations, on the problem built
+once (the constants are its intervals' inputs) and the same compiled library.  Flight-model constants of free-joint and sinusoid answers only
 (the mechanism's wing is fixed; an aerodynamic model's own constants are not in the vehicle file).
 """
 
 from __future__ import annotations
 
 import copy
-from typing import Any, Callable
+import dataclasses
+from typing import Any
 
-from robur_opt.models.dynamics import FlightModel
+import numpy as np
+
 from robur_opt.models.parameters import VEHICLE_PARAMETERS
+from robur_opt.models.vehicle import total_mass
 from robur_opt.ocp.periodic_flight import PeriodicFlightOCP
 from robur_opt.ocp.solution import OCPSolution
-from robur_opt.ocp.solver import IpoptSettings
+from robur_opt.ocp.solver import WARM_START_MU_STRATEGY, IpoptSettings, solve_transcribed
+from robur_opt.ocp.structured_nlp import TranscribedProblem
 
 RELATIVE_STEP = 1e-3
 """The re-solves' step, relative to the constant (1e-4 absolute for a constant that is zero): at 1e-3 and 1e-4
@@ -48,34 +52,56 @@ def moved_config(config: dict[str, Any], name: str, value: float) -> dict[str, A
     return moved
 
 
-def resolved_slopes(solution: OCPSolution, names: list[str], solve: Callable[..., tuple[OCPSolution, dict]],
-                    relative_step: float = RELATIVE_STEP) -> dict[str, dict[str, Any]]:
+def resolved_slopes(solution: OCPSolution, names: list[str], relative_step: float = RELATIVE_STEP
+                    ) -> dict[str, dict[str, Any]]:
     """``{name: {"dJ_dp", "dP_dp_W_per_kg", "dS_dp_m2", "step"}}`` (``dS_dp_m2``: how the optimal wing area
     moves, m^2 per unit of the constant) by central differences of warm re-solves, for each
-    :func:`resolvable` name; a pair that does not converge gives ``{"failed": reason}``.  ``solve`` is
-    :func:`robur_opt.ocp.run.solve_ocp` (passed in: it is the module that calls this one)."""
+    :func:`resolvable` name; a pair that does not converge gives ``{"failed": reason}``.
+
+    The problem is built once: the constants are its intervals' inputs (the last block of their ``scales``),
+    so a moved constant is the same problem with that block moved (the re-solves of a rebuilt problem agree
+    with these to the solver's tolerance); the specific power is the integrated mean power over the total
+    mass of the moved vehicle at the re-solve's wing area."""
     mode, result = solution.mode, solution.result
     warm = {"w": result.w, "lam_g": result.lam_g, "lam_x": result.lam_x}
-    ipopt = IpoptSettings(compile="cached", tol=RESOLVE_TOLERANCE)
+    problem, objective = PeriodicFlightOCP.of(mode, solution.beat.transcription).build()
+    ipopt = IpoptSettings(compile="cached", tol=RESOLVE_TOLERANCE, mu_strategy=WARM_START_MU_STRATEGY)
+    constants = np.asarray(mode.constants, float)
+    index = {parameter.name: k for k, parameter in enumerate(VEHICLE_PARAMETERS)}   # K starts with the vehicle's
+    area, integrals = int(problem.indices("morphology")[0]), problem.indices("I")
+    n_integrals = len(integrals) // solution.beat.transcription.intervals
     out: dict[str, dict[str, Any]] = {}
     for name in names:
         if not resolvable(solution, name):
             continue
-        value = next(p.value(mode.model.config) for p in VEHICLE_PARAMETERS if p.name == name)
+        value = float(constants[index[name]])
         step = relative_step * abs(value) or 1e-4
-        ends = []
+        ends, failure = [], ""
         for sign in (1.0, -1.0):
-            model = FlightModel(moved_config(mode.model.config, name, value + sign * step), mode.model.aerodynamics)
-            ocp = PeriodicFlightOCP(model, mode.settings, solution.beat.transcription, mode.seed)
-            other, record = solve(ocp, ipopt, warm, verify_solution=False)
-            if not record["converged"]:
+            moved = constants.copy()
+            moved[index[name]] = value + sign * step
+            other = solve_transcribed(with_constants(problem, moved), objective, ipopt, warm)
+            if not other.converged:
+                failure = f"the re-solve at {name} = {value + sign * step:g} did not converge ({other.status})"
                 break
-            ends.append((record["objective_value"], other.specific_power_W_per_kg, float(other.morphology[0])))
-        if len(ends) < 2:
-            out[name] = {"failed": f"the re-solve at {name} = {value + sign * step:g} did not converge "
-                                   f"({record['status']})"}
+            wing_area = float(other.w[area])
+            mean_power = float(other.w[integrals].reshape(-1, n_integrals).sum(axis=0)[0])
+            mass = float(total_mass(moved_config(mode.model.config, name, value + sign * step), wing_area))
+            ends.append((other.objective, mean_power / mass, wing_area))
+        if failure:
+            out[name] = {"failed": failure}
             continue
         (j_plus, p_plus, s_plus), (j_minus, p_minus, s_minus) = ends
         out[name] = {"dJ_dp": (j_plus - j_minus) / (2 * step), "dP_dp_W_per_kg": (p_plus - p_minus) / (2 * step),
                      "dS_dp_m2": (s_plus - s_minus) / (2 * step), "step": step}
     return out
+
+
+def with_constants(problem: TranscribedProblem, constants: np.ndarray) -> TranscribedProblem:
+    """A copy of the transcribed ``problem`` whose intervals take ``constants`` as their ``K``."""
+    blocks = []
+    for block in problem.local_blocks:
+        scales = np.array(block.scales, float)
+        scales[len(scales) - len(constants):] = constants
+        blocks.append(dataclasses.replace(block, scales=scales))
+    return dataclasses.replace(problem, local_blocks=blocks)

@@ -130,7 +130,7 @@ def add_answer_records(solution: OCPSolution) -> None:
     parameters = parameter_sensitivities(solution)
     if wing_area_moves(solution):   # the specific power also moves through the free area: re-solve the largest
         top = parameters[:RESOLVED_TOP]
-        resolved = resolved_slopes(solution, [row["name"] for row in top], solve_ocp)
+        resolved = resolved_slopes(solution, [row["name"] for row in top])
         for row in top:
             if row["name"] in resolved:
                 slopes = resolved[row["name"]]
