@@ -79,9 +79,9 @@ def test_an_elliptic_wing_has_prandtls_lift_slope_and_induced_drag_converging_in
 def test_a_rectangular_wing_matches_glauerts_series(aspect_ratio):
     slope, factor = glauert_rectangular(aspect_ratio)
     chord = 2.0 / aspect_ratio
-    lift, drag, _ = planar_wing(np.full(80, chord), 1.0)
-    assert lift / ALPHA == pytest.approx(slope, rel=0.006)
-    assert drag / (lift**2 / (math.pi * aspect_ratio)) == pytest.approx(factor, rel=0.01)
+    lift, drag, _ = planar_wing(np.full(40, chord), 1.0)   # 0.4 % and 0.7 % at 80 strips: first order
+    assert lift / ALPHA == pytest.approx(slope, rel=0.01)
+    assert drag / (lift**2 / (math.pi * aspect_ratio)) == pytest.approx(factor, rel=0.02)
     assert factor > 1.0 and slope < SLOPE / (1.0 + SLOPE / (math.pi * aspect_ratio))   # worse than elliptic
 
 

@@ -137,6 +137,9 @@ def test_tiny_study_equals_separate_solves_and_resumes_after_kill_9(tmp_path):
         # the OCP answer's records beside it: the ro.solve of the same start has the same stability and sensitivities
         assert float(stage["ocp"]["spectral_radius_open_loop"]) == pytest.approx(
             solution.record["stability"]["spectral_radius"], rel=1e-6)
+        assert float(stage["ocp"]["spectral_radius_closed_loop"]) == pytest.approx(
+            solution.record["stability"]["closed_loop"]["spectral_radius"], rel=1e-6)
+        assert float(stage["ocp"]["spectral_radius_closed_loop"]) < 1.0   # the beat-to-beat feedback holds it
         top = solution.record["sensitivity"]["parameters"][0]
         assert stage["ocp"]["sensitivities"].startswith(f"{top['name']} {top['elasticity']:+.3f}")
 

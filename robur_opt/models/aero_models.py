@@ -189,13 +189,14 @@ class LiftingLine(QuasiSteadyStrips):
         sections = [strip_force(s.air_velocity, s.flow.chord_axis, s.flow.normal_axis, s.flow.chord, s.flow.width,
                                 SECTION_ASPECT_RATIO, airfoil, air, s.aspect_ratio) for s in strips]
         n = len(strips)
-        coupling = ca.SX(n, n)
+        rows = []
         for i, (strip, section) in enumerate(zip(strips, sections)):
             slope = airfoil.lift_slope * airfoil.reynolds_factor(section.reynolds) * airfoil.attached_weight(section.alpha)
-            for j in range(n):
-                coupling[i, j] = 0.5 * strip.flow.chord * slope * ca.dot(strip.flow.normal_axis, induced[i][j])
+            rows.append(ca.horzcat(*[0.5 * strip.flow.chord * slope * ca.dot(strip.flow.normal_axis, induced[i][j])
+                                     for j in range(n)]))
+        coupling = ca.vertcat(*rows)   # numbers stay numbers (a numeric solve), symbols symbols
         start = ca.vertcat(*[0.5 * s.flow.chord * section.speed * section.cl for s, section in zip(strips, sections)])
-        circulation = ca.solve(ca.SX.eye(n) - coupling, start)
+        circulation = ca.solve(ca.DM.eye(n) - coupling, start)
         forces = []
         for i, strip in enumerate(strips):
             velocity = sum((induced[i][j] * circulation[j] for j in range(n)), ca.SX.zeros(3))
