@@ -9,6 +9,8 @@ Python values: they shape the expressions, they are not numbers in them.
 
 from __future__ import annotations
 
+import copy
+
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,6 +35,17 @@ class Parameter:
     def value(self, config: dict[str, Any]) -> float:
         raw = config[self.section][self.key]
         return float(raw if self.index is None else raw[self.index])
+
+    def moved(self, config: dict[str, Any], value: float) -> dict[str, Any]:
+        """A copy of ``config`` with this parameter at ``value`` (for re-solves and differences)."""
+        moved = copy.deepcopy(config)
+        if self.index is None:
+            moved[self.section][self.key] = value
+        else:
+            entries = list(moved[self.section][self.key])
+            entries[self.index] = value
+            moved[self.section][self.key] = entries
+        return moved
 
 
 VEHICLE_PARAMETERS = (

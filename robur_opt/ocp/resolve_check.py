@@ -13,7 +13,6 @@ once (the constants are its intervals' inputs) and the same compiled library.  F
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 from typing import Any
 
@@ -39,19 +38,6 @@ def resolvable(solution: OCPSolution, name: str) -> bool:
     return not hasattr(solution.mode, "mechanism") and any(p.name == name for p in VEHICLE_PARAMETERS)
 
 
-def moved_config(config: dict[str, Any], name: str, value: float) -> dict[str, Any]:
-    """A copy of the vehicle ``config`` with the named constant at ``value``."""
-    parameter = next(p for p in VEHICLE_PARAMETERS if p.name == name)
-    moved = copy.deepcopy(config)
-    if parameter.index is None:
-        moved[parameter.section][parameter.key] = value
-    else:
-        entries = list(moved[parameter.section][parameter.key])
-        entries[parameter.index] = value
-        moved[parameter.section][parameter.key] = entries
-    return moved
-
-
 def resolved_slopes(solution: OCPSolution, names: list[str], relative_step: float = RELATIVE_STEP
                     ) -> dict[str, dict[str, Any]]:
     """``{name: {"dJ_dp", "dP_dp_W_per_kg", "dS_dp_m2", "step"}}`` (``dS_dp_m2``: how the optimal wing area
@@ -68,6 +54,7 @@ def resolved_slopes(solution: OCPSolution, names: list[str], relative_step: floa
     ipopt = IpoptSettings(compile="cached", tol=RESOLVE_TOLERANCE, mu_strategy=WARM_START_MU_STRATEGY)
     constants = np.asarray(mode.constants, float)
     index = {parameter.name: k for k, parameter in enumerate(VEHICLE_PARAMETERS)}   # K starts with the vehicle's
+    parameters = {parameter.name: parameter for parameter in VEHICLE_PARAMETERS}
     area, integrals = int(problem.indices("morphology")[0]), problem.indices("I")
     n_integrals = len(integrals) // solution.beat.transcription.intervals
     out: dict[str, dict[str, Any]] = {}
@@ -86,7 +73,7 @@ def resolved_slopes(solution: OCPSolution, names: list[str], relative_step: floa
                 break
             wing_area = float(other.w[area])
             mean_power = float(other.w[integrals].reshape(-1, n_integrals).sum(axis=0)[0])
-            mass = float(total_mass(moved_config(mode.model.config, name, value + sign * step), wing_area))
+            mass = float(total_mass(parameters[name].moved(mode.model.config, value + sign * step), wing_area))
             ends.append((other.objective, mean_power / mass, wing_area))
         if failure:
             out[name] = {"failed": failure}

@@ -202,14 +202,5 @@ def _mass_slope(config: dict[str, Any], parameter: Parameter, wing_area: float) 
         return 0.0
     value = parameter.value(config)
     step = 1e-6 * max(abs(value), 1e-3)
-    masses = []
-    for sign in (1.0, -1.0):
-        changed = copy.deepcopy(config)
-        if parameter.index is None:
-            changed[parameter.section][parameter.key] = value + sign * step
-        else:
-            entries = list(changed[parameter.section][parameter.key])
-            entries[parameter.index] = value + sign * step
-            changed[parameter.section][parameter.key] = entries
-        masses.append(float(total_mass(changed, wing_area)))
+    masses = [float(total_mass(parameter.moved(config, value + sign * step), wing_area)) for sign in (1.0, -1.0)]
     return (masses[0] - masses[1]) / (2.0 * step)
