@@ -60,7 +60,8 @@ def glauert_rectangular(aspect_ratio: float, terms: int = 60) -> tuple[float, fl
     matrix = np.sin(np.outer(theta, n)) * (mu * n[None, :] + np.sin(theta)[:, None])
     coefficients = np.linalg.solve(matrix, mu * ALPHA * np.sin(theta))
     lift = math.pi * aspect_ratio * coefficients[0]
-    return lift / ALPHA, math.pi * aspect_ratio * float(np.sum(n * coefficients**2)) / (lift**2 / (math.pi * aspect_ratio))
+    induced = math.pi * aspect_ratio * float(np.sum(n * coefficients**2))
+    return lift / ALPHA, induced / (lift**2 / (math.pi * aspect_ratio))
 
 
 def test_an_elliptic_wing_has_prandtls_lift_slope_and_induced_drag_converging_in_the_strips():

@@ -191,7 +191,8 @@ class LiftingLine(QuasiSteadyStrips):
         n = len(strips)
         rows = []
         for i, (strip, section) in enumerate(zip(strips, sections)):
-            slope = airfoil.lift_slope * airfoil.reynolds_factor(section.reynolds) * airfoil.attached_weight(section.alpha)
+            slope = (airfoil.lift_slope * airfoil.reynolds_factor(section.reynolds)
+                     * airfoil.attached_weight(section.alpha))
             rows.append(ca.horzcat(*[0.5 * strip.flow.chord * slope * ca.dot(strip.flow.normal_axis, induced[i][j])
                                      for j in range(n)]))
         coupling = ca.vertcat(*rows)   # numbers stay numbers (a numeric solve), symbols symbols

@@ -7,8 +7,9 @@ derivative is -1.77 W/kg per kg with the area held and -3.74 with it free (a hea
 heavier wing).  The KKT system that would give ``dS*/dp`` is ill-conditioned along the wingbeat's flat
 directions (its prediction differs from re-solves by 0.4-13 %), so the answer's largest sensitivities are
 re-solved: two warm starts from the optimum at ``p (1 +- step)`` each, a few iterations, on the problem built
-once (the constants are its intervals' inputs) and the same compiled library.  Flight-model constants of free-joint and sinusoid answers only
-(the mechanism's wing is fixed; an aerodynamic model's own constants are not in the vehicle file).
+once (the constants are its intervals' inputs) and the same compiled library.  Flight-model constants of
+free-joint and sinusoid answers only (the mechanism's wing is fixed; an aerodynamic model's own constants are
+not in the vehicle file).
 """
 
 from __future__ import annotations
