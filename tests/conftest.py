@@ -51,6 +51,14 @@ def interval_derivatives():
     return _assembled_and_direct_derivatives
 
 
+@pytest.fixture
+def tiny_study() -> list[str]:
+    """``robur-opt study`` arguments for the smallest study that runs every stage but the mechanism: one run,
+    a GA of 8 x 2, one polished member, one OCP start, N = 8, in this process."""
+    return ["--runs", "1", "--population", "8", "--generations", "2", "--polish-members", "1", "--ocp-starts", "1",
+            "--intervals", "8", "--executor", "inprocess"]
+
+
 @pytest.fixture(scope="session")
 def solved_wind_tunnel(tmp_path_factory):
     """A converged, verified wind-tunnel solve at 10 m/s (N = 8): an input of the export, solve and fuzz

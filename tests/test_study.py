@@ -95,25 +95,16 @@ def test_flight_problem_marks_divergence_infeasible():
     assert result.extra["diverged"][1] == 1.0
 
 
-TINY = ["--runs", "1", "--population", "8", "--generations", "2", "--polish-members", "1", "--ocp-starts", "1",
-        "--intervals", "8", "--executor", "inprocess"]
-
-
-def test_tiny_study_equals_separate_solves_and_resumes_after_kill_9(tmp_path):
+def test_tiny_study_equals_separate_solves(tmp_path, tiny_study):
     """The sinusoid row is ``solve --sinusoidal`` from the GA run's archive, the OCP row ``robur_opt.solve`` from
-    the polished sinusoid; a study killed (SIGKILL) between stages and run again writes the same study.csv."""
+    the polished sinusoid (its resume after a kill: tests/test_study_resume.py)."""
     import json
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
 
     import robur_opt as ro
     from robur_opt.ocp.periodic_flight import Seed
 
     reference = tmp_path / "reference"
-    assert main(["study", "--speeds", "10", "12", *TINY, "--out", str(reference)]) == 0
+    assert main(["study", "--speeds", "10", "12", *tiny_study, "--out", str(reference)]) == 0
     rows = list(csv.DictReader((reference / "study.csv").open()))
     assert [r["stage"] for r in rows] == ["ga", "sinusoid", "ocp"] * 2
     for speed in (10, 12):
@@ -142,25 +133,3 @@ def test_tiny_study_equals_separate_solves_and_resumes_after_kill_9(tmp_path):
         assert float(stage["ocp"]["spectral_radius_closed_loop"]) < 1.0   # the beat-to-beat feedback holds it
         top = solution.record["sensitivity"]["parameters"][0]
         assert stage["ocp"]["sensitivities"].startswith(f"{top['name']} {top['elasticity']:+.3f}")
-
-    # the kill and the resume, like a user's, are separate processes; so is their reference (this process's
-    # earlier tests leave state that can move a sinusoid solve into another local optimum at N = 8); one
-    # speed: the kill falls between its stages, and the resume must take the stages done and run the rest
-    def command(folder):
-        return [sys.executable, "-c", "import sys; from robur_opt.cli.main import main; sys.exit(main(sys.argv[1:]))",
-                "study", "--speeds", "10", *TINY, "--out", str(folder)]
-
-    fresh = tmp_path / "fresh"
-    assert subprocess.run(command(fresh), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode == 0
-    killed = tmp_path / "killed"
-    process = subprocess.Popen(command(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    between = killed / "runs" / "v10_run0_folding" / "sinusoid.json"
-    deadline = time.monotonic() + 300
-    while not between.exists() and process.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.02)
-    os.kill(process.pid, signal.SIGKILL)
-    process.wait()
-    assert between.exists() and not (killed / "runs" / "v10_run0_folding" / "ocp.json").exists()
-    assert not (killed / "study.csv").exists()
-    assert subprocess.run(command(killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode == 0
-    assert (killed / "study.csv").read_text() == (fresh / "study.csv").read_text()
