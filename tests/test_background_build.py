@@ -124,3 +124,23 @@ def test_a_build_deferred_to_the_end_of_the_solve_holds_the_lock_until_then(tmp_
     assert not lock.exists() and not list(cache.glob(".build-*"))
     loaded = codegen.compiled_group("robur_background_deferred", [f], "deferred", "cached")[0]
     assert loaded is not f and float(loaded(0.5)) == pytest.approx(float(np.sin(0.5) * 0.5), rel=1e-15)
+
+
+@needs_compiler
+def test_builds_held_start_only_when_their_block_ends(tmp_path, monkeypatch):
+    """Inside :func:`builds_held` a solve's end starts no builder (the demo's later solves run beside no
+    gcc); the block's end starts it, and the library appears."""
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("ROBUR_OPT_CACHE", str(cache))
+    monkeypatch.setattr(background_build, "_PENDING", [])
+    x = ca.SX.sym("x")
+    f = ca.Function("robur_background_held", [x], [ca.cos(x) * x])
+    library = codegen.group_library("robur_background_held", "held", codegen.COMPILE_FLAGS)
+    with background_build.builds_held():
+        assert background_build.start_after_this_solve(library, [f], codegen.COMPILE_FLAGS, "robur_background_held")
+        with background_build.builds_held():
+            pass   # an inner block's end starts nothing while the outer one holds
+        assert background_build.start_pending() == 0 and len(background_build._PENDING) == 1
+        assert json.loads(background_build.lock_path(library).read_text())["scratch"] is None
+    assert not background_build._PENDING
+    assert background_build.wait_for(library, timeout_s=120) and compiler.library_intact(library)

@@ -24,6 +24,7 @@ foreground).  It ends on its own even when the command that started it has ended
 from __future__ import annotations
 
 import atexit
+import contextlib
 import functools
 import json
 import logging
@@ -35,7 +36,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Sequence
+from typing import Iterator, Sequence
 
 import casadi as ca
 
@@ -160,8 +161,29 @@ _PENDING: list[tuple[int, Path, list[ca.Function], tuple[str, ...], str]] = []
 flags and label (a forked worker inherits the list and leaves it alone)."""
 
 
+_HELD = [0]
+"""How many :func:`builds_held` blocks this process is in."""
+
+
+@contextlib.contextmanager
+def builds_held() -> Iterator[None]:
+    """Hold the builders this process defers until the block ends, not each solve's end: a command of several
+    solves (the demo) that started a builder after its first solve would run the later ones beside gcc,
+    which slows them whatever its priority (the caches and memory it takes; the demo's mechanism stage 41 s
+    instead of about 20 s, docs/measurements.md).  The builders start at the block's end."""
+    _HELD[0] += 1
+    try:
+        yield
+    finally:
+        _HELD[0] -= 1
+        start_pending()
+
+
 def start_pending() -> int:
-    """Start the builders this process deferred (:func:`start_after_this_solve`); how many were started."""
+    """Start the builders this process deferred (:func:`start_after_this_solve`), unless a
+    :func:`builds_held` block holds them; how many were started."""
+    if _HELD[0]:
+        return 0
     started = 0
     for entry in [e for e in _PENDING if e[0] == os.getpid()]:
         _PENDING.remove(entry)
