@@ -23,7 +23,8 @@ _PUBLIC = {"evolve": "robur_opt.pipeline", "solve": "robur_opt.pipeline", "GARun
            "floquet_stability": "robur_opt.ocp.stability",
            "parameter_sensitivities": "robur_opt.ocp.sensitivity",
            "beat_to_beat_stability": "robur_opt.control.beat_to_beat",
-           "BeatToBeatSettings": "robur_opt.control.beat_to_beat"}
+           "BeatToBeatSettings": "robur_opt.control.beat_to_beat",
+           "ptera_check": "robur_opt.simulation.ptera_comparison"}
 __all__ = sorted(_PUBLIC)
 
 

@@ -15,7 +15,7 @@ import traceback
 from collections.abc import Sequence
 
 from robur_opt.runtime import check_settings, stop_figure_renderer
-from robur_opt.cli import demo, evolve, export, linkage, sensitivity, simulate, size, solve, study
+from robur_opt.cli import demo, evolve, export, linkage, ptera_check, sensitivity, simulate, size, solve, study
 from robur_opt.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_USAGE, UserInputError
 
 
@@ -38,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.register(subcommands)
     evolve.register(subcommands)
     study.register(subcommands)
+    ptera_check.register(subcommands)
     solve.register(subcommands)
     export.register(subcommands)
     sensitivity.register(subcommands)

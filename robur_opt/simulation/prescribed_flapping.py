@@ -1,6 +1,12 @@
-"""Mean loads of the wings alone in a prescribed sinusoidal flapping (dihedral only, the body held at a
-speed and pitch): what an independent solver (Ptera's lattices: benchmarks/ptera_steady.py,
-benchmarks/ptera_unsteady.py) is compared with.  Quasi-steady, so one period's samples are the answer."""
+"""The loads of the wings alone in a prescribed joint motion, the body held at a speed and pitch: what an
+independent solver (Ptera's lattices: :mod:`robur_opt.simulation.ptera_check`, benchmarks/ptera_steady.py,
+benchmarks/ptera_unsteady.py) is compared with.  The strips and the lifting line are quasi-steady, so one
+period's samples are the answer.
+
+The body is held (world velocity ``(V, 0)``, pitch fixed, no pitch rate), so the power is the wing motion's
+alone: the joints' power against the air, ``-sum_j Q_aero_j qdot_j`` over both wings, ``Q_aero`` the air's
+generalised force on each joint.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +16,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from robur_opt.models.dynamics import FlightModel
+from robur_opt.models.dynamics import N_BODY, FlightModel
 
 
 @dataclass(frozen=True)
@@ -23,19 +29,46 @@ class WingLoads:
     motion_power_W: float
 
 
+@dataclass(frozen=True)
+class WingLoadSeries:
+    """Both wings' loads at each sample of a prescribed motion: horizontal force (world +x, thrust
+    positive) and lift (+z) [N], and the joints' power against the air [W]."""
+
+    horizontal_N: np.ndarray
+    lift_N: np.ndarray
+    motion_power_W: np.ndarray
+
+    def means(self) -> WingLoads:
+        """The means over the samples (a period sampled evenly, its end left out)."""
+        return WingLoads(float(np.mean(self.horizontal_N)), float(np.mean(self.lift_N)),
+                         float(np.mean(self.motion_power_W)))
+
+
+def wing_load_series(model: FlightModel, wing_area_m2: float, aspect_ratio: float, joints: np.ndarray,
+                     joint_rates: np.ndarray, speed_m_s: float = 10.0, pitch_rad: float = 0.0) -> WingLoadSeries:
+    """The loads of the joint angles ``joints`` and rates ``joint_rates`` [rad, rad/s] (samples x 4: dihedral,
+    shoulder incidence, wrist sweep, wrist incidence) with the body held at ``speed_m_s`` and ``pitch_rad``."""
+    joints, joint_rates = np.atleast_2d(joints), np.atleast_2d(joint_rates)
+    samples, n_q = joints.shape[0], N_BODY + joints.shape[1]
+    q, qd, morphology = ca.SX.sym("q", n_q), ca.SX.sym("qd", n_q), ca.SX.sym("morphology", 2)
+    terms = model.aero_terms(q, qd, morphology)
+    function = ca.Function("wing_loads", [q, qd, morphology], [terms.wing_force_world, terms.wing[N_BODY:]])
+    Q, Qd = np.zeros((n_q, samples)), np.zeros((n_q, samples))
+    Q[2], Q[N_BODY:] = pitch_rad, joints.T
+    Qd[0], Qd[N_BODY:] = speed_m_s, joint_rates.T
+    force, joint_force = function.map(samples)(Q, Qd, ca.repmat(ca.DM([wing_area_m2, aspect_ratio]), 1, samples))
+    force = 2.0 * np.array(force)   # both wings (the -y one mirrors the +y one)
+    power = -2.0 * np.sum(np.array(joint_force) * joint_rates.T, axis=0)
+    return WingLoadSeries(force[0], force[2], power)
+
+
 def mean_wing_loads(model: FlightModel, wing_area_m2: float, aspect_ratio: float, frequency_Hz: float,
                     dihedral_amplitude_rad: float, speed_m_s: float = 10.0, pitch_rad: float = 0.0,
                     samples: int = 400) -> WingLoads:
     """The loads of dihedral ``= amplitude sin(2 pi f t)`` (the other joints at zero) at ``speed_m_s``."""
-    q, qd, morphology = ca.SX.sym("q", 7), ca.SX.sym("qd", 7), ca.SX.sym("morphology", 2)
-    terms = model.aero_terms(q, qd, morphology)
-    function = ca.Function("wing_loads", [q, qd, morphology], [terms.wing_force_world, terms.wing[3]])
     omega = 2.0 * math.pi * frequency_Hz
     t = np.arange(samples) / (samples * frequency_Hz)
-    Q, Qd = np.zeros((7, samples)), np.zeros((7, samples))
-    Q[2], Q[3] = pitch_rad, dihedral_amplitude_rad * np.sin(omega * t)
-    Qd[0], Qd[3] = speed_m_s, dihedral_amplitude_rad * omega * np.cos(omega * t)
-    force, moment = function.map(samples)(Q, Qd, ca.repmat(ca.DM([wing_area_m2, aspect_ratio]), 1, samples))
-    force = 2.0 * np.array(force)   # both wings (the -y one mirrors the +y one)
-    return WingLoads(float(np.mean(force[0])), float(np.mean(force[2])),
-                     float(np.mean(-2.0 * np.array(moment).ravel() * Qd[3])))
+    joints, rates = np.zeros((samples, 4)), np.zeros((samples, 4))
+    joints[:, 0] = dihedral_amplitude_rad * np.sin(omega * t)
+    rates[:, 0] = dihedral_amplitude_rad * omega * np.cos(omega * t)
+    return wing_load_series(model, wing_area_m2, aspect_ratio, joints, rates, speed_m_s, pitch_rad).means()
