@@ -60,37 +60,31 @@ def answer_bounds(solution: OCPSolution) -> list[str]:
     config, settings = solution.mode.config, solution.mode.settings
     sentences: list[str] = []
 
-    def check(label: str, value: float, key: str, unit: str, to_unit=lambda v: v) -> None:
+    def check(label: str, key: str, lowest: float, highest: float, unit: str = "", degrees: bool = False,
+              sides: tuple[str, ...] = ("lower", "upper")) -> None:
+        """A sentence for each of ``sides`` of the range at ``key`` that ``lowest``/``highest`` reach."""
         section, name = key.split(".")
         low, high = (float(b) for b in config[section][name])
-        if high <= low:
-            return
-        for side, bound in (("lower", low), ("upper", high)):
-            if _on(value, bound, high - low):
-                sentence = _sentence(label, side, to_unit(bound), unit, key, low, high)
-                sentences.append(sentence)
+        for side, value, bound in (("lower", lowest, low), ("upper", highest, high)):
+            if high > low and side in sides and _on(value, bound, high - low):
+                sentences.append(_sentence(label, side, math.degrees(bound) if degrees else bound,
+                                           "deg" if degrees else unit, key, low, high))
 
     if settings.free_morphology:
-        area, aspect_ratio = solution.morphology
-        check("wing area", float(area), "genome.wing_area_m2", "m^2")
-        check("aspect ratio", float(aspect_ratio), "genome.aspect_ratio", "")
-    check("flapping frequency", solution.frequency_hz, "ocp.frequency_range_Hz", "Hz")
+        area, aspect_ratio = (float(v) for v in solution.morphology)
+        check("wing area", "genome.wing_area_m2", area, area, "m^2")
+        check("aspect ratio", "genome.aspect_ratio", aspect_ratio, aspect_ratio)
+    check("flapping frequency", "ocp.frequency_range_Hz", solution.frequency_hz, solution.frequency_hz, "Hz")
     q = np.asarray(solution.dense["q"])
     for k, (label, key) in enumerate(zip(JOINT_LABELS, JOINT_RANGE_KEYS)):
-        low, high = (float(b) for b in config["ocp"][key])
-        extremes = {"lower": float(q[:, k].min()), "upper": float(q[:, k].max())}
-        for side, bound in (("lower", low), ("upper", high)):
-            if high > low and _on(extremes[side], bound, high - low) and not (side == "lower" and bound == 0.0
-                                                                              and label == "wrist sweep"):
-                sentences.append(_sentence(f"{label} range", side, math.degrees(bound), "deg", f"ocp.{key}",
-                                           low, high))
+        # the wrist unfolded (sweep 0, its lower bound) is where it rests, not a bound that holds it
+        check(f"{label} range", f"ocp.{key}", float(q[:, k].min()), float(q[:, k].max()), degrees=True,
+              sides=("upper",) if label == "wrist sweep" else ("lower", "upper"))
     genes = solution.sinusoid_genes
     if genes is not None:
         for name in ("dihedral_amplitude_rad", "shoulder_incidence_amplitude_rad", "wrist_sweep_amplitude_rad",
                      "wrist_incidence_amplitude_rad"):
-            low, high = (float(b) for b in config["genome"][name])
             value = float(genes[GENE_NAMES.index(name)])
-            if high > low and _on(value, high, high - low):
-                sentences.append(_sentence(name.removesuffix("_rad").replace("_", " "), "upper", math.degrees(high),
-                                           "deg", f"genome.{name}", low, high))
+            check(name.removesuffix("_rad").replace("_", " "), f"genome.{name}", value, value, degrees=True,
+                  sides=("upper",))
     return sentences
