@@ -19,13 +19,11 @@ import time
 import numpy as np
 
 from robur_opt.models.aero_models import LiftingLine, QuasiSteadyStrips
-from robur_opt.models.airfoil import flat_plate
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.simulation.prescribed_flapping import mean_wing_loads
+from robur_opt.simulation.ptera_comparison import THIN_SECTION as THIN
 
 SPEED = 10.0
-THIN = flat_plate(2.0 * math.pi, 10.0, 1.2, 0.05, 0.0, 0.0)
-"""Inviscid-like: slope 2 pi, no stall within the angles flown, no profile drag."""
 
 
 def ptera(area: float, aspect_ratio: float, frequency: float, amplitude_deg: float, density: float

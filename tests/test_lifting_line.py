@@ -144,8 +144,8 @@ def test_a_plunging_wing_makes_thrust_and_the_lifting_line_less_than_the_strips(
     unsteady lattice the strips gave 1.6x its thrust, the lifting line 1.15x: benchmarks/ptera_unsteady.py)."""
     from robur_opt.models.aero_models import QuasiSteadyStrips
     from robur_opt.simulation.prescribed_flapping import mean_wing_loads
+    from robur_opt.simulation.ptera_comparison import THIN_SECTION as thin   # no camber, stall or profile drag
 
-    thin = flat_plate(2.0 * math.pi, 10.0, 1.2, 0.05, 0.0, 0.0)   # no camber, no stall, no profile drag
     thrusts = {}
     for aerodynamics in (QuasiSteadyStrips(), LiftingLine()):
         model = FlightModel(aerodynamics=aerodynamics, airfoil=thin)
