@@ -52,8 +52,7 @@ from robur_opt.ocp.run import solve_wingbeat
 from robur_opt.ocp.solution import OCPSolution
 from robur_opt.ocp.solver import IpoptSettings
 from robur_opt.pipeline import GARun
-from robur_opt.runtime.background_build import builds_held
-from robur_opt.runtime.codegen import COMPILE_POLICIES
+from robur_opt.runtime import COMPILE_POLICIES, builds_held
 from robur_opt.setpoints import SetpointsRefused, check_setpoint_arguments, motor_setpoints
 
 def register(subcommands: argparse._SubParsersAction) -> None:

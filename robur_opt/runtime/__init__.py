@@ -32,6 +32,7 @@ _PUBLIC: dict[str, tuple[str, str]] = {
     "compile_beside": ("codegen", "compile_beside"),
     "direct_call": ("compiled_call", "direct_call"),
     "start_pending_builds": ("background_build", "start_pending"),
+    "builds_held": ("background_build", "builds_held"),
     # SIMD lanes: the simulator's RK4 chunk and the OCP's point maps
     "VectorisedChunk": ("vectorised", "VectorisedChunk"),
     "UnsupportedOperation": ("lanes", "UnsupportedOperation"),
