@@ -1,6 +1,7 @@
 """``robur-opt ptera-check``: a solved answer's own wingbeat flown through Ptera Software's unsteady vortex
 lattice beside the toolkit's aerodynamic models (:mod:`robur_opt.simulation.ptera_comparison`; Ptera is an
-optional extra: ``pip install -e ".[ptera]"``).  Minutes: each case is a Ptera run of a few minutes.
+optional extra: ``pip install -e ".[ptera]"``).  About a minute a case at the defaults (3 x 4 panels on each
+of a wing's panels, two periods); Ptera's time grows about as the square of both.
 
 Writes ``OUT/ptera_check.json`` (every case's means, the ratios to Ptera, Ptera's runs and the geometric
 mismatch of the wing it flew) and ``OUT/ptera_check.png`` (lift, horizontal force and motion power over the
@@ -27,10 +28,10 @@ def register(subcommands: argparse._SubParsersAction) -> None:
     parser.add_argument("solve_dir", type=Path, help="a robur-opt solve output folder (a verified answer)")
     parser.add_argument("--out", type=Path, required=True,
                         help="output folder (not the solve's own: a later solve there would leave these behind)")
-    parser.add_argument("--chordwise", type=int, default=4, help="Ptera's chordwise panels (default 4)")
-    parser.add_argument("--spanwise", type=int, default=6, help="Ptera's spanwise panels on each of a wing's two "
-                                                               "panels (default 6)")
-    parser.add_argument("--cycles", type=int, default=3, help="periods flown; the last is averaged (default 3)")
+    parser.add_argument("--chordwise", type=int, default=3, help="Ptera's chordwise panels (default 3)")
+    parser.add_argument("--spanwise", type=int, default=4, help="Ptera's spanwise panels on each of a wing's two "
+                                                               "panels (default 4)")
+    parser.add_argument("--cycles", type=int, default=2, help="periods flown; the last is averaged (default 2)")
     parser.add_argument("--inviscid", action="store_true",
                         help="also fly a thin symmetric section on both sides (the like-for-like inviscid case)")
     add_config_arguments(parser)

@@ -192,8 +192,8 @@ def _distance_to_segments(point: np.ndarray, segments: list[tuple[np.ndarray, np
     return best
 
 
-def run_ptera(wingbeat: AnswerWingbeat, config: dict[str, Any], airfoil: str = "s4083", chordwise: int = 4,
-              spanwise: int = 8, cycles: int = 3) -> PteraRun:
+def run_ptera(wingbeat: AnswerWingbeat, config: dict[str, Any], airfoil: str = "s4083", chordwise: int = 3,
+              spanwise: int = 4, cycles: int = 2) -> PteraRun:
     """Fly ``wingbeat`` through Ptera's unsteady ring vortex lattice (prescribed wake), ``chordwise`` x
     ``spanwise`` panels on each of a wing's two panels, for ``cycles`` periods; see the module docstring."""
     try:

@@ -81,8 +81,8 @@ class PteraCheck:
                                for c in self.cases}}
 
 
-def ptera_check(answer: Any, config: dict[str, Any] | None = None, chordwise: int = 4, spanwise: int = 6,
-                cycles: int = 3, samples: int = 200, inviscid: bool = False) -> PteraCheck:
+def ptera_check(answer: Any, config: dict[str, Any] | None = None, chordwise: int = 3, spanwise: int = 4,
+                cycles: int = 2, samples: int = 200, inviscid: bool = False) -> PteraCheck:
     """Fly ``answer`` (an :class:`robur_opt.ocp.solution.OCPSolution` or a solve folder) through Ptera and
     the toolkit's models (see the module docstring); ``config``: the vehicle it was solved for (default the
     embedded one; a folder whose record names other constants is refused)."""
