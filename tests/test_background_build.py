@@ -144,3 +144,24 @@ def test_builds_held_start_only_when_their_block_ends(tmp_path, monkeypatch):
         assert json.loads(background_build.lock_path(library).read_text())["scratch"] is None
     assert not background_build._PENDING
     assert background_build.wait_for(library, timeout_s=120) and compiler.library_intact(library)
+
+
+@needs_compiler
+def test_builders_of_one_cache_take_turns(tmp_path, monkeypatch):
+    """A builder waits while another holds the cache's turn (here this test holds it), then builds: a cold
+    demo's three builders run one after another, not six gcc at once."""
+    import fcntl
+    import time
+
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    monkeypatch.setenv("ROBUR_OPT_CACHE", str(cache))
+    x = ca.SX.sym("x")
+    f = ca.Function("robur_background_queued", [x], [ca.exp(x) * x])
+    library = codegen.group_library("robur_background_queued", "queued", codegen.COMPILE_FLAGS)
+    with open(cache / background_build.QUEUE_FILE, "a") as turn:
+        fcntl.flock(turn, fcntl.LOCK_EX)
+        assert background_build.start(library, [f], codegen.COMPILE_FLAGS, "robur_background_queued")
+        time.sleep(4.0)   # the same build alone takes about a second
+        assert background_build.building(library) and not library.exists()
+    assert background_build.wait_for(library, timeout_s=120) and compiler.library_intact(library)

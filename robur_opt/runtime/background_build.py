@@ -248,6 +248,7 @@ def main(argv: Sequence[str]) -> int:
     watchdog = _end_group_with_this_process()
     built = False
     try:
+        _wait_for_other_builders(library.parent)
         functions = [ca.Function.load(str(path)) for path in sorted(scratch.glob("*.casadi"))]
         built = compiler.build_library(compiler.write_sources(functions, scratch), library, flags, label)
     finally:
@@ -262,6 +263,24 @@ def main(argv: Sequence[str]) -> int:
     return 0 if built else 1
 
 
+QUEUE_FILE = ".builders.queue"
+"""Beside the libraries: the builders of one cache folder take turns on it (:func:`_wait_for_other_builders`)."""
+
+
+def _wait_for_other_builders(folder: Path) -> None:
+    """Wait until no other builder of ``folder`` is compiling, then hold the turn until this process ends (an
+    exclusive ``flock``, released by the kernel however the process ends).  A cold demo leaves three
+    builders: side by side they ran six gcc processes and about 6 GB at once; in turn, one builder's
+    (the mechanism's 2 GB), for about the same wall time on two cores (each already runs two gcc)."""
+    import fcntl
+
+    handle = open(folder / QUEUE_FILE, "a")   # kept open (and locked) until the process ends
+    fcntl.flock(handle, fcntl.LOCK_EX)
+    _QUEUE_TURN.append(handle)
+
+
+_QUEUE_TURN: list = []
+"""The open, locked queue file of this builder (held, not closed, until it exits)."""
 WATCH_INTERVAL_S = 0.5
 
 
