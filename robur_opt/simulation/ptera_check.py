@@ -13,7 +13,7 @@ its +y wing is the toolkit's +y wing with x reversed, ``F = diag(-1, 1, 1)``, an
 ``F R F``): each panel a Wing of its own (mirrored by Ptera's symmetry), whose leading-edge root moves and
 which turns about it, every waveform Ptera's custom spacing of the answer's samples.  The report gives the
 largest distance between Ptera's panel corners and the toolkit's panel edges over the run: the check of this
-mapping (0.1 mm with folding).  Two ways that fail, measured on the demo's answer (10 m/s, folding to 57
+mapping (0.02-0.1 mm with folding).  Two ways that fail, measured on the demo's answer (10 m/s, folding to 57
 deg): one Wing with the outer panel's root section moving (Ptera needs each section strictly outboard of
 the last, so a thin panel bridges the wrist) put +7.7 and -5.4 N on the columns beside that panel; and
 Ptera's rotation point (``rotationPointOffset_Gs_Ler``) moved the mirror half another way than the half.
@@ -21,9 +21,11 @@ Ptera's rotation point (``rotationPointOffset_Gs_Ler``) moved the mirror half an
 Ptera cannot hinge the panels cleanly even so: folded, the inner panel's tip and the outer panel's root are
 two vortex edges a few millimetres to centimetres apart, overlapping near the leading edge, and the columns
 beside them carry a drag the others do not (the demo's answer: -1.0 and -0.44 N a side, the other columns
-+0.03 to +0.13 N), in spikes of up to -400 N where the outer root's edge crosses the inner tip's.  The toolkit's panels have no such edge.  So the check flies the answer twice: as flown,
-with that wrist force reported (``wrist_horizontal_N``), and with the folding held at zero (everything else
-the answer's), where the edges coincide and cancel: the like-for-like comparison.
++0.03 to +0.13 N), in spikes of up to -400 N where the outer root's edge crosses the inner tip's.  The
+toolkit's panels have no such edge.  So the check flies a folding answer twice
+(:mod:`robur_opt.simulation.ptera_comparison`): as flown, with that wrist force reported
+(``wrist_horizontal_N``), and with the folding held at zero (everything else the answer's), where the edges
+coincide and cancel: the like-for-like comparison.
 
 Ptera is inviscid: its sections are camber lines (S4083's, as flown), the toolkit's polar has viscous drag,
 a lift slope below 2 pi and stall; ``--inviscid`` flies both sides with a thin symmetric section as well
@@ -159,7 +161,8 @@ def _waveform(values: np.ndarray) -> tuple[float, float, Callable[[float], float
 
 
 def _oscillation(series: np.ndarray, period: float, degrees: bool) -> dict[str, Any]:
-    """Ptera's base, amp, period, spacing and phase triples of the columns of ``series`` (samples x 3)."""
+    """Ptera's base, amp, period and spacing triples of the columns of ``series`` (samples x 3; no phase:
+    every waveform starts at the answer's first sample)."""
     scale = 180.0 / math.pi if degrees else 1.0
     parts = [_waveform(series[:, k] * scale) for k in range(3)]
     return {"base": tuple(p[0] for p in parts), "amp": tuple(p[1] for p in parts),
