@@ -162,11 +162,10 @@ def _run_demo(args: argparse.Namespace, out: Path, plt) -> int:
                                                      "seed_specific_power_W_per_kg": ga_seed.specific_power_W_per_kg,
                                                      "wall_time_s": ga_time}}
     # 2. the polished sinusoid, the wing free; 3. the free-joint OCP from it, the wing free
-    stages = {}
     polish_settings = FlightOCPSettings(args.speed, sinusoidal_joints=True, free_morphology=True)
     sinusoid, sinusoid_record = solve_wingbeat(model, polish_settings, Collocation(args.N, 3, "radau"), ga_seed, ipopt,
                                                out=out / "sinusoid")
-    stages["sinusoid"] = (sinusoid, sinusoid_record)
+    summary["ga"]["seed"] = sinusoid_record["seed"]   # the GA member as the polish's record describes it
     if (stopped := _stage_summary(summary, "sinusoid", sinusoid, sinusoid_record, line, "polished sinusoid, wing free",
                                   out, start)) is not None:
         return stopped
@@ -210,7 +209,7 @@ def _run_demo(args: argparse.Namespace, out: Path, plt) -> int:
     summary["motor_setpoints"] = {"written": True, "file": "motor_angles.csv", "rate_Hz": setpoints.sidecar["rate_Hz"],
                                   "feasible": setpoints.feasible, "binding_limits": binding,
                                   "source": setpoints.sidecar["source"]}
-    figure = demo_figure(plt, args.speed, result, ga_seed, stages["sinusoid"], (solution, record),
+    figure = demo_figure(plt, args.speed, result, ga_seed, (sinusoid, sinusoid_record), (solution, record),
                          (drive, drive_record), setpoints.columns)
     try:
         with FileSet() as files:
