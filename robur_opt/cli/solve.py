@@ -56,8 +56,8 @@ def add_ocp_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--verbose", action="store_true", help="print IPOPT's iterations")
     parser.add_argument("--compile", choices=COMPILE_POLICIES, default="auto",
                         help="interval functions as compiled C: never | cached (if in the cache) | auto (default: "
-                             "background, the mechanism's library too: this run in the virtual machine, the library "
-                             "built after it; the times are in docs/runtime.md) | "
+                             "background for free joints, sinusoids and the wind tunnel; solve --mechanism compiles "
+                             "its problem on first use and waits; the times are in docs/runtime.md) | "
                              "background (on a miss, this run uses the virtual machine, then compiles for the next "
                              "runs in a detached process) | always (compile on a miss and wait)")
 
@@ -141,8 +141,8 @@ def run_solve(args: argparse.Namespace) -> int:
     model = FlightModel(config)
     seed = make_seed(args, model, args.speed, folding)
     if args.mechanism:
-        if ipopt.compile == "auto":   # asked for at the command line: worth its one-time compilation, after
-            ipopt = dataclasses.replace(ipopt, compile="background")   # this run (the shorter first solve)
+        if ipopt.compile == "auto":   # asked for at the command line: worth its one-time compilation, now:
+            ipopt = dataclasses.replace(ipopt, compile="always")   # the shorter first solve (docs/runtime.md)
         modes = {"auto": ("revolving", "oscillating"), "revolving": ("revolving",), "oscillating": ("oscillating",)}
         source = str(args.motor) if args.motor else "embedded motor.toml"
         mechanism = MechanismSettings(motor=motor, motor_source=source,
