@@ -278,10 +278,16 @@ def _loads(solver: Any, wingbeat: AnswerWingbeat, chord: float, span: float, h: 
                     first.append(panel)
         return np.array(points), np.array(forces), first, wrist
 
+    from robur_opt.periodic_signal import resample_periodic
+
+    steps = range(max(solver._first_averaging_step, 1), solver.num_steps - 1)
+    step_panels = {step: panels(step) for step in range(steps.start - 1, steps.stop + 1)}   # each read once
+    closed_t = np.append(wingbeat.t, wingbeat.period_s)
+    closed_joints = np.vstack([wingbeat.joints, wingbeat.joints[:1]])
     phase, horizontal, lift, power, wrists, mismatch = [], [], [], [], [], 0.0
-    for step in range(max(solver._first_averaging_step, 1), solver.num_steps - 1):
-        points, forces, first, wrist = panels(step)
-        velocity = (panels(step + 1)[0] - panels(step - 1)[0]) / (2.0 * solver.delta_time)
+    for step in steps:
+        points, forces, first, wrist = step_panels[step]
+        velocity = (step_panels[step + 1][0] - step_panels[step - 1][0]) / (2.0 * solver.delta_time)
         total = forces.sum(axis=0)
         t = step * solver.delta_time
         phase.append((t % wingbeat.period_s) / wingbeat.period_s)
@@ -289,8 +295,7 @@ def _loads(solver: Any, wingbeat: AnswerWingbeat, chord: float, span: float, h: 
         lift.append(float(total @ up))
         power.append(-float(np.sum(forces * velocity)))
         wrists.append(wrist)
-        joints = np.array([np.interp(t % wingbeat.period_s, np.append(wingbeat.t, wingbeat.period_s),
-                                     np.append(wingbeat.joints[:, k], wingbeat.joints[0, k])) for k in range(4)])
+        joints = resample_periodic(closed_t, closed_joints, np.array([t % wingbeat.period_s]))[0]
         edges = toolkit_edges(joints, chord, span, h, shoulder)
         corners = [F @ np.asarray(getattr(p, name)) for p in first for name in ("Flpp_GP1_CgP1", "Blpp_GP1_CgP1")
                    if (p.is_leading_edge and name[0] == "F") or (p.is_trailing_edge and name[0] == "B")]
