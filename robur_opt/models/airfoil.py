@@ -98,27 +98,27 @@ class AirfoilModel:
     def coefficients(
         self, alpha: Any, reynolds: Any, aspect_ratio: Any, oswald: float = 0.9,
         cos_alpha: Any = None, sin_alpha: Any = None, flat_plate_aspect_ratio: Any = None,
+        weight: Any = None,
     ) -> tuple[Any, Any, Any]:
         """``(Cl, Cd, x_cp/c)`` at angle of attack ``alpha`` [rad, any value in (-pi, pi]], Reynolds number
         ``reynolds`` (> 0) and wing aspect ratio ``aspect_ratio`` (finite-span corrections); ``cos_alpha`` and
         ``sin_alpha`` may be given when the caller has them; ``flat_plate_aspect_ratio`` (default
         ``aspect_ratio``) sets the broadside drag alone, for a caller that resolves the induced flow itself
-        (section coefficients, ``aspect_ratio`` infinite) but keeps the finite wing's empirical Cd90."""
+        (section coefficients, ``aspect_ratio`` infinite) but keeps the finite wing's empirical Cd90;
+        ``weight`` (default :meth:`blend_weight`, the static one) the attached-flow weight of the blend, for a
+        caller that lags it (dynamic stall)."""
         cos_alpha = ca.cos(alpha) if cos_alpha is None else cos_alpha
         sin_alpha = ca.sin(alpha) if sin_alpha is None else sin_alpha
         slope = self.lift_slope * self.reynolds_factor(reynolds)
-        span_factor = 1.0 / (1.0 + slope / (math.pi * oswald * aspect_ratio))
-        d3 = span_factor * (alpha - self.zero_lift_angle)
+        d3 = self._finite_span_angle(alpha, slope, aspect_ratio, oswald)
         linear = slope * d3
         cl_att = linear / ca.sqrt(ca.sqrt(1.0 + (linear / self.max_lift) ** 4))
         cd_att = 0.0
         for power, coefficient in enumerate(self.drag_polynomial):
             cd_att = cd_att + coefficient * cl_att**power
         cd_att = cd_att + cl_att**2 / (math.pi * oswald * aspect_ratio)
-        stall_excess = self.stall_angle - self.zero_lift_angle
-        weight = _smooth_step((d3 + stall_excess) / self.stall_width) * _smooth_step(
-            (stall_excess - d3) / self.stall_width
-        )
+        if weight is None:
+            weight = self._weight_at(d3)
         cd90 = 1.11 + 0.018 * ca.fmin(aspect_ratio if flat_plate_aspect_ratio is None else flat_plate_aspect_ratio,
                                       50.0)
         cl_fp = cd90 * sin_alpha * cos_alpha
@@ -126,6 +126,23 @@ class AirfoilModel:
         cl = weight * cl_att + (1.0 - weight) * cl_fp
         cd = weight * cd_att + (1.0 - weight) * cd_fp
         return cl, cd, self.centre_of_pressure(cos_alpha)
+
+    def _finite_span_angle(self, alpha: Any, slope: Any, aspect_ratio: Any, oswald: float) -> Any:
+        """``d_3D = k (alpha - alpha_L0)``: the finite wing's effective angle from zero lift."""
+        span_factor = 1.0 / (1.0 + slope / (math.pi * oswald * aspect_ratio))
+        return span_factor * (alpha - self.zero_lift_angle)
+
+    def _weight_at(self, d3: Any) -> Any:
+        stall_excess = self.stall_angle - self.zero_lift_angle
+        return _smooth_step((d3 + stall_excess) / self.stall_width) * _smooth_step(
+            (stall_excess - d3) / self.stall_width
+        )
+
+    def blend_weight(self, alpha: Any, reynolds: Any, aspect_ratio: Any, oswald: float = 0.9) -> Any:
+        """The static attached-flow weight ``w`` of the blend that :meth:`coefficients` uses at these
+        arguments (1 attached, 0 stalled)."""
+        slope = self.lift_slope * self.reynolds_factor(reynolds)
+        return self._weight_at(self._finite_span_angle(alpha, slope, aspect_ratio, oswald))
 
     def attached_weight(self, alpha: Any) -> Any:
         """The 2-D section's attached-flow weight ``w(alpha)`` of the blend (1 attached, 0 stalled)."""

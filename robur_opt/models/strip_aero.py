@@ -73,9 +73,10 @@ def strip_force(
     airfoil: AirfoilModel,
     air: StripAir,
     flat_plate_aspect_ratio: Any = None,
+    weight: Any = None,
 ) -> StripForce:
     """Quasi-steady force for relative air velocity ``air_velocity`` (air minus surface, 3x1) at 3/4 chord
-    (``flat_plate_aspect_ratio``: see :meth:`AirfoilModel.coefficients`)."""
+    (``flat_plate_aspect_ratio``, ``weight``: see :meth:`AirfoilModel.coefficients`)."""
     w_c = ca.dot(air_velocity, chord_axis)
     w_n = ca.dot(air_velocity, normal_axis)
     speed = ca.sqrt(w_c**2 + w_n**2 + air.speed_regularisation**2)
@@ -85,7 +86,7 @@ def strip_force(
     reynolds = speed * chord / air.kinematic_viscosity
     cl, cd, x_cp = airfoil.coefficients(alpha, reynolds, aspect_ratio, air.oswald_efficiency,
                                         cos_alpha=forward / in_plane, sin_alpha=w_n / in_plane,
-                                        flat_plate_aspect_ratio=flat_plate_aspect_ratio)
+                                        flat_plate_aspect_ratio=flat_plate_aspect_ratio, weight=weight)
     scale = 0.5 * air.density * chord * width * speed
     force = scale * (cl * (w_n * chord_axis - w_c * normal_axis) + cd * (w_c * chord_axis + w_n * normal_axis))
     return StripForce(force, x_cp, alpha, speed, reynolds, cl, cd, w_c, w_n)
