@@ -1,6 +1,7 @@
 """The flapping wing's mean thrust and motion power against Ptera Software's unsteady ring vortex lattice,
 like for like and inviscid: a rigid rectangular wing (both halves, roots at y = +-0.03 m) flapping its
-dihedral sinusoidally about the root at 10 m/s and zero incidence, through the strips and the lifting line
+dihedral sinusoidally about the root at 10 m/s and zero incidence, through the strips (quasi-steady and
+with Wagner's lag, its states' periodic response) and the lifting line
 with a thin section of slope 2 pi (no camber, no stall, no profile drag) and through Ptera with NACA 0012's
 (symmetric) camber line.  Ptera's motion power is ``-sum F . v`` over its panels, ``v`` the velocity of each
 panel's bound-vortex midpoint (central differences between time steps), averaged over the last of three
@@ -18,7 +19,7 @@ import time
 
 import numpy as np
 
-from robur_opt.models.aero_models import LiftingLine, QuasiSteadyStrips
+from robur_opt.models.aero_models import LiftingLine, QuasiSteadyStrips, WagnerStrips
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.simulation.prescribed_flapping import mean_wing_loads
 from robur_opt.simulation.ptera_comparison import THIN_SECTION as THIN
@@ -84,13 +85,14 @@ def main() -> None:
     parser.add_argument("--cases", nargs="+", default=["4:20", "1.5:40"], help="FREQUENCY_HZ:AMPLITUDE_DEG")
     args = parser.parse_args()
     models = {"strips": FlightModel(aerodynamics=QuasiSteadyStrips(), airfoil=THIN),
+              "Wagner strips": FlightModel(aerodynamics=WagnerStrips(), airfoil=THIN),
               "lifting line": FlightModel(aerodynamics=LiftingLine(), airfoil=THIN)}
     density = models["strips"].config["environment"]["air_density_kg_m3"]
     chord = math.sqrt(args.area / args.aspect_ratio)
     print(f"S = {args.area} m^2, AR {args.aspect_ratio}, {SPEED} m/s, dihedral flapping, inviscid thin section\n")
-    print("| f [Hz] | amplitude [deg] | k | Ptera thrust [N] | power [W] | strips: thrust, power (ratios) | "
-          "lifting line: thrust, power (ratios) | Ptera run [s] |")
-    print("|" + " --- |" * 8)
+    print("| f [Hz] | amplitude [deg] | k | Ptera thrust [N] | power [W] | "
+          + "".join(f"{name}: thrust, power (ratios) | " for name in models) + "Ptera run [s] |")
+    print("|" + " --- |" * (6 + len(models)))
     for case in args.cases:
         frequency, amplitude = (float(v) for v in case.split(":"))
         thrust, power, elapsed = ptera(args.area, args.aspect_ratio, frequency, amplitude, density)

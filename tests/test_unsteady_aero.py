@@ -10,15 +10,18 @@ import numpy as np
 import pytest
 from scipy.special import hankel2
 
-from robur_opt.models.aero_models import JONES_WAGNER, DynamicStallStrips, WagnerStrips
+import robur_opt.simulation.aero_states as aero_states
+from robur_opt.models.aero_models import JONES_WAGNER, DynamicStallStrips, QuasiSteadyStrips, WagnerStrips
 from robur_opt.models.dynamics import FlightModel, default_flight_model
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.periodic_flight import FlightOCPSettings
 from robur_opt.ocp.run import solve_wingbeat
 from robur_opt.ocp.seed import default_seed
 from robur_opt.ocp.solver import IpoptSettings
-from robur_opt.simulation.pitching_section import pitching_section, section_function
 from robur_opt.models.airfoil import s4083
+from robur_opt.simulation.pitching_section import pitching_section, section_function
+from robur_opt.simulation.prescribed_flapping import mean_wing_loads
+from robur_opt.simulation.ptera_comparison import THIN_SECTION
 
 STRIPS = default_flight_model()
 WAGNER = FlightModel(aerodynamics=WagnerStrips())
@@ -149,3 +152,24 @@ def test_an_unsteady_periodic_optimum_is_solved_and_verified(model: FlightModel,
     np.testing.assert_allclose(series[-1], series[0], atol=1e-6 * np.max(np.abs(series)))
     ratio = record["specific_power_W_per_kg"] / strips["specific_power_W_per_kg"]
     assert low < ratio < high
+
+
+def test_wagners_lag_lowers_a_flapping_wings_thrust_and_power_and_its_states_settle() -> None:
+    """A rigid thin wing flapping +-20 deg at 4 Hz, 10 m/s (k 0.126; benchmarks/ptera_unsteady.py): with the
+    lag, the beat's lift comes at |C(k)| below 1 and late, so the mean thrust and the motion power fall
+    below the quasi-steady strips' (measured 0.77x and 0.81x); the states' periodic response is settled
+    (eight settling periods instead of four change the means by under 1e-4)."""
+    strips = mean_wing_loads(FlightModel(aerodynamics=QuasiSteadyStrips(), airfoil=THIN_SECTION), 0.1, 10.0, 4.0,
+                             np.radians(20.0), 10.0)
+    wagner_model = FlightModel(aerodynamics=WagnerStrips(), airfoil=THIN_SECTION)
+    wagner = mean_wing_loads(wagner_model, 0.1, 10.0, 4.0, np.radians(20.0), 10.0)
+    assert 0.5 * strips.thrust_N < wagner.thrust_N < 0.95 * strips.thrust_N
+    assert 0.5 * strips.motion_power_W < wagner.motion_power_W < 0.95 * strips.motion_power_W
+    settle = aero_states.SETTLE_PERIODS
+    try:
+        aero_states.SETTLE_PERIODS = 2 * settle
+        longer = mean_wing_loads(wagner_model, 0.1, 10.0, 4.0, np.radians(20.0), 10.0)
+    finally:
+        aero_states.SETTLE_PERIODS = settle
+    assert longer.thrust_N == pytest.approx(wagner.thrust_N, rel=1e-4)
+    assert longer.motion_power_W == pytest.approx(wagner.motion_power_W, rel=1e-4)

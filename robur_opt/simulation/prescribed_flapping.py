@@ -1,7 +1,8 @@
 """The loads of the wings alone in a prescribed joint motion, the body held at a speed and pitch: what an
 independent solver (Ptera's lattices: :mod:`robur_opt.simulation.ptera_check`, benchmarks/ptera_steady.py,
 benchmarks/ptera_unsteady.py) is compared with.  The strips and the lifting line are quasi-steady, so one
-period's samples are the answer.
+period's samples are the answer; a model with states (Wagner's lag, the dynamic stall) takes them from
+their periodic response along the motion (:func:`mean_wing_loads`: integrated from their equilibrium).
 
 The body is held (world velocity ``(V, 0)``, pitch fixed, no pitch rate), so the power is the wing motion's
 alone: the joints' power against the air, ``-sum_j Q_aero_j qdot_j`` over both wings, ``Q_aero`` the air's
@@ -17,6 +18,7 @@ import casadi as ca
 import numpy as np
 
 from robur_opt.models.dynamics import N_BODY, FlightModel
+from robur_opt.simulation.aero_states import periodic_states
 
 
 @dataclass(frozen=True)
@@ -45,18 +47,26 @@ class WingLoadSeries:
 
 
 def wing_load_series(model: FlightModel, wing_area_m2: float, aspect_ratio: float, joints: np.ndarray,
-                     joint_rates: np.ndarray, speed_m_s: float = 10.0, pitch_rad: float = 0.0) -> WingLoadSeries:
+                     joint_rates: np.ndarray, speed_m_s: float = 10.0, pitch_rad: float = 0.0,
+                     aero_states: np.ndarray | None = None) -> WingLoadSeries:
     """The loads of the joint angles ``joints`` and rates ``joint_rates`` [rad, rad/s] (samples x 4: dihedral,
-    shoulder incidence, wrist sweep, wrist incidence) with the body held at ``speed_m_s`` and ``pitch_rad``."""
+    shoulder incidence, wrist sweep, wrist incidence) with the body held at ``speed_m_s`` and ``pitch_rad``
+    (``aero_states``: samples x the model's states, required when it has any)."""
     joints, joint_rates = np.atleast_2d(joints), np.atleast_2d(joint_rates)
     samples, n_q = joints.shape[0], N_BODY + joints.shape[1]
+    if model.n_aero_states and (aero_states is None or np.shape(aero_states) != (samples, model.n_aero_states)):
+        raise ValueError(f"wing_load_series: the model {model.aerodynamics.name} has {model.n_aero_states} states: "
+                         f"aero_states must be {samples} x {model.n_aero_states}")
     q, qd, morphology = ca.SX.sym("q", n_q), ca.SX.sym("qd", n_q), ca.SX.sym("morphology", 2)
-    terms = model.aero_terms(q, qd, morphology)
-    function = ca.Function("wing_loads", [q, qd, morphology], [terms.wing_force_world, terms.wing[N_BODY:]])
+    state = ca.SX.sym("aero_state", model.n_aero_states)
+    terms = model.aero_terms(q, qd, morphology, aero_state=state)
+    function = ca.Function("wing_loads", [q, qd, morphology, state], [terms.wing_force_world, terms.wing[N_BODY:]])
     Q, Qd = np.zeros((n_q, samples)), np.zeros((n_q, samples))
     Q[2], Q[N_BODY:] = pitch_rad, joints.T
     Qd[0], Qd[N_BODY:] = speed_m_s, joint_rates.T
-    force, joint_force = function.map(samples)(Q, Qd, ca.repmat(ca.DM([wing_area_m2, aspect_ratio]), 1, samples))
+    states = np.zeros((model.n_aero_states, samples)) if aero_states is None else np.asarray(aero_states, float).T
+    force, joint_force = function.map(samples)(Q, Qd, ca.repmat(ca.DM([wing_area_m2, aspect_ratio]), 1, samples),
+                                               states)
     force = 2.0 * np.array(force)   # both wings (the -y one mirrors the +y one)
     power = -2.0 * np.sum(np.array(joint_force) * joint_rates.T, axis=0)
     return WingLoadSeries(force[0], force[2], power)
@@ -71,4 +81,9 @@ def mean_wing_loads(model: FlightModel, wing_area_m2: float, aspect_ratio: float
     joints, rates = np.zeros((samples, 4)), np.zeros((samples, 4))
     joints[:, 0] = dihedral_amplitude_rad * np.sin(omega * t)
     rates[:, 0] = dihedral_amplitude_rad * omega * np.cos(omega * t)
-    return wing_load_series(model, wing_area_m2, aspect_ratio, joints, rates, speed_m_s, pitch_rad).means()
+    states = None
+    if model.n_aero_states:
+        genes = np.zeros(12)   # the sinusoidal wingbeat of this motion: dihedral alone, at zero phase
+        genes[0:4] = wing_area_m2, aspect_ratio, frequency_Hz, dihedral_amplitude_rad
+        states = periodic_states(model, genes, speed_m_s, pitch_rad, t).T
+    return wing_load_series(model, wing_area_m2, aspect_ratio, joints, rates, speed_m_s, pitch_rad, states).means()
