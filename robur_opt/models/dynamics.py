@@ -68,6 +68,22 @@ def strip_air(config: dict[str, Any]) -> StripAir:
     )
 
 
+def panel_inertial_terms(mass: Any, inertia: Any, centroid: Any, rotation: Any, q: Any, qd: Any,
+                         gravity: Any) -> tuple[Any, Any, Any]:
+    """One panel's share (both wings': twice the +y panel's) of Kane's mass matrix and of the bias, its
+    velocity terms and its gravity terms apart (see :meth:`FlightModel.inertial_terms`)."""
+    jac_v = ca.jacobian(centroid, q)
+    velocity = ca.mtimes(jac_v, qd)
+    omega = _angular_velocity(rotation, q, qd)
+    jac_w = ca.jacobian(omega, qd)
+    conv_v = ca.mtimes(ca.jacobian(velocity, q), qd)
+    conv_w = ca.mtimes(ca.jacobian(omega, q), qd)
+    mass_matrix = 2.0 * (mass * ca.mtimes(jac_v.T, jac_v) + ca.mtimes(jac_w.T, ca.mtimes(inertia, jac_w)))
+    gyroscopic = ca.mtimes(inertia, conv_w) + ca.cross(omega, ca.mtimes(inertia, omega))
+    velocity_terms = 2.0 * (mass * ca.mtimes(jac_v.T, conv_v) + ca.mtimes(jac_w.T, gyroscopic))
+    return mass_matrix, velocity_terms, 2.0 * mass * gravity * jac_v[2, :].T
+
+
 def _angular_velocity(rotation_world: Any, coordinates: Any, rates: Any) -> Any:
     """Body-axes angular velocity of a frame whose world rotation depends on the coordinates."""
     rotation_rate = ca.reshape(ca.mtimes(ca.jacobian(ca.vec(rotation_world), coordinates), rates), 3, 3)
@@ -225,17 +241,11 @@ class FlightModel:
         mass_matrix[2, 2] = rigid_inertia
         bias = ca.SX.zeros(N_COORDINATES)
         bias[1] = rigid_mass * physics.gravity
-        for mass, inertia, centroid, rotation in self._rigid_bodies(q, geometry, morphology[0], physics):
-            jac_v = ca.jacobian(centroid, q)
-            velocity = ca.mtimes(jac_v, qd)
-            omega = _angular_velocity(rotation, q, qd)
-            jac_w = ca.jacobian(omega, qd)
-            conv_v = ca.mtimes(ca.jacobian(velocity, q), qd)
-            conv_w = ca.mtimes(ca.jacobian(omega, q), qd)
-            mass_matrix += 2.0 * (mass * ca.mtimes(jac_v.T, jac_v) + ca.mtimes(jac_w.T, ca.mtimes(inertia, jac_w)))
-            gyroscopic = ca.mtimes(inertia, conv_w) + ca.cross(omega, ca.mtimes(inertia, omega))
-            bias += 2.0 * (mass * ca.mtimes(jac_v.T, conv_v) + ca.mtimes(jac_w.T, gyroscopic))
-            bias += 2.0 * mass * physics.gravity * jac_v[2, :].T
+        for body in self._rigid_bodies(q, geometry, morphology[0], physics):
+            panel_mass_matrix, velocity_terms, gravity_terms = panel_inertial_terms(*body, q, qd, physics.gravity)
+            mass_matrix += panel_mass_matrix
+            bias += velocity_terms
+            bias += gravity_terms
         return mass_matrix, bias
 
     def aero_terms(self, q: Any, qd: Any, morphology: Any, side: int = 1, physics: Physics | None = None,

@@ -10,6 +10,7 @@ direction for the wake.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -18,6 +19,41 @@ from robur_opt.models.aero_models import StripFlow, WingFlow, WingStrip
 from robur_opt.models.strip_aero import centre_of_pressure, strip_force
 from robur_opt.models.vehicle import WingGeometry
 from robur_opt.models.wing import body_rotation, strip_stations, to_world, wing_panels
+
+
+@dataclass(frozen=True)
+class PanelFrame:
+    """A panel's chord, normal and span axes in world axes, with the chord axis's Jacobian in the
+    coordinates ``q``: what every strip of the panel shares."""
+
+    chord: Any
+    normal: Any
+    span: Any
+    chord_jacobian: Any
+
+    @classmethod
+    def of(cls, panel: Any, rotation: Any, q: Any) -> "PanelFrame":
+        chord_world = ca.mtimes(rotation, panel.chord_axis)
+        return cls(chord_world, ca.mtimes(rotation, panel.normal_axis), ca.mtimes(rotation, panel.span_axis),
+                   ca.jacobian(chord_world, q))
+
+
+def wing_strip(model: Any, q: Any, qd: Any, panel: Any, frame: PanelFrame, eta: Any, width: Any, h: Any,
+               aspect_ratio: Any, air: Any) -> tuple[WingStrip, tuple[Any, Any]]:
+    """The strip at ``eta`` along ``panel`` (``width`` wide, twist axis at chord fraction ``h``): its
+    :class:`WingStrip` and ``(J_cp, centre of pressure)``, the Jacobian that maps its force to the
+    coordinates and the world point it acts at."""
+    axis_world = to_world(q, panel.origin + eta * panel.span_axis)
+    jac_axis = ca.jacobian(axis_world, q)
+    quarter = ca.mtimes(jac_axis + (h - 0.25) * panel.chord * frame.chord_jacobian, qd)
+    xi = centre_of_pressure(-quarter, frame.chord, frame.normal, model.airfoil, air)
+    lever = (h - xi) * panel.chord
+    jac_cp = jac_axis + lever * frame.chord_jacobian
+    air_velocity = -ca.mtimes(jac_cp, qd)
+    strip = strip_force(air_velocity, frame.chord, frame.normal, panel.chord, width, aspect_ratio, model.airfoil, air)
+    flow = StripFlow(strip, frame.chord, frame.normal, panel.chord, width)
+    return (WingStrip(flow, air_velocity, axis_world + (h - 0.25) * panel.chord * frame.chord, frame.span, aspect_ratio),
+            (jac_cp, axis_world + lever * frame.chord))
 
 
 def wing_aero(model: Any, q: Any, qd: Any, geometry: WingGeometry, side: int, physics: Any,
@@ -39,24 +75,11 @@ def wing_aero(model: Any, q: Any, qd: Any, geometry: WingGeometry, side: int, ph
     h = wing_cfg["twist_axis_chord_fraction"]
     strips, levers = [], []
     for panel in panels:
-        chord_world = ca.mtimes(rotation, panel.chord_axis)
-        normal_world = ca.mtimes(rotation, panel.normal_axis)
-        span_world = ca.mtimes(rotation, panel.span_axis)
-        jac_chord = ca.jacobian(chord_world, q)
+        frame = PanelFrame.of(panel, rotation, q)
         for eta, width in strip_stations(panel.span, wing_cfg["strips_per_panel"]):
-            axis_world = to_world(q, panel.origin + eta * panel.span_axis)
-            jac_axis = ca.jacobian(axis_world, q)
-            quarter = ca.mtimes(jac_axis + (h - 0.25) * panel.chord * jac_chord, qd)
-            xi = centre_of_pressure(-quarter, chord_world, normal_world, model.airfoil, air)
-            lever = (h - xi) * panel.chord
-            jac_cp = jac_axis + lever * jac_chord
-            air_velocity = -ca.mtimes(jac_cp, qd)
-            strip = strip_force(air_velocity, chord_world, normal_world, panel.chord, width, aspect_ratio,
-                                model.airfoil, air)
-            flow = StripFlow(strip, chord_world, normal_world, panel.chord, width)
-            strips.append(WingStrip(flow, air_velocity, axis_world + (h - 0.25) * panel.chord * chord_world,
-                                    span_world, aspect_ratio))
-            levers.append((jac_cp, axis_world + lever * chord_world))
+            strip, lever = wing_strip(model, q, qd, panel, frame, eta, width, h, aspect_ratio, air)
+            strips.append(strip)
+            levers.append(lever)
     body_velocity = ca.vertcat(qd[0], 0.0, qd[1])
     downstream = -body_velocity / ca.sqrt(ca.dot(body_velocity, body_velocity) + air.speed_regularisation**2)
     forces, rates, equilibria = model.aerodynamics.wing(WingFlow(strips, downstream, model.airfoil), aero_state,
