@@ -22,7 +22,7 @@ from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.wingbeat import GENE_NAMES
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.mechanism_report import what_widens
-from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
+from robur_opt.ocp.mechanism_run import COARSE_FROM_INTERVALS, solve_mechanism_wingbeat
 from robur_opt.ocp.mechanism_settings import DEFAULT_LINKAGE_BOUNDS, MechanismSettings
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
 from robur_opt.ocp.run import seed_record, solve_wingbeat, warm_start_from
@@ -110,6 +110,10 @@ def register(subcommands: argparse._SubParsersAction) -> None:
                             "mm), the rod condition L > sqrt(2) b and the closure held; the chosen lengths are in "
                             "solution.json's drive and the export uses them")
     solve.add_argument("--motor", type=Path, default=None, help="motor TOML (default: the embedded motor.toml)")
+    solve.add_argument("--coarse-intervals", type=int, default=None, metavar="K",
+                       help="with --mechanism: compare the crank-mode combinations on K intervals first and solve "
+                            "the best (one per core) at N from their answers (default N // 2 from N = 16 up: "
+                            "docs/measurements.md; 0: every combination at N)")
     add_ocp_arguments(solve)
     solve.set_defaults(run=run_solve)
     sweep = subcommands.add_parser("sweep", help="continuation over speed, with and without folding, GA beside OCP")
@@ -130,6 +134,12 @@ def run_solve(args: argparse.Namespace) -> int:
                              "--warm-start")
     if args.free_linkage and not args.mechanism:
         raise UserInputError("--free-linkage designs the mechanisms' lengths: it needs --mechanism")
+    if args.coarse_intervals is not None and not args.mechanism:
+        raise UserInputError(f"--coarse-intervals {args.coarse_intervals}: the crank-mode combinations are compared "
+                             "only with --mechanism")
+    if args.coarse_intervals is not None and not (args.coarse_intervals == 0 or 4 <= args.coarse_intervals < args.N):
+        raise UserInputError(f"--coarse-intervals {args.coarse_intervals} must be 0 (off) or between 4 and "
+                             f"--N {args.N} - 1")
     if args.motor is not None and not args.mechanism:
         raise UserInputError(f"--motor {args.motor}: the motors are in the problem only with --mechanism (export "
                              "--motor checks a free-joint answer against a motor)")
@@ -141,8 +151,13 @@ def run_solve(args: argparse.Namespace) -> int:
     model = FlightModel(config)
     seed = make_seed(args, model, args.speed, folding)
     if args.mechanism:
-        if ipopt.compile == "auto":   # asked for at the command line: worth its one-time compilation, now:
-            ipopt = dataclasses.replace(ipopt, compile="always")   # the shorter first solve (docs/runtime.md)
+        coarse_intervals = args.coarse_intervals
+        if coarse_intervals is None:
+            coarse_intervals = args.N // 2 if args.N >= COARSE_FROM_INTERVALS else 0
+        coarse = Collocation(coarse_intervals, transcription.degree, transcription.scheme) if coarse_intervals else None
+        if ipopt.compile == "auto":   # the shorter first solve (docs/runtime.md): the virtual machine with the
+            # combinations compared on the coarse grid, the library built after; without it, compiling first
+            ipopt = dataclasses.replace(ipopt, compile="background" if coarse else "always")
         modes = {"auto": ("revolving", "oscillating"), "revolving": ("revolving",), "oscillating": ("oscillating",)}
         source = str(args.motor) if args.motor else "embedded motor.toml"
         mechanism = MechanismSettings(motor=motor, motor_source=source,
@@ -150,7 +165,7 @@ def run_solve(args: argparse.Namespace) -> int:
         solution, record = solve_mechanism_wingbeat(model, settings, transcription, seed, mechanism, ipopt, args.out,
                                                     modes[args.front_crank], modes[args.rear_crank],
                                                     progress=lambda line: print(f"robur-opt: {line}", file=sys.stderr,
-                                                                                flush=True))
+                                                                                flush=True), coarse=coarse)
         cost = record["mechanism_cost"]
         drive = record["drive"]
         print(f"mechanism in the loop: {record['specific_power_W_per_kg']:.3f} W/kg electrical against "

@@ -5,6 +5,9 @@
    the optimum is the best converged and verified one), in two rounds side by side: those with an
    oscillating front crank start from the free-joint optimum, those with a revolving one from the best
    answer of the first round (:data:`FIRST_ROUND_FRONT_CRANK`);
+   With a ``coarse`` grid, the combinations are compared there first and only the best (one per core) are
+   solved on the asked grid, each from its coarse answer (:func:`refined_on`); when none of those verifies,
+   every combination is solved on the asked grid as without it;
 3. when no answer from the free-joint optimum converged and verified, the same rounds again from the
    free-joint optimum on a coarser grid (another local optimum, so another path: :func:`retry_reference_grid`),
    the kept answer the best verified of both;
@@ -76,7 +79,7 @@ def solve_mechanism_wingbeat(
     mechanism: MechanismSettings | None = None, ipopt: IpoptSettings | None = None, out: Path | None = None,
     front_modes: tuple[str, ...] = ("revolving",), rear_modes: tuple[str, ...] = ("revolving",),
     free_joint: tuple[OCPSolution, dict[str, Any]] | None = None, progress: Callable[[str], None] | None = None,
-    records: bool = True,
+    records: bool = True, coarse: Collocation | None = None,
 ) -> tuple[OCPSolution, dict[str, Any]]:
     """The mechanism-in-the-loop optimum over the crank-mode combinations asked for, with the cost report.
 
@@ -84,7 +87,10 @@ def solve_mechanism_wingbeat(
     has it already (it is then neither solved again nor written to ``OUT/free_joints``).  ``progress``: called
     with one line after the free-joint solve and after each combination (a solve at N = 25 takes minutes).
     ``records``: add the verified answer's stability and sensitivity records (off where only its power is
-    wanted: the motor sizing's many solves)."""
+    wanted: the motor sizing's many solves).  ``coarse``: compare the combinations on this (coarser) grid
+    first and solve only the best on ``transcription`` (the module docstring; ``solve --mechanism`` at N = 25
+    compares them at N = 12: 82 s instead of 415 s in the virtual machine, the same answer,
+    docs/measurements.md).  The answer is always one solved on ``transcription``."""
     progress = progress or (lambda line: None)
     mechanism = mechanism or MechanismSettings()
     for mode in (*front_modes, *rear_modes):
@@ -107,19 +113,25 @@ def solve_mechanism_wingbeat(
                     free_record["status"])
         free_start = MechanismStart(seed, None, None)
     rounds = crank_mode_rounds(front_modes, rear_modes)
-    total = sum(len(r) for r in rounds)
     workers, finished = forked_workers(max(len(r) for r in rounds)), []
+    if coarse is not None and coarse.intervals >= transcription.intervals:
+        coarse = None
+    total = [sum(len(r) for r in rounds) + (min(workers, sum(len(r) for r in rounds)) if coarse else 0)]
 
     def done(combination: tuple[str, str], solution: OCPSolution, left: int, last_round: bool) -> None:
         finished.append(solution)
-        progress(f"crank modes front {combination[0]}, rear {combination[1]} ({len(finished)} of {total} done, "
-                 f"from the {solution.mode.seed.source}): {_outcome(solution.record)}")
+        grid = solution.beat.transcription.intervals
+        progress(f"crank modes front {combination[0]}, rear {combination[1]}"
+                 + (f" at N = {grid}" if coarse is not None else "")
+                 + f" ({len(finished)} of {total[0]} done, from the {solution.mode.seed.source}): "
+                 f"{_outcome(solution.record)}")
         if 0 < left < workers:   # a core is free while this round's last solves run: re-simulate the reference
             verify_record(free)  # and, in the last round, the best so far (kept if none of those beats it)
-            if last_round:
-                verify_record(_ranked(finished)[0])
+            if last_round and grid == transcription.intervals:
+                verify_record(_ranked([a for a in finished if a.beat.transcription.intervals == grid])[0])
 
-    def solve_rounds(reference: MechanismStart) -> dict[tuple[str, str], OCPSolution]:
+    def solve_rounds(reference: MechanismStart, grid: Collocation = transcription
+                     ) -> dict[tuple[str, str], OCPSolution]:
         solved: dict[tuple[str, str], OCPSolution] = {}
         for number, combinations in enumerate(rounds):
             # the first round starts from the reference, a later one from the earlier answers, the best first,
@@ -130,12 +142,26 @@ def solve_mechanism_wingbeat(
                 mode = _first_that_starts(model, settings, dataclasses.replace(mechanism, front_crank=front,
                                                                                rear_crank=rear), starts)
                 if mode is not None:
-                    problems.append(((front, rear), PeriodicFlightOCP.of(mode, transcription)))
+                    problems.append(((front, rear), PeriodicFlightOCP.of(mode, grid)))
             solved.update(_solve_round(problems, ipopt, workers,
                                        functools.partial(done, last_round=number == len(rounds) - 1)))
         return {c: solved[c] for c in itertools.product(front_modes, rear_modes) if c in solved}   # as asked for
 
-    by_combination = solve_rounds(free_start)
+    tried: list[OCPSolution] = []   # every combination solved, on any grid: the record's
+    by_combination: dict[tuple[str, str], OCPSolution] = {}
+    if coarse is not None:
+        compared = solve_rounds(free_start, coarse)
+        tried += compared.values()
+        problems = refined_on(transcription, model, settings, mechanism, compared, free_start, workers)
+        by_combination = _solve_round(problems, ipopt, workers, functools.partial(done, last_round=True))
+        if not any(is_verified(verify_record(a)) for a in by_combination.values() if a.record["converged"]):
+            progress(f"no combination refined from N = {coarse.intervals} verified: solving every combination at "
+                     f"N = {transcription.intervals}")
+            tried += by_combination.values()
+            total[0] += sum(len(r) for r in rounds)
+            by_combination = {}
+    if not by_combination:
+        by_combination = solve_rounds(free_start)
     if not by_combination:
         raise UserInputError("no crank-mode combination could start from the reference wingbeat")
     solved = list(by_combination.values())
@@ -154,7 +180,7 @@ def solve_mechanism_wingbeat(
                  "reference_specific_power_W_per_kg": other_record["specific_power_W_per_kg"]}
         if other_record["converged"]:
             source = f"free-joint optimum at N = {grid.intervals}"
-            total += len(by_combination)
+            total[0] += len(by_combination)
             again = list(solve_rounds(MechanismStart(seed_from_solution(other, source), other.coordinates,
                                                      None)).values())
             solution = _best_verified(solved + again)
@@ -175,8 +201,10 @@ def solve_mechanism_wingbeat(
             record["mechanism_in_the_loop"]["dense_grid"]["mean_wing_mechanical_power_W"] / mass,
         "electrical_over_free_joint_mechanical":
             record["specific_power_W_per_kg"] / free_record["specific_power_W_per_kg"],
+        "combinations_compared_on_intervals": coarse.intervals if coarse is not None else None,
         "combinations": [{"front": r["mechanism_in_the_loop"]["crank_modes"]["front"],
                           "rear": r["mechanism_in_the_loop"]["crank_modes"]["rear"], "status": r["status"],
+                          "intervals": r["transcription"]["intervals"],
                           "started_from": r["seed"]["source"],
                           "verified": _verified(r),
                           "why_not_verified": r["verification"].get("failed_checks") if _verified(r) is False
@@ -184,7 +212,7 @@ def solve_mechanism_wingbeat(
                           "gear_ratios": {k: v["gear_ratio"] for k, v in r["drive"].items()},
                           "specific_power_W_per_kg": r["specific_power_W_per_kg"],
                           "iterations": r["iterations"], "solve_time_s": r["solve_time_s"]}
-                         for r in (a.record for a in solved)],
+                         for r in (a.record for a in tried + solved)],
         "retry": retry,
     }
     if records and is_verified(record):   # its stability and what its power hinges on (motor and linkage too)
@@ -212,6 +240,28 @@ class MechanismStart:
     seed: Seed
     reference: ReferenceMotion | None
     gear_ratios: np.ndarray | None
+
+
+COARSE_FROM_INTERVALS = 16
+"""From this many intervals up, ``solve --mechanism`` compares the crank-mode combinations on half the grid
+first (:func:`refined_on`): at N = 25, 82 s instead of 415 s from an empty cache, the same answer
+(docs/measurements.md); below it, the combinations at N are already quick."""
+
+
+def refined_on(transcription: Collocation, model: FlightModel, settings: FlightOCPSettings,
+               mechanism: MechanismSettings, compared: dict[tuple[str, str], OCPSolution], reference: MechanismStart,
+               workers: int) -> list[tuple[tuple[str, str], PeriodicFlightOCP]]:
+    """The problems on ``transcription`` of the best converged combinations ``compared`` on a coarser grid,
+    one per core (``workers``; side by side, the second costs no wall time), each from its coarse answer (its
+    wingbeat and gear ratios), else from ``reference``."""
+    problems = []
+    for answer in [a for a in _ranked(list(compared.values())) if a.record["converged"]][:workers]:
+        modes = answer.mode.crank_modes
+        options = dataclasses.replace(mechanism, front_crank=modes["front"], rear_crank=modes["rear"])
+        mode = _first_that_starts(model, settings, options, [_start_from(answer), reference])
+        if mode is not None:
+            problems.append(((modes["front"], modes["rear"]), PeriodicFlightOCP.of(mode, transcription)))
+    return problems
 
 
 def crank_mode_rounds(front_modes: tuple[str, ...], rear_modes: tuple[str, ...]) -> list[list[tuple[str, str]]]:
