@@ -36,7 +36,7 @@ from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.vehicle import load_vehicle_config
 from robur_opt.models.wingbeat import GENE_NAMES, genes_as_dict
 from robur_opt.ocp.collocation import Collocation
-from robur_opt.ocp.mechanism_run import solve_mechanism_wingbeat
+from robur_opt.ocp.mechanism_run import default_coarse_grid, solve_mechanism_wingbeat
 from robur_opt.ocp.mechanism_settings import DEFAULT_LINKAGE_BOUNDS, MechanismSettings
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
 from robur_opt.ocp.run import solve_wingbeat
@@ -169,7 +169,7 @@ def solve(seed: Seed, intervals: int = 25, degree: int = 3, scheme: str = "radau
           ipopt: IpoptSettings | None = None, motor: BrushlessMotor | None = None,
           model: FlightModel | None = None, out: str | Path | None = None, allow_failure: bool = False,
           crank_modes: tuple[str, ...] = ("revolving", "oscillating"), free_linkage: bool = False,
-          **settings: Any) -> OCPSolution:
+          coarse_intervals: int | None = None, **settings: Any) -> OCPSolution:
     """The periodic minimum-power wingbeat from ``seed``: free joints, or (``mechanism``) the mechanism and
     motors in the loop (every crank mode tried, the best verified kept).
 
@@ -203,6 +203,10 @@ def solve(seed: Seed, intervals: int = 25, degree: int = 3, scheme: str = "radau
     free_linkage : bool
         With ``mechanism``: the linkage lengths are design variables too (within
         :data:`robur_opt.ocp.mechanism_settings.DEFAULT_LINKAGE_BOUNDS`).
+    coarse_intervals : int, optional
+        With ``mechanism``: compare the crank-mode combinations on this many intervals first and solve only
+        the best at ``intervals`` (None: half of them from 16 intervals up, as ``solve --mechanism``; 0: every
+        combination at ``intervals``).
     **settings
         Further :class:`FlightOCPSettings` fields (``free_morphology``, ``sinusoidal_joints``, ...).
 
@@ -221,6 +225,8 @@ def solve(seed: Seed, intervals: int = 25, degree: int = 3, scheme: str = "radau
         raise UserInputError(f"seed={seed!r} must be a Seed (GARun.seed gives one)")
     if free_linkage and not mechanism:
         raise UserInputError("solve: free_linkage designs the mechanisms' lengths: it needs mechanism=True")
+    if coarse_intervals is not None and not mechanism:
+        raise UserInputError("solve: coarse_intervals compares the crank-mode combinations: it needs mechanism=True")
     speed = speed_m_s if speed_m_s is not None else seed.speed_m_s
     if speed is None:
         raise UserInputError("solve: the seed does not say its speed; give speed_m_s")
@@ -245,7 +251,8 @@ def solve(seed: Seed, intervals: int = 25, degree: int = 3, scheme: str = "radau
                                                                  else "a motor given to robur_opt.solve",
                                                                  linkage_bounds=DEFAULT_LINKAGE_BOUNDS
                                                                  if free_linkage else None),
-                                               ipopt, None if out is None else Path(out), crank_modes, crank_modes)
+                                               ipopt, None if out is None else Path(out), crank_modes, crank_modes,
+                                               coarse=default_coarse_grid(transcription, coarse_intervals))
     else:
         solution, _ = solve_wingbeat(model, problem, transcription, seed, ipopt, None,
                                      None if out is None else Path(out), stability=True)

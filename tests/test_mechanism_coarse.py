@@ -72,3 +72,16 @@ def test_a_bad_coarse_grid_is_refused_in_one_line(tmp_path, capsys, arguments, m
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_the_default_coarse_grid_is_half_the_grid_from_sixteen_intervals_up():
+    from robur_opt.errors import UserInputError
+
+    grid = mechanism_run.default_coarse_grid
+    assert grid(Collocation(25, 3, "radau")) == Collocation(12, 3, "radau")
+    assert grid(Collocation(16, 2, "legendre")) == Collocation(8, 2, "legendre")
+    assert grid(Collocation(15, 3, "radau")) is None and grid(Collocation(25, 3, "radau"), 0) is None
+    assert grid(Collocation(25, 3, "radau"), 10) == Collocation(10, 3, "radau")
+    for bad in (3, 25, 7.5, True):
+        with pytest.raises(UserInputError, match="coarse_intervals="):
+            grid(Collocation(25, 3, "radau"), bad)

@@ -22,7 +22,7 @@ from robur_opt.models.motor import BrushlessMotor
 from robur_opt.models.wingbeat import GENE_NAMES
 from robur_opt.ocp.collocation import Collocation
 from robur_opt.ocp.mechanism_report import what_widens
-from robur_opt.ocp.mechanism_run import COARSE_FROM_INTERVALS, solve_mechanism_wingbeat
+from robur_opt.ocp.mechanism_run import default_coarse_grid, solve_mechanism_wingbeat
 from robur_opt.ocp.mechanism_settings import DEFAULT_LINKAGE_BOUNDS, MechanismSettings
 from robur_opt.ocp.periodic_flight import FlightOCPSettings, Seed
 from robur_opt.ocp.run import seed_record, solve_wingbeat, warm_start_from
@@ -139,7 +139,7 @@ def run_solve(args: argparse.Namespace) -> int:
                              "only with --mechanism")
     if args.coarse_intervals is not None and not (args.coarse_intervals == 0 or 4 <= args.coarse_intervals < args.N):
         raise UserInputError(f"--coarse-intervals {args.coarse_intervals} must be 0 (off) or between 4 and "
-                             f"--N {args.N} - 1")
+                             f"--N {args.N} - 1")   # the same rule as default_coarse_grid's, in the CLI's words
     if args.motor is not None and not args.mechanism:
         raise UserInputError(f"--motor {args.motor}: the motors are in the problem only with --mechanism (export "
                              "--motor checks a free-joint answer against a motor)")
@@ -151,10 +151,7 @@ def run_solve(args: argparse.Namespace) -> int:
     model = FlightModel(config)
     seed = make_seed(args, model, args.speed, folding)
     if args.mechanism:
-        coarse_intervals = args.coarse_intervals
-        if coarse_intervals is None:
-            coarse_intervals = args.N // 2 if args.N >= COARSE_FROM_INTERVALS else 0
-        coarse = Collocation(coarse_intervals, transcription.degree, transcription.scheme) if coarse_intervals else None
+        coarse = default_coarse_grid(transcription, args.coarse_intervals)
         if ipopt.compile == "auto":   # the shorter first solve (docs/runtime.md): the virtual machine with the
             # combinations compared on the coarse grid, the library built after; without it, compiling first
             ipopt = dataclasses.replace(ipopt, compile="background" if coarse else "always")

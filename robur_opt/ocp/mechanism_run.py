@@ -248,6 +248,19 @@ first (:func:`refined_on`): at N = 25, 82 s instead of 415 s from an empty cache
 (docs/measurements.md); below it, the combinations at N are already quick."""
 
 
+def default_coarse_grid(transcription: Collocation, intervals: int | None = None) -> Collocation | None:
+    """The grid ``solve --mechanism`` compares the crank-mode combinations on: ``intervals`` (0: none), or by
+    default half of ``transcription``'s from :data:`COARSE_FROM_INTERVALS` up; the same scheme and degree."""
+    if intervals is None:
+        intervals = transcription.intervals // 2 if transcription.intervals >= COARSE_FROM_INTERVALS else 0
+    if not intervals:
+        return None
+    if isinstance(intervals, bool) or not isinstance(intervals, int) or not 4 <= intervals < transcription.intervals:
+        raise UserInputError(f"coarse_intervals={intervals!r} must be 0 (off) or an integer from 4 to "
+                             f"{transcription.intervals - 1} (below the {transcription.intervals} intervals)")
+    return Collocation(intervals, transcription.degree, transcription.scheme)
+
+
 def refined_on(transcription: Collocation, model: FlightModel, settings: FlightOCPSettings,
                mechanism: MechanismSettings, compared: dict[tuple[str, str], OCPSolution], reference: MechanismStart,
                workers: int) -> list[tuple[tuple[str, str], PeriodicFlightOCP]]:
