@@ -51,6 +51,23 @@ def interval_derivatives():
     return _assembled_and_direct_derivatives
 
 
+SHARED_BY_FILES = ("demo_folder",)
+"""Session fixtures that take long to make (the demo: about 30 s) and serve several test files."""
+
+
+def pytest_collection_modifyitems(items):
+    """One group per test file for ``--dist loadgroup`` (the README's test command), as ``loadfile`` would
+    send them, so that each file's module fixtures are made on one worker; but the files that use one of
+    :data:`SHARED_BY_FILES` share a group, so that the fixture is made once, not once per worker."""
+    shared_by_file: dict[str, str] = {}
+    for item in items:
+        for name in SHARED_BY_FILES:
+            if name in item.fixturenames:
+                shared_by_file.setdefault(str(item.path), name)
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(shared_by_file.get(str(item.path), str(item.path))))
+
+
 @pytest.fixture
 def tiny_study() -> list[str]:
     """``robur-opt study`` arguments for the smallest study that runs every stage but the mechanism: one run,
