@@ -165,3 +165,23 @@ def test_builders_of_one_cache_take_turns(tmp_path, monkeypatch):
         time.sleep(4.0)   # the same build alone takes about a second
         assert background_build.building(library) and not library.exists()
     assert background_build.wait_for(library, timeout_s=120) and compiler.library_intact(library)
+
+
+@needs_compiler
+def test_the_builder_saves_its_functions_itself_and_is_no_child_of_the_command(tmp_path, monkeypatch):
+    """The builder is forked twice: the lock names it as soon as :func:`start` returns, it is not this
+    process's child (no zombie in a long session: waiting for it is refused), and the Functions it saved
+    itself build the library."""
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("ROBUR_OPT_CACHE", str(cache))
+    x = ca.SX.sym("x", 3)
+    f = ca.Function("robur_background_forked", [x], [ca.dot(x, x) * ca.cos(x[0])])
+    library = codegen.group_library("robur_background_forked", "forked", codegen.COMPILE_FLAGS)
+    assert background_build.start(library, [f], codegen.COMPILE_FLAGS, "robur_background_forked")
+    builder = json.loads(background_build.lock_path(library).read_text())["pid"]
+    assert builder != os.getpid()
+    with pytest.raises(ChildProcessError):
+        os.waitpid(builder, os.WNOHANG)
+    assert background_build.wait_for(library, timeout_s=120) and compiler.library_intact(library)
+    loaded = codegen.compiled_group("robur_background_forked", [f], "forked", "cached")[0]
+    assert loaded is not f and float(loaded([0.5, 1.0, 2.0])) == pytest.approx(float(f([0.5, 1.0, 2.0])), rel=1e-15)

@@ -31,7 +31,6 @@ import logging
 import os
 import shutil
 import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -210,23 +209,61 @@ def _may_claim(library: Path, label: str) -> bool:
     return True
 
 
+SAVE_TIMEOUT_S = 600
+"""How long the forked builder may take to save its Functions before it is ended (a stuck child would hold
+the library's lock; ended, its lock is a dead builder's, taken over by the next command)."""
+
+
 def _launch(library: Path, functions: Sequence[ca.Function], flags: Sequence[str], label: str) -> None:
-    """Save ``functions`` into a scratch folder and start the detached builder of ``library`` (whose lock this
-    process holds), then hand it the lock; on failure the lock and the folder are removed."""
+    """Start the detached builder of ``library`` (whose lock this process holds) and hand it the lock.  The
+    builder is a fork of this process that saves ``functions`` into a scratch folder itself, then becomes
+    the builder (``exec``): the command that deferred it goes on, or exits, without waiting for the saving
+    (the demo's four libraries took about 7 s, the mechanism's Jacobian and Hessian 90 MB).  Forked twice,
+    the builder is no child of this process (no zombie in a long session); the first fork writes the lock
+    with the builder's process id before this process goes on.  Where the builder fails to save or to
+    start, it removes the folder and the lock."""
     lock = lock_path(library)
     scratch = Path(tempfile.mkdtemp(prefix=".build-", dir=library.parent))
+    command = [sys.executable, "-m", "robur_opt.runtime.background_build", str(scratch), str(library), label, *flags]
     try:
-        for k, function in enumerate(functions):   # numbered: the library's order
-            function.save(str(scratch / f"{k:03d}_{function.name()}.casadi"))
-        with open(scratch / "build.log", "w") as log:
-            process = subprocess.Popen([sys.executable, "-m", "robur_opt.runtime.background_build", str(scratch),
-                                        str(library), label, *flags], stdin=subprocess.DEVNULL, stdout=log,
-                                       stderr=log, start_new_session=True, cwd=scratch)
+        child = os.fork()
     except BaseException:
         shutil.rmtree(scratch, ignore_errors=True)
         lock.unlink(missing_ok=True)
         raise
-    _write_lock(library, {"pid": process.pid, "scratch": str(scratch)})
+    if child:
+        os.waitpid(child, 0)   # the first fork ends as soon as the lock names the builder
+        return
+    try:   # the first fork: nothing of the parent's Python state runs here but what follows
+        builder = os.fork()
+        if builder:
+            _write_lock(library, {"pid": builder, "scratch": str(scratch)})
+            os._exit(0)
+        _become_builder(functions, scratch, command)
+    except BaseException:
+        pass
+    shutil.rmtree(scratch, ignore_errors=True)   # only reached when a fork, the saving or the exec failed
+    lock.unlink(missing_ok=True)
+    os._exit(1)
+
+
+def _become_builder(functions: Sequence[ca.Function], scratch: Path, command: list[str]) -> None:
+    """In the forked builder: save ``functions`` into ``scratch`` (within :data:`SAVE_TIMEOUT_S`), send its
+    output to ``build.log`` there, and ``exec`` the builder's ``command``, in a session of its own (an interrupt
+    of the command's terminal does not reach it, and it leads the process group its watchdog ends)."""
+    os.setsid()
+    signal.signal(signal.SIGALRM, signal.SIG_DFL)
+    signal.alarm(SAVE_TIMEOUT_S)
+    for k, function in enumerate(functions):   # numbered: the library's order
+        function.save(str(scratch / f"{k:03d}_{function.name()}.casadi"))
+    signal.alarm(0)
+    log = os.open(scratch / "build.log", os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    null = os.open(os.devnull, os.O_RDONLY)
+    os.dup2(null, 0)
+    os.dup2(log, 1)
+    os.dup2(log, 2)
+    os.chdir(scratch)
+    os.execv(sys.executable, command)
 
 
 def _write_lock(library: Path, content: dict[str, object]) -> None:
