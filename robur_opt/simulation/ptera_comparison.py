@@ -5,7 +5,8 @@ the wing motion's power, and their series over the period.
 Cases: ``as flown`` (Ptera with the S4083 camber line, the toolkit with its S4083 polar: what the answer
 rests on); ``folding held at zero`` when the answer folds (the same, the wrist sweep zero: the like-for-like
 case, see :mod:`robur_opt.simulation.ptera_check`); and with ``inviscid``, ``as flown, inviscid`` (Ptera
-with NACA 0012's camber line, the toolkit with a thin section of slope 2 pi, no stall, no profile drag).
+with NACA 0012's camber line, the toolkit with a thin section of slope 2 pi, no stall, no profile drag) and,
+for an answer that folds, ``folding held at zero, inviscid`` (like for like in every respect).
 The toolkit's stateless models are flown: the strips and the lifting line.
 """
 
@@ -99,13 +100,16 @@ def ptera_check(answer: Any, config: dict[str, Any] | None = None, chordwise: in
     base = FlightModel(config)
     _check_constants(record, base)
     motions = [("as flown", wingbeat, "s4083", None)]
+    unfolded = None
     if float(np.max(wingbeat.joints[:, 2])) > FOLDS_ABOVE_RAD:
         joints, rates = wingbeat.joints.copy(), wingbeat.joint_rates.copy()
         joints[:, 2] = rates[:, 2] = 0.0
-        motions.append(("folding held at zero", dataclasses.replace(wingbeat, joints=joints, joint_rates=rates),
-                        "s4083", None))
+        unfolded = dataclasses.replace(wingbeat, joints=joints, joint_rates=rates)
+        motions.append(("folding held at zero", unfolded, "s4083", None))
     if inviscid:
         motions.append(("as flown, inviscid", wingbeat, "naca0012", THIN_SECTION))
+        if unfolded is not None:
+            motions.append(("folding held at zero, inviscid", unfolded, "naca0012", THIN_SECTION))
     cases = []
     for name, motion, ptera_airfoil, section in motions:
         toolkit = {label: wing_load_series(FlightModel(base.config, model(), section), motion.wing_area_m2,
