@@ -89,8 +89,7 @@ def solve_mechanism_wingbeat(
     ``records``: add the verified answer's stability and sensitivity records (off where only its power is
     wanted: the motor sizing's many solves).  ``coarse``: compare the combinations on this (coarser) grid
     first and solve only the best on ``transcription`` (the module docstring; ``solve --mechanism`` at N = 25
-    compares them at N = 12: 82 s instead of 415 s in the virtual machine, the same answer,
-    docs/measurements.md).  The answer is always one solved on ``transcription``."""
+    compares them at N = 12, docs/ocp.md).  The answer is always one solved on ``transcription``."""
     progress = progress or (lambda line: None)
     mechanism = mechanism or MechanismSettings()
     for mode in (*front_modes, *rear_modes):
@@ -244,8 +243,7 @@ class MechanismStart:
 
 COARSE_FROM_INTERVALS = 16
 """From this many intervals up, ``solve --mechanism`` compares the crank-mode combinations on half the grid
-first (:func:`refined_on`): at N = 25, 82 s instead of 415 s from an empty cache, the same answer
-(docs/measurements.md); below it, the combinations at N are already quick."""
+first (:func:`refined_on`; the times in docs/ocp.md); below it, the combinations at N are already quick."""
 
 
 def default_coarse_grid(transcription: Collocation, intervals: int | None = None) -> Collocation | None:
