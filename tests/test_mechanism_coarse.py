@@ -85,3 +85,12 @@ def test_the_default_coarse_grid_is_half_the_grid_from_sixteen_intervals_up():
     for bad in (3, 25, 7.5, True):
         with pytest.raises(UserInputError, match="coarse_intervals="):
             grid(Collocation(25, 3, "radau"), bad)
+
+
+def test_the_python_call_refuses_a_coarse_grid_without_the_mechanism():
+    import robur_opt as ro
+    from robur_opt.errors import UserInputError
+
+    seed = default_seed(default_flight_model(), 10.0)
+    with pytest.raises(UserInputError, match="coarse_intervals compares the crank-mode combinations"):
+        ro.solve(seed, intervals=8, speed_m_s=10.0, coarse_intervals=4)
