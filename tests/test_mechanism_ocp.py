@@ -136,7 +136,9 @@ def test_export_of_a_mechanism_solution_uses_its_own_crank_inputs(mechanism_solu
 def test_export_and_verification_run_one_feasibility_check(mechanism_solution, tmp_path, rate_Hz):
     """Verification and export run the same check (motor_feasibility) on the same motion: the verified answer
     exports at any rate, the export's worst current, speed and power (sampled from the decoded motion) never
-    exceed what the verification found along it, and they come within the sampling of it; the sidecar
+    exceed what the verification found along it, and they come within the sampling of it (first order in
+    the sample interval: the current and the electrical power peak at corners; on the demo's answer here
+    7.4, 3.7, 0.9 and 0.4 % below at 250, 500, 1000 and 2500 Hz, so the bound is 20 / rate); the sidecar
     carries the solve's drive."""
     _, record, out = mechanism_solution
     assert record["verification"]["passed"]
@@ -159,7 +161,7 @@ def test_export_and_verification_run_one_feasibility_check(mechanism_solution, t
                       ("electrical_power", "max_electrical_power_to_limit")):
         exported = max(m[kind]["worst"] / m[kind]["limit"] for m in motors)
         assert exported <= verified[key] * (1 + 1e-3), (kind, exported, verified[key])
-        assert exported >= decoded[key] * (1 - 0.05), (kind, exported, decoded[key])
+        assert exported >= decoded[key] * (1 - 20.0 / rate_Hz), (kind, exported, decoded[key])
 
 
 def test_export_refuses_a_mechanism_solution_with_another_motor(mechanism_solution, tmp_path, capsys):
