@@ -53,22 +53,6 @@ def test_the_lagged_lift_does_no_work_whatever_its_states() -> None:
         assert change > 1e-6   # the force did change: only its work did not
 
 
-def test_at_its_equilibrium_the_lag_is_the_strips_model_and_at_rest() -> None:
-    rng = np.random.default_rng(5)
-    for _ in range(5):
-        Q = np.concatenate([rng.normal(size=3), rng.uniform(-0.8, 0.8, 4)])
-        Qd = np.concatenate([[10.0, 0.5, 0.2], 10 * rng.normal(size=4)])
-        Qdd = 100 * rng.normal(size=7)
-        rest = LAGGED.aero_equilibrium(Q=Q, Qdot=Qd, morphology=[0.2, 7.0], parameters=LAGGED.parameter_values)
-        lagged = LAGGED.inverse_dynamics(Q=Q, Qdot=Qd, Qddot=Qdd, morphology=[0.2, 7.0],
-                                         parameters=LAGGED.parameter_values, aero_state=rest["aero_state"])
-        strips = STRIPS.inverse_dynamics(Q=Q, Qdot=Qd, Qddot=Qdd, morphology=[0.2, 7.0],
-                                         parameters=STRIPS.parameter_values)
-        np.testing.assert_allclose(np.asarray(lagged["aero_state_rate"]), 0.0, atol=1e-12)
-        for name in ("body_reaction", "joint_torque"):
-            np.testing.assert_allclose(np.asarray(lagged[name]), np.asarray(strips[name]), rtol=1e-12, atol=1e-12)
-
-
 def test_the_simulated_lag_tends_to_the_strips_at_first_order() -> None:
     """Ten-second flights of the default wingbeat: the mean power's and the horizontality's differences
     from the strips halve with the time constant (an O(tau) singular perturbation), the same RK4 step."""
