@@ -64,8 +64,9 @@ def test_when_no_refined_answer_verifies_every_combination_is_solved_on_the_aske
 
 @pytest.mark.parametrize("arguments, message", [
     (["--coarse-intervals", "6"], "only with --mechanism"),
-    (["--mechanism", "--N", "12", "--coarse-intervals", "12"], "between 4 and --N 12 - 1"),
-    (["--mechanism", "--coarse-intervals", "3"], "must be 0 (off) or between 4"),
+    (["--mechanism", "--N", "12", "--coarse-intervals", "12"], "--coarse-intervals 12 must be 0 (off) or an integer "
+                                                               "from 4 to 11"),
+    (["--mechanism", "--coarse-intervals", "3"], "--coarse-intervals 3 must be 0 (off) or an integer from 4"),
 ])
 def test_a_bad_coarse_grid_is_refused_in_one_line(tmp_path, capsys, arguments, message):
     assert main(["solve", "--speed", "10", "--out", str(tmp_path / "out"), *arguments]) == 2
@@ -83,7 +84,7 @@ def test_the_default_coarse_grid_is_half_the_grid_from_sixteen_intervals_up():
     assert grid(Collocation(15, 3, "radau")) is None and grid(Collocation(25, 3, "radau"), 0) is None
     assert grid(Collocation(25, 3, "radau"), 10) == Collocation(10, 3, "radau")
     for bad in (3, 25, 7.5, True):
-        with pytest.raises(UserInputError, match="coarse_intervals="):
+        with pytest.raises(UserInputError, match="coarse_intervals .* must be 0 .off. or an integer from 4 to 24"):
             grid(Collocation(25, 3, "radau"), bad)
 
 

@@ -137,9 +137,7 @@ def run_solve(args: argparse.Namespace) -> int:
     if args.coarse_intervals is not None and not args.mechanism:
         raise UserInputError(f"--coarse-intervals {args.coarse_intervals}: the crank-mode combinations are compared "
                              "only with --mechanism")
-    if args.coarse_intervals is not None and not (args.coarse_intervals == 0 or 4 <= args.coarse_intervals < args.N):
-        raise UserInputError(f"--coarse-intervals {args.coarse_intervals} must be 0 (off) or between 4 and "
-                             f"--N {args.N} - 1")   # the same rule as default_coarse_grid's, in the CLI's words
+    coarse = default_coarse_grid(transcription, args.coarse_intervals, "--coarse-intervals") if args.mechanism else None
     if args.motor is not None and not args.mechanism:
         raise UserInputError(f"--motor {args.motor}: the motors are in the problem only with --mechanism (export "
                              "--motor checks a free-joint answer against a motor)")
@@ -151,7 +149,6 @@ def run_solve(args: argparse.Namespace) -> int:
     model = FlightModel(config)
     seed = make_seed(args, model, args.speed, folding)
     if args.mechanism:
-        coarse = default_coarse_grid(transcription, args.coarse_intervals)
         if ipopt.compile == "auto":   # the shorter first solve (docs/runtime.md): the virtual machine with the
             # combinations compared on the coarse grid, the library built after; without it, compiling first
             ipopt = dataclasses.replace(ipopt, compile="background" if coarse else "always")

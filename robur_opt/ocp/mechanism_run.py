@@ -246,17 +246,18 @@ COARSE_FROM_INTERVALS = 16
 first (:func:`refined_on`; the times in docs/ocp.md); below it, the combinations at N are already quick."""
 
 
-def default_coarse_grid(transcription: Collocation, intervals: int | None = None) -> Collocation | None:
+def default_coarse_grid(transcription: Collocation, intervals: int | None = None,
+                        name: str = "coarse_intervals") -> Collocation | None:
     """The grid ``solve --mechanism`` compares the crank-mode combinations on: ``intervals`` (0: none), or by
-    default half of ``transcription``'s from :data:`COARSE_FROM_INTERVALS` up; the same scheme and degree."""
+    default half of ``transcription``'s from :data:`COARSE_FROM_INTERVALS` up; the same scheme and degree
+    (``name``: the argument's name in the one-line refusal of a bad value)."""
     if intervals is None:
         intervals = transcription.intervals // 2 if transcription.intervals >= COARSE_FROM_INTERVALS else 0
-    if not intervals:
-        return None
-    if isinstance(intervals, bool) or not isinstance(intervals, int) or not 4 <= intervals < transcription.intervals:
-        raise UserInputError(f"coarse_intervals={intervals!r} must be 0 (off) or an integer from 4 to "
+    if isinstance(intervals, bool) or not isinstance(intervals, int) or not (
+            intervals == 0 or 4 <= intervals < transcription.intervals):
+        raise UserInputError(f"{name} {intervals!r} must be 0 (off) or an integer from 4 to "
                              f"{transcription.intervals - 1} (below the {transcription.intervals} intervals)")
-    return Collocation(intervals, transcription.degree, transcription.scheme)
+    return Collocation(intervals, transcription.degree, transcription.scheme) if intervals else None
 
 
 def refined_on(transcription: Collocation, model: FlightModel, settings: FlightOCPSettings,

@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from robur_opt.models.aero_models import QuasiSteadyStrips, StripFlow, WingFlow, WingStrip
+from robur_opt.models.aero_models import JONES_WAGNER, QuasiSteadyStrips, StripFlow, WingFlow, WingStrip
 from robur_opt.models.airfoil import AirfoilModel, s4083
 from robur_opt.models.strip_aero import StripAir, strip_force
 
@@ -68,13 +68,16 @@ def pitching_section(model: QuasiSteadyStrips, mean_alpha_rad: float, amplitude_
                      samples: int = 256) -> PitchingResponse:
     """The periodic response of ``model``'s section pitching at ``reduced_frequency`` ``k = omega c / (2 V)``
     (``settle_time_s``: how long to integrate before the returned period; default twelve of the slowest
-    time constants a state can have here, ``c / (2 V 0.0455)``, Jones's slowest pole, or five periods)."""
+    time constant of Wagner's states, ``c / (2 V b_1)`` with Jones's slowest pole (the separation lag's
+    ``k_1 c / V`` is shorter at its default), or five periods)."""
     if not (reduced_frequency > 0 and chord_m > 0 and speed_m_s > 0 and aspect_ratio > 0):
         raise ValueError("pitching_section: reduced_frequency, chord_m, speed_m_s and aspect_ratio must be > 0")
     function = section_function(model, chord_m, speed_m_s, aspect_ratio, airfoil or s4083())
     omega = 2.0 * speed_m_s * reduced_frequency / chord_m
     period = 2.0 * math.pi / omega
-    settle = settle_time_s if settle_time_s is not None else max(12.0 * chord_m / (2.0 * speed_m_s * 0.0455), 5 * period)
+    slowest_pole = min(b for _, b in JONES_WAGNER)
+    settle = settle_time_s if settle_time_s is not None else max(12.0 * chord_m / (2.0 * speed_m_s * slowest_pole),
+                                                                 5 * period)
     start = period * math.ceil(settle / period)
 
     def angle(t: float | np.ndarray) -> float | np.ndarray:
