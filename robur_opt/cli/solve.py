@@ -112,8 +112,8 @@ def register(subcommands: argparse._SubParsersAction) -> None:
     solve.add_argument("--motor", type=Path, default=None, help="motor TOML (default: the embedded motor.toml)")
     solve.add_argument("--coarse-intervals", type=int, default=None, metavar="K",
                        help="with --mechanism: compare the crank-mode combinations on K intervals first and solve "
-                            "the best (one per core) at N from their answers (default N // 2 from N = 16 up: "
-                            "docs/measurements.md; 0: every combination at N)")
+                            "the best at N from its answer (default N // 2 from N = 16 up: docs/ocp.md; 0: every "
+                            "combination at N)")
     add_ocp_arguments(solve)
     solve.set_defaults(run=run_solve)
     sweep = subcommands.add_parser("sweep", help="continuation over speed, with and without folding, GA beside OCP")

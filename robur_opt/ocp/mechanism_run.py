@@ -5,9 +5,9 @@
    the optimum is the best converged and verified one), in two rounds side by side: those with an
    oscillating front crank start from the free-joint optimum, those with a revolving one from the best
    answer of the first round (:data:`FIRST_ROUND_FRONT_CRANK`);
-   With a ``coarse`` grid, the combinations are compared there first and only the best (one per core) are
-   solved on the asked grid, each from its coarse answer (:func:`refined_on`); when none of those verifies,
-   every combination is solved on the asked grid as without it;
+   With a ``coarse`` grid, the combinations are compared there first and only the best is solved on the
+   asked grid, from its coarse answer (:func:`refined_on`); when it does not verify, every combination is
+   solved on the asked grid as without it;
 3. when no answer from the free-joint optimum converged and verified, the same rounds again from the
    free-joint optimum on a coarser grid (another local optimum, so another path: :func:`retry_reference_grid`),
    the kept answer the best verified of both;
@@ -115,7 +115,7 @@ def solve_mechanism_wingbeat(
     workers, finished = forked_workers(max(len(r) for r in rounds)), []
     if coarse is not None and coarse.intervals >= transcription.intervals:
         coarse = None
-    total = [sum(len(r) for r in rounds) + (min(workers, sum(len(r) for r in rounds)) if coarse else 0)]
+    total = [sum(len(r) for r in rounds) + (min(workers, REFINED, sum(len(r) for r in rounds)) if coarse else 0)]
 
     def done(combination: tuple[str, str], solution: OCPSolution, left: int, last_round: bool) -> None:
         finished.append(solution)
@@ -260,14 +260,20 @@ def default_coarse_grid(transcription: Collocation, intervals: int | None = None
     return Collocation(intervals, transcription.degree, transcription.scheme) if intervals else None
 
 
+REFINED = 1
+"""How many of the best combinations compared on the coarse grid are solved on the asked grid: the best
+alone runs on both cores (the virtual machine's interval threads); the best two side by side took 163 s
+against 111 s from an empty cache at N = 25, the same answer kept (docs/measurements.md)."""
+
+
 def refined_on(transcription: Collocation, model: FlightModel, settings: FlightOCPSettings,
                mechanism: MechanismSettings, compared: dict[tuple[str, str], OCPSolution], reference: MechanismStart,
                workers: int) -> list[tuple[tuple[str, str], PeriodicFlightOCP]]:
-    """The problems on ``transcription`` of the best converged combinations ``compared`` on a coarser grid,
-    one per core (``workers``; side by side, the second costs no wall time), each from its coarse answer (its
-    wingbeat and gear ratios), else from ``reference``."""
+    """The problems on ``transcription`` of the :data:`REFINED` best converged combinations ``compared`` on a
+    coarser grid (and at most ``workers``), each from its coarse answer (its wingbeat and gear ratios), else
+    from ``reference``."""
     problems = []
-    for answer in [a for a in _ranked(list(compared.values())) if a.record["converged"]][:workers]:
+    for answer in [a for a in _ranked(list(compared.values())) if a.record["converged"]][:min(workers, REFINED)]:
         modes = answer.mode.crank_modes
         options = dataclasses.replace(mechanism, front_crank=modes["front"], rear_crank=modes["rear"])
         mode = _first_that_starts(model, settings, options, [_start_from(answer), reference])
