@@ -51,6 +51,27 @@ def interval_derivatives():
     return _assembled_and_direct_derivatives
 
 
+@pytest.fixture
+def mechanism_verification_fails(monkeypatch):
+    """``fail(started_from)``: from then on, a mechanism answer whose start's source satisfies ``started_from``
+    is re-simulated for real but recorded as failing its verification ("made to fail by the test")."""
+    from robur_opt.ocp import mechanism_run
+
+    real_verify = mechanism_run.verify_record
+
+    def fail(started_from):
+        def verify(solution):
+            record = real_verify(solution)
+            if started_from(solution.mode.seed.source):
+                record["verification"] = {**record["verification"], "passed": False,
+                                          "failed_checks": ["made to fail by the test"]}
+            return record
+
+        monkeypatch.setattr(mechanism_run, "verify_record", verify)
+
+    return fail
+
+
 SHARED_BY_FILES = ("demo_folder",)
 """Session fixtures that take long to make (the demo: about 30 s) and serve several test files."""
 

@@ -41,17 +41,8 @@ def test_the_refined_answer_is_the_one_solved_on_the_asked_grid_from_the_start()
     assert record["specific_power_W_per_kg"] <= 1.01 * direct["specific_power_W_per_kg"]
 
 
-def test_when_no_refined_answer_verifies_every_combination_is_solved_on_the_asked_grid(monkeypatch):
-    real_verify = mechanism_run.verify_record
-
-    def refined_fails(solution):
-        record = real_verify(solution)
-        if solution.mode.seed.source.endswith("mechanism answer"):
-            record["verification"] = {**record["verification"], "passed": False,
-                                      "failed_checks": ["made to fail by the test"]}
-        return record
-
-    monkeypatch.setattr(mechanism_run, "verify_record", refined_fails)
+def test_when_no_refined_answer_verifies_every_combination_is_solved_on_the_asked_grid(mechanism_verification_fails):
+    mechanism_verification_fails(lambda source: source.endswith("mechanism answer"))
     model, settings, lines = default_flight_model(), FlightOCPSettings(10.0), []
     _, record = mechanism_run.solve_mechanism_wingbeat(
         model, settings, Collocation(8, 3, "radau"), default_seed(model, 10.0), progress=lines.append,

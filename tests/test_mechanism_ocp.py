@@ -241,22 +241,14 @@ def test_the_retry_grid_is_another_grid_of_the_same_scheme():
     assert retry_reference_grid(Collocation(30, 2, "legendre")) == Collocation(15, 2, "legendre")
 
 
-def test_when_no_answer_from_the_free_joint_optimum_verifies_the_mechanism_starts_again_from_another(monkeypatch):
+def test_when_no_answer_from_the_free_joint_optimum_verifies_the_mechanism_starts_again_from_another(
+        mechanism_verification_fails):
     """N = 8, both cranks oscillating: the answer started from the free-joint optimum is made to fail its
     verification; the combination is solved again from the free-joint optimum at N = 16, whose answer is
     re-simulated for real, verifies and is kept; the record lists both and says why."""
     from robur_opt.ocp import mechanism_run
 
-    real_verify = mechanism_run.verify_record
-
-    def first_start_fails(solution):
-        record = real_verify(solution)
-        if solution.mode.seed.source == "free-joint optimum":
-            record["verification"] = {**record["verification"], "passed": False,
-                                      "failed_checks": ["made to fail by the test"]}
-        return record
-
-    monkeypatch.setattr(mechanism_run, "verify_record", first_start_fails)
+    mechanism_verification_fails(lambda source: source == "free-joint optimum")
     model, settings, lines = default_flight_model(), FlightOCPSettings(10.0), []
     solution, record = mechanism_run.solve_mechanism_wingbeat(
         model, settings, Collocation(8, 3, "radau"), default_seed(model, 10.0), front_modes=("oscillating",),
