@@ -185,3 +185,32 @@ def test_the_builder_saves_its_functions_itself_and_is_no_child_of_the_command(t
     assert background_build.wait_for(library, timeout_s=120) and compiler.library_intact(library)
     loaded = codegen.compiled_group("robur_background_forked", [f], "forked", "cached")[0]
     assert loaded is not f and float(loaded([0.5, 1.0, 2.0])) == pytest.approx(float(f([0.5, 1.0, 2.0])), rel=1e-15)
+
+
+RACE = """
+import sys
+import casadi as ca
+from robur_opt.runtime import codegen
+x = ca.SX.sym("x", 30)
+e = x
+for k in range(150):   # about a second of gcc: the two processes overlap
+    e = ca.sin(e * (1 + k % 5) + ca.cos(e[::-1]))
+f = ca.Function("robur_race_probe", [x], [e])
+out = codegen.compiled_group("robur_race_probe", [f], "race-probe", "always")[0]
+print("vm" if out is f else "compiled", repr(float(out([0.1] * 30)[0])))
+"""
+
+
+@needs_compiler
+def test_two_processes_missing_one_library_at_once_compile_it_once(tmp_path):
+    """A study's workers (or the suite's) that miss the same library together: one runs gcc, the other
+    waits for it and loads its library."""
+    environment = {**os.environ, "ROBUR_OPT_CACHE": str(tmp_path / "cache")}
+    environment.pop("ROBUR_OPT_NO_COMPILE", None)
+    processes = [subprocess.Popen([sys.executable, "-c", RACE], env=environment, stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    results = [process.communicate(timeout=300) for process in processes]
+    assert all(process.returncode == 0 for process in processes), [err for _, err in results]
+    assert [out.split()[0] for out, _ in results] == ["compiled", "compiled"]
+    assert results[0][0].split()[1] == results[1][0].split()[1]
+    assert sum(err.count("compiling robur_race_probe once") for _, err in results) == 1

@@ -32,7 +32,7 @@ from typing import Sequence
 import casadi as ca
 
 from robur_opt.runtime import background_build, settings
-from robur_opt.runtime.compiler import (_load, _usable, build_library, cache_folder, cache_writable,
+from robur_opt.runtime.compiler import (_load, _usable, build_library, cache_folder, cache_writable, exclusive_build,
                                       compilation_enabled, write_sources)
 from robur_opt.errors import UserInputError
 
@@ -141,7 +141,9 @@ def compiled_source(name: str, source: str, flags: Sequence[str], libraries: Seq
         return library
     if library in _BESIDE_FAILED or not cache_writable():
         return None
-    with tempfile.TemporaryDirectory() as scratch:
+    with exclusive_build(library), tempfile.TemporaryDirectory() as scratch:
+        if _usable(library):   # another process built it while this one waited
+            return library
         source_path = Path(scratch) / f"{name}.c"
         source_path.write_text(source)
         if not build_library([source_path], library, (*flags, "-fPIC", "-shared"), name, libraries):
@@ -217,7 +219,9 @@ def _build_or_defer(library: Path, derived: list[ca.Function],
                   file=sys.stderr, flush=True)
         return False
     library.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as scratch:
+    with exclusive_build(library), tempfile.TemporaryDirectory() as scratch:
+        if _usable(library):   # another process built it while this one waited
+            return True
         if not build_library(write_sources(generated, Path(scratch)), library, flags, name):
             return False
     background_build.failure_path(library).unlink(missing_ok=True)

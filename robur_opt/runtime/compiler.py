@@ -11,6 +11,7 @@ and :mod:`robur_opt.runtime.background_build` (in a detached one) both build thr
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
@@ -20,7 +21,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Sequence
+from typing import Iterator, Sequence
 
 import casadi as ca
 
@@ -106,6 +107,23 @@ def _load(names: Sequence[str], library: Path) -> list[ca.Function] | None:
         LOG.warning("cached library %s cannot be loaded (%s): using CasADi's virtual machine",
                     library, str(error).splitlines()[0] if str(error) else "unknown error")
         return None
+
+
+@contextlib.contextmanager
+def exclusive_build(library: Path) -> Iterator[None]:
+    """Hold the right to build ``library`` among this machine's processes (an exclusive ``flock`` on a file
+    beside it, released by the kernel however the holder ends): two processes that miss the same library
+    at once (a study's workers, the test suite's) would each run gcc; the second waits here, then finds
+    the library the first built (the caller checks again inside the block)."""
+    import fcntl
+
+    library.parent.mkdir(parents=True, exist_ok=True)
+    with open(library.with_name(f".{library.name}.compiling"), "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def build_library(sources: Sequence[Path], library: Path, flags: Sequence[str], label: str,
