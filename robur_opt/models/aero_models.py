@@ -181,7 +181,8 @@ class WagnerStrips(QuasiSteadyStrips):
     def strip(self, flow: StripFlow, state: Any, air: StripAir, constants: dict[str, Any]) -> tuple[Any, Any]:
         circulation_qs = quasi_steady_circulation(flow)
         semichords_per_second = 2.0 * flow.quasi_steady.speed / flow.chord
-        circulation = (1.0 - sum(a for a, _ in JONES_WAGNER)) * circulation_qs + sum(state[k] for k in range(2))
+        lagged = sum(state[k] for k in range(len(JONES_WAGNER)))
+        circulation = (1.0 - sum(a for a, _ in JONES_WAGNER)) * circulation_qs + lagged
         rates = ca.vertcat(*[semichords_per_second * b * (a * circulation_qs - state[k])
                              for k, (a, b) in enumerate(JONES_WAGNER)])
         return with_circulation(flow, circulation, air), rates

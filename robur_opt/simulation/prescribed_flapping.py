@@ -11,13 +11,13 @@ generalised force on each joint.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from robur_opt.models.dynamics import N_BODY, FlightModel
+from robur_opt.models.wingbeat import N_GENES, sample_joint_motion
 from robur_opt.simulation.aero_states import periodic_states
 
 
@@ -75,15 +75,12 @@ def wing_load_series(model: FlightModel, wing_area_m2: float, aspect_ratio: floa
 def mean_wing_loads(model: FlightModel, wing_area_m2: float, aspect_ratio: float, frequency_Hz: float,
                     dihedral_amplitude_rad: float, speed_m_s: float = 10.0, pitch_rad: float = 0.0,
                     samples: int = 400) -> WingLoads:
-    """The loads of dihedral ``= amplitude sin(2 pi f t)`` (the other joints at zero) at ``speed_m_s``."""
-    omega = 2.0 * math.pi * frequency_Hz
+    """The loads of dihedral ``= amplitude sin(2 pi f t)`` (the other joints at zero) at ``speed_m_s``: the
+    sinusoidal wingbeat of that one gene, sampled (and, for a model with states, their periodic response)
+    through :func:`robur_opt.models.wingbeat.joint_motion`."""
     t = np.arange(samples) / (samples * frequency_Hz)
-    joints, rates = np.zeros((samples, 4)), np.zeros((samples, 4))
-    joints[:, 0] = dihedral_amplitude_rad * np.sin(omega * t)
-    rates[:, 0] = dihedral_amplitude_rad * omega * np.cos(omega * t)
-    states = None
-    if model.n_aero_states:
-        genes = np.zeros(12)   # the sinusoidal wingbeat of this motion: dihedral alone, at zero phase
-        genes[0:4] = wing_area_m2, aspect_ratio, frequency_Hz, dihedral_amplitude_rad
-        states = periodic_states(model, genes, speed_m_s, pitch_rad, t).T
-    return wing_load_series(model, wing_area_m2, aspect_ratio, joints, rates, speed_m_s, pitch_rad, states).means()
+    genes = np.zeros(N_GENES)
+    genes[0:4] = wing_area_m2, aspect_ratio, frequency_Hz, dihedral_amplitude_rad
+    joints, rates, _ = sample_joint_motion(t, genes)
+    states = periodic_states(model, genes, speed_m_s, pitch_rad, t).T if model.n_aero_states else None
+    return wing_load_series(model, wing_area_m2, aspect_ratio, joints.T, rates.T, speed_m_s, pitch_rad, states).means()
