@@ -12,7 +12,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from robur_opt.runtime import codegen, compiled_call, forked_tasks
+from robur_opt.runtime import codegen, compiled_call, compiler, forked_tasks
 
 pytestmark = pytest.mark.skipif(not codegen.compilation_enabled(), reason="no C compiler")
 
@@ -28,13 +28,13 @@ def builds(monkeypatch, tmp_path):
     asked."""
     monkeypatch.setenv("ROBUR_OPT_CACHE", str(tmp_path / "cache"))
     calls: list[tuple[str, str]] = []
-    real = codegen.build_library
+    real = compiler.build_library
 
     def counted(sources, library, flags, label, libraries=()):
         calls.append((library.name, threading.current_thread().name))
         return real(sources, library, flags, label, libraries)
 
-    monkeypatch.setattr(codegen, "build_library", counted)
+    monkeypatch.setattr(compiler, "build_library", counted)
     return calls
 
 
@@ -67,7 +67,7 @@ def test_an_unwritable_cache_is_one_warning_and_the_function_itself(monkeypatch,
         builds.append((library.name, threading.current_thread().name))
         raise PermissionError(13, "Permission denied", str(library))
 
-    monkeypatch.setattr(codegen, "build_library", refused)
+    monkeypatch.setattr(compiler, "build_library", refused)
     function = _probe("beside_unwritable_probe")
     assert codegen.compile_beside(function)
     call = compiled_call.direct_call(function)

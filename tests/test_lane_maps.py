@@ -33,18 +33,25 @@ def _sums(point: ca.Function, points: int, lanes: bool) -> ca.Function:
 
 
 @pytest.mark.skipif(not codegen.compilation_enabled(), reason="no C compiler")
+@pytest.mark.parametrize("programs", [False, True], ids=["straight-line", "programs"])
 @pytest.mark.parametrize("points", [3, 5])
-def test_lane_maps_compile_to_the_point_by_point_values_bit_for_bit(tmp_path, points):
-    """Three points (one map, a padding lane) and five (two maps): the compiled lane code, the map in the
-    virtual machine and the point-by-point Function agree to the last bit."""
+def test_lane_maps_compile_to_the_point_by_point_values_bit_for_bit(tmp_path, points, programs):
+    """Three points (one map, a padding lane) and five (two maps): the compiled lane code (a straight line
+    of C, or a lane program: the operations reordered, the slots allocated again), the map in the virtual
+    machine and the point-by-point Function agree to the last bit."""
     point = _point()
     in_lanes, point_by_point = _sums(point, points, True), _sums(point, points, False)
-    sources = codegen.write_sources([in_lanes], tmp_path)
+    sources = codegen.write_sources([in_lanes], tmp_path, lane_programs=programs)
     assert [source.name for source in sources] == ["probe_interval.c", "probe_interval__probe_point_hess_lanes.c"]
     assert "probe_interval__probe_point_hess_lane_kernel(in, out);" in sources[0].read_text()   # the map's body
-    assert sources[1].read_text().count("probe_interval__probe_point_hess_lane_kernel_part0(") == 2   # in parts
+    lane_code = sources[1].read_text()
+    if programs:
+        assert "probe_interval__probe_point_hess_lane_kernel_runs[r][0]" in lane_code and "_part0(" not in lane_code
+    else:
+        assert lane_code.count("probe_interval__probe_point_hess_lane_kernel_part0(") == 2   # in parts
     library = tmp_path / "probe.so"
-    assert codegen.build_library(sources, library, ("-Og", "-fPIC", "-shared", *lane_maps.compile_flags()), "probe")
+    flags = ("-O0" if programs else "-Og", "-fPIC", "-shared", *lane_maps.compile_flags())
+    assert codegen.build_library(sources, library, flags, "probe")
     compiled = ca.external("probe_interval", str(library))
     rng = np.random.default_rng(5)
     for _ in range(50):

@@ -27,7 +27,7 @@ from typing import Any, Callable
 import numpy as np
 
 from robur_opt.errors import UserInputError
-from robur_opt.runtime import forked_workers
+from robur_opt.runtime import builds_held, forked_workers
 from robur_opt.models.dynamics import FlightModel
 from robur_opt.models.motor_drive import drive_wingbeat
 from robur_opt.models.wingbeat import gene_bounds
@@ -74,6 +74,7 @@ def free_joint_electrical(solution: OCPSolution, mechanism: MechanismSettings,
             "gear_ratios": {k: v["gear_ratio"] for k, v in motors.report["mechanisms"].items()}}
 
 
+@builds_held()   # the libraries' builders start once every combination has solved: none runs beside gcc
 def solve_mechanism_wingbeat(
     model: FlightModel, settings: FlightOCPSettings, transcription: Collocation, seed: Seed,
     mechanism: MechanismSettings | None = None, ipopt: IpoptSettings | None = None, out: Path | None = None,

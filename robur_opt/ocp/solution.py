@@ -236,6 +236,7 @@ def solution_record(solution: OCPSolution, seed_info: dict[str, Any], verificati
         "transcription": {"scheme": col.scheme, "degree": col.degree, "intervals": col.intervals},
         "solver": {**solver_settings, "linear_solver_used": r.linear_solver,
                    "interval_functions": "compiled" if r.compiled else "virtual machine",
+                   "interval_lane_code": ("programs" if r.lane_programs else "straight line") if r.compiled else None,
                    **solve_provenance(solver_settings.get("mumps_pivot_order", METIS), r.analyses_ordered),
                    "mumps_analyses_ordered": r.analyses_ordered, "interval_threads": r.interval_threads},
         "constraint_violations": r.violations,

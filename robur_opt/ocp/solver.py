@@ -157,6 +157,7 @@ class NlpResult:
     linear_solver: str
     violations: dict[str, float]
     compiled: bool = False   # the interval functions ran as compiled C (else CasADi's virtual machine)
+    lane_programs: bool = False   # ... with their point maps as lane programs (runtime.lane_programs)
     interval_threads: int = 1   # threads the interval functions were mapped on
     ipopt_timings_s: dict[str, float] = field(default_factory=dict)   # IPOPT's t_wall_* statistics: total and
                                                                        # each callback's (nlp_f, nlp_jac_g, ...)
@@ -241,7 +242,7 @@ def solve_transcribed(
         status=str(stats["return_status"]), converged=bool(stats["success"]),
         iterations=int(stats.get("iter_count", -1)), build_time_s=build_time, solve_time_s=solve_time,
         linear_solver=linear_solver, violations=constraint_violations(problem, g_scaled, lbg, ubg),
-        compiled=problem.compiled, interval_threads=problem.threads,
+        compiled=problem.compiled, lane_programs=problem.lane_programs, interval_threads=problem.threads,
         ipopt_timings_s={k[len('t_wall_'):]: float(v) for k, v in stats.items() if k.startswith('t_wall_')},
         analyses_ordered=ordered,
     )

@@ -15,7 +15,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from robur_opt.runtime import interval_threads_setting
+from robur_opt.runtime import interval_threads_setting, runs_lane_programs
 from robur_opt.ocp.interval_derivatives import IntervalFunctions, compiled_interval_functions
 
 
@@ -85,6 +85,7 @@ class TranscribedProblem:
     g_scale: list[np.ndarray] = field(default_factory=list)
     g_groups: list[tuple[str, int]] = field(default_factory=list)
     compiled: bool = False   # set by mapped_nlp: whether the interval functions run as compiled C
+    lane_programs: bool = False   # set by mapped_nlp: that C's point maps are lane programs (a cache miss's stand-in)
 
     @property
     def size(self) -> int:
@@ -182,6 +183,7 @@ class TranscribedProblem:
         n = w_sx.shape[0]
         interval, interval_jac, interval_hess = self.interval_functions(compile)
         self.compiled = interval is not f   # what ran: compiled C, or CasADi's virtual machine
+        self.lane_programs = runs_lane_programs(interval_hess)
         m, n_z = f.size1_out(0), f.size1_in(0)
         w = ca.MX.sym("w", n)
         z_index = np.column_stack([b.z_indices for b in blocks])

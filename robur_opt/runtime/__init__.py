@@ -30,6 +30,7 @@ _PUBLIC: dict[str, tuple[str, str]] = {
     "compiled": ("codegen", "compiled"),
     "compiled_group": ("codegen", "compiled_group"),
     "compile_beside": ("codegen", "compile_beside"),
+    "runs_lane_programs": ("codegen", "runs_lane_programs"),
     "direct_call": ("compiled_call", "direct_call"),
     "start_pending_builds": ("background_build", "start_pending"),
     "builds_held": ("background_build", "builds_held"),

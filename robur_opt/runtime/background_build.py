@@ -39,7 +39,7 @@ from typing import Iterator, Sequence
 
 import casadi as ca
 
-from robur_opt.runtime import compiler
+from robur_opt.runtime import compiler, lane_maps
 
 LOG = logging.getLogger(__name__)
 
@@ -287,7 +287,7 @@ def main(argv: Sequence[str]) -> int:
     try:
         _wait_for_other_builders(library.parent)
         functions = [ca.Function.load(str(path)) for path in sorted(scratch.glob("*.casadi"))]
-        built = compiler.build_library(compiler.write_sources(functions, scratch), library, flags, label)
+        built = compiler.build_library(lane_maps.write_sources(functions, scratch), library, flags, label)
     finally:
         if not built:
             message = (scratch / "build.log").read_text()[-2000:] if (scratch / "build.log").exists() else ""

@@ -32,8 +32,10 @@ from typing import Sequence
 import casadi as ca
 
 from robur_opt.runtime import background_build, settings
-from robur_opt.runtime.compiler import (_load, _usable, build_library, cache_folder, cache_writable, exclusive_build,
-                                      compilation_enabled, write_sources)
+from robur_opt.runtime.compiler import (_load, _usable, build_library, build_source, cache_folder, cache_writable,
+                                        compilation_enabled, exclusive_build, source_library)
+from robur_opt.runtime.lane_maps import enabled as lanes_enabled, write_sources
+from robur_opt.runtime.lane_programs import PROGRAM_CODE_VERSION
 from robur_opt.errors import UserInputError
 
 LOG = logging.getLogger(__name__)
@@ -90,7 +92,7 @@ def compile_beside(function: ca.Function) -> bool:
     if not compilation_enabled():
         return False
     name, source = function.name(), _function_source(function)
-    library = _source_library(name, source, OPTIMISATION_FLAGS)
+    library = source_library(name, source, OPTIMISATION_FLAGS)
     if library in _BESIDE or _usable(library) or not cache_writable():
         return False
 
@@ -135,26 +137,11 @@ def compiled_source(name: str, source: str, flags: Sequence[str], libraries: Seq
     (logged)."""
     if not compilation_enabled():
         return None
-    library = _source_library(name, source, flags, libraries)
+    library = source_library(name, source, flags, libraries)
     _join_beside(library)   # being compiled on another thread: wait for it instead of compiling it twice
-    if _usable(library):
-        return library
-    if library in _BESIDE_FAILED or not cache_writable():
+    if library in _BESIDE_FAILED and not _usable(library):
         return None
-    with exclusive_build(library), tempfile.TemporaryDirectory() as scratch:
-        if _usable(library):   # another process built it while this one waited
-            return library
-        source_path = Path(scratch) / f"{name}.c"
-        source_path.write_text(source)
-        if not build_library([source_path], library, (*flags, "-fPIC", "-shared"), name, libraries):
-            return None
-    return library
-
-
-def _source_library(name: str, source: str, flags: Sequence[str], libraries: Sequence[str] = ()) -> Path:
-    """The cache path :func:`compiled_source` keeps the library of ``source`` at."""
-    digest = hashlib.sha256((source + " ".join(flags) + " ".join(libraries)).encode()).hexdigest()[:20]
-    return cache_folder() / f"{name}_{digest}.so"
+    return build_source(name, source, flags, libraries)
 
 
 def group_library(name: str, key: str, flags: Sequence[str]) -> Path:
@@ -187,8 +174,15 @@ def compiled_group(name: str, functions: Sequence[ca.Function] | Callable[[], Se
     if policy == "never" or not compilation_enabled():
         return list(derive())
     library = group_library(name, key, flags)
-    if not _usable(library):
+    programs = (group_library(f"{name}_programs", f"{key}:programs-v{PROGRAM_CODE_VERSION}", program_flags(flags))
+                if to_compile is not None and lanes_enabled() else None)
+    if _usable(library):
+        if programs is not None:
+            _remove_library(programs)   # the stand-in this cache kept until the library was built
+    else:
         if policy == "cached" or not cache_writable():
+            if programs is not None and _usable(programs) and (loaded := _load(list(names), programs)):
+                return _marked_programs(loaded)
             LOG.info("no compiled %s in the cache: running CasADi's virtual machine (compile='always' builds it)",
                      name)
             return list(derive())
@@ -196,33 +190,85 @@ def compiled_group(name: str, functions: Sequence[ca.Function] | Callable[[], Se
         if [function.name() for function in derived] != list(names):
             raise ValueError(f"compiled_group: derived {[f.name() for f in derived]}, named {list(names)}")
         try:
-            if not _build_or_defer(library, derived, to_compile, flags, name, policy):
-                return derived
+            library = _build_or_defer(library, programs, derived, to_compile, flags, name, policy)
         except Exception as error:   # fail closed: a builder that breaks never fails a solve
             LOG.warning("compiling %s failed (%s: %s): using CasADi's virtual machine", name, type(error).__name__,
                         error)
             return derived
+        if library is None:
+            return derived
     loaded = _load(list(names), library)
-    return list(derive()) if loaded is None else loaded
+    if loaded is None:
+        return list(derive())
+    return _marked_programs(loaded) if library == programs else loaded
 
 
-def _build_or_defer(library: Path, derived: list[ca.Function],
+def _marked_programs(functions: list[ca.Function]) -> list[ca.Function]:
+    """``functions``, marked as loaded from a library of lane programs (:func:`runs_lane_programs`)."""
+    for function in functions:
+        function.robur_lane_programs = True
+    return functions
+
+
+def runs_lane_programs(function: ca.Function) -> bool:
+    """Whether ``function`` was loaded by :func:`compiled_group` from a library whose lane code is lane
+    programs (the quick stand-in a cache miss builds, :mod:`robur_opt.runtime.lane_programs`), not the
+    straight-line library."""
+    return bool(getattr(function, "robur_lane_programs", False))
+
+
+def _remove_library(library: Path) -> None:
+    """Delete ``library`` and its digest, if they are there (a process that loaded it keeps its mapping)."""
+    for path in (library, library.with_name(library.name + ".sha256")):
+        try:
+            path.unlink(missing_ok=True)
+        except OSError:   # a read-only cache: it stays
+            pass
+
+
+def program_flags(flags: Sequence[str]) -> tuple[str, ...]:
+    """The flags of a library whose lane code is lane programs (:mod:`robur_opt.runtime.lane_programs`):
+    ``flags`` at ``-O0`` (the programs' files raise their own level by a pragma), for the quickest gcc."""
+    return ("-O0", *(flag for flag in flags if not flag.startswith("-O")))
+
+
+def _build_or_defer(library: Path, programs: Path | None, derived: list[ca.Function],
                     to_compile: Callable[[list[ca.Function]], list[ca.Function]] | None, flags: Sequence[str],
-                    name: str, policy: str) -> bool:
-    """Build ``library`` now (``always``), or defer it to a background builder (``background``: False, this
-    run uses the virtual machine); whether the library is there to load."""
+                    name: str, policy: str) -> Path | None:
+    """Build ``library`` now (``always``), or defer it to a background builder (``background``), this run
+    then using ``programs``, the same functions with their lane code as lane programs (built now if it is
+    not cached: seconds of gcc), or the virtual machine when there are none; the library to load, or None
+    for the virtual machine."""
     generated = list(to_compile(derived)) if to_compile is not None else derived
     if policy == "background":
-        if background_build.start_after_this_solve(library, generated, flags, name):
+        started = background_build.start_after_this_solve(library, generated, flags, name)
+        meanwhile = "CasADi's virtual machine"
+        if programs is not None and _build_programs(programs, generated, program_flags(flags), name):
+            meanwhile = f"its lane programs ({programs.name})"
+        else:
+            programs = None
+        if started:
             print(f"robur-opt: compiling {name} in the background once this solve ends, for the next runs "
-                  f"(once, cached in {library.parent}); this run uses CasADi's virtual machine",
-                  file=sys.stderr, flush=True)
-        return False
+                  f"(once, cached in {library.parent}); this run uses {meanwhile}", file=sys.stderr, flush=True)
+        return programs
     library.parent.mkdir(parents=True, exist_ok=True)
     with exclusive_build(library), tempfile.TemporaryDirectory() as scratch:
         if _usable(library):   # another process built it while this one waited
-            return True
+            return library
         if not build_library(write_sources(generated, Path(scratch)), library, flags, name):
-            return False
+            return None
     background_build.failure_path(library).unlink(missing_ok=True)
-    return True
+    return library
+
+
+def _build_programs(programs: Path, generated: list[ca.Function], flags: Sequence[str], name: str) -> bool:
+    """Whether the library ``programs`` (``generated`` with their lane code as lane programs) is in the
+    cache, built now if it is not."""
+    programs.parent.mkdir(parents=True, exist_ok=True)
+    with exclusive_build(programs), tempfile.TemporaryDirectory() as scratch:
+        if _usable(programs):
+            return True
+        sources = write_sources(generated, Path(scratch), lane_programs=True)
+        if len(sources) == len(generated):   # no lane code: the virtual machine is as quick to start
+            return False
+        return build_library(sources, programs, flags, f"{name} with lane programs, for this run")

@@ -25,7 +25,7 @@ from typing import Iterator, Sequence
 
 import casadi as ca
 
-from robur_opt.runtime import lane_maps, settings
+from robur_opt.runtime import settings
 
 LOG = logging.getLogger("robur_opt.runtime.codegen")
 
@@ -172,14 +172,26 @@ def build_library(sources: Sequence[Path], library: Path, flags: Sequence[str], 
     return True
 
 
-def write_sources(functions: Sequence[ca.Function], folder: Path) -> list[Path]:
-    """The C of each of ``functions`` in a file of its own in ``folder`` (compiled side by side, then linked
-    into one library), the maps of points named for :mod:`robur_opt.runtime.lane_maps` rewritten as lane code."""
-    sources = []
-    for function in functions:
-        generator = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
-        generator.add(function)
-        source = Path(generator.generate(str(folder) + os.sep))
-        sources.append(source)
-        sources.extend(lane_maps.rewrite_source(source, function))   # its point maps' lane code, if any
-    return sources
+def source_library(name: str, source: str, flags: Sequence[str], libraries: Sequence[str] = ()) -> Path:
+    """The cache path the library of generated C ``source`` is kept at (the hash of the source, flags and
+    libraries)."""
+    digest = hashlib.sha256((source + " ".join(flags) + " ".join(libraries)).encode()).hexdigest()[:20]
+    return cache_folder() / f"{name}_{digest}.so"
+
+
+def build_source(name: str, source: str, flags: Sequence[str], libraries: Sequence[str] = ()) -> Path | None:
+    """:func:`source_library` of ``source``, built on a miss (one process at a time, the others wait for it);
+    None when the cache takes no files or the compiler fails (logged)."""
+    library = source_library(name, source, flags, libraries)
+    if _usable(library):
+        return library
+    if not cache_writable():
+        return None
+    with exclusive_build(library), tempfile.TemporaryDirectory() as scratch:
+        if _usable(library):   # another process built it while this one waited
+            return library
+        source_path = Path(scratch) / f"{name}.c"
+        source_path.write_text(source)
+        if not build_library([source_path], library, (*flags, "-fPIC", "-shared"), name, libraries):
+            return None
+    return library

@@ -18,6 +18,7 @@ virtual machine's point-by-point evaluation, only faster.
 from __future__ import annotations
 
 import logging
+import os
 import re
 from pathlib import Path
 from typing import Any, Sequence
@@ -26,6 +27,7 @@ import casadi as ca
 
 from robur_opt.runtime import settings
 from robur_opt.runtime.cpu import has_avx2
+from robur_opt.runtime.lane_programs import OPTIMISATION as PROGRAM_OPTIMISATION, lane_program_source
 from robur_opt.runtime.lanes import UnsupportedOperation, lane_source
 
 LOG = logging.getLogger(__name__)
@@ -144,12 +146,14 @@ def _wrapper(point: ca.Function, kernel: str) -> str:
     return "\n".join(lines) + "\n}\n"
 
 
-def rewrite_source(path: Path, function: ca.Function) -> list[Path]:
+def rewrite_source(path: Path, function: ca.Function, programs: bool = False) -> list[Path]:
     """Rewrite, in the C file ``path`` CasADi generated for ``function``, the body of every map
     ``<point>_lanes`` it calls (of an SX Function) as a call of the point Function's lane code, written in a
     C file of its own beside ``path`` (compiled side by side with the others: gcc's time and memory grow
     with a file's size); returns those files.  A point whose operations the lane code does not write keeps
-    CasADi's scalar map."""
+    CasADi's scalar map.  ``programs``: the lane code as a table run by an interpreter
+    (:mod:`robur_opt.runtime.lane_programs`: seconds of gcc, about half the straight line's speed), not
+    a straight line of C."""
     source = path.read_text()
     written = []
     for called in function.find_functions():
@@ -165,7 +169,8 @@ def rewrite_source(path: Path, function: ca.Function) -> list[Path]:
             continue
         kernel = f"{function.name()}__{point_name}_lane_kernel"
         try:
-            code = lane_source(point, kernel, LANES, part_lines=PART_LINES)
+            code = (lane_program_source(point, kernel) if programs
+                    else lane_source(point, kernel, LANES, part_lines=PART_LINES))
         except UnsupportedOperation as error:
             LOG.info("%s stays scalar: %s", point_name, error)
             continue
@@ -175,7 +180,8 @@ def rewrite_source(path: Path, function: ca.Function) -> list[Path]:
             raise RuntimeError(f"lane_source wrote no {entry}")
         lane_file = path.with_name(f"{path.stem}__{point_name}_lanes.c")
         lane_file.write_text(f"/* {point_name} on {LANES} points at once, for {function.name()} */\n"
-                             f"#include <math.h>\n#define LANES {LANES}\n#pragma GCC optimize (\"{OPTIMISATION}\")\n"
+                             f"#include <math.h>\n#define LANES {LANES}\n"
+                             f"#pragma GCC optimize (\"{PROGRAM_OPTIMISATION if programs else OPTIMISATION}\")\n"
                              + code.replace(entry, f"{VISIBILITY} {signature} {{"))
         written.append(lane_file)
         start, end, _ = span
@@ -189,3 +195,17 @@ def rewrite_source(path: Path, function: ca.Function) -> list[Path]:
     if written:
         path.write_text(source)
     return written
+
+
+def write_sources(functions: Sequence[ca.Function], folder: Path, lane_programs: bool = False) -> list[Path]:
+    """The C of each of ``functions`` in a file of its own in ``folder`` (compiled side by side, then linked
+    into one library), the maps of points named here rewritten as lane code
+    (``lane_programs``: as lane programs, :mod:`robur_opt.runtime.lane_programs`)."""
+    sources = []
+    for function in functions:
+        generator = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
+        generator.add(function)
+        source = Path(generator.generate(str(folder) + os.sep))
+        sources.append(source)
+        sources.extend(rewrite_source(source, function, lane_programs))   # its point maps' lane code, if any
+    return sources
