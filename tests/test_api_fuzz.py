@@ -120,7 +120,7 @@ def test_study_settings_take_any_values(speeds, runs, stages, intervals):
 
 
 ENVIRONMENT = ["ROBUR_OPT_CACHE", "ROBUR_OPT_NO_COMPILE", "ROBUR_OPT_THREADS", "ROBUR_OPT_WORKERS", "ROBUR_OPT_MAP",
-               "ROBUR_OPT_POINT_LANES", "ROBUR_OPT_CFLAGS", "ROBUR_OPT_OCP_CFLAGS"]
+               "ROBUR_OPT_POINT_LANES", "ROBUR_OPT_LANE_PROGRAMS", "ROBUR_OPT_CFLAGS", "ROBUR_OPT_OCP_CFLAGS"]
 ENVIRONMENT_VALUES = ["", " ", "0", "1", "2", "999", "-1", "abc", "true", "OFF", "thread", "serial", "gpu", "1.5"]
 
 

@@ -99,7 +99,7 @@ def test_the_modes_declare_what_the_record_and_verification_read():
     assert _mode("free joints").joints_are_states and not _mode("sinusoidal joints").joints_are_states
     assert not _mode("mechanism").compiles_on_first_use
     assert _mode("free joints").compile_policy("auto") == "background"   # compiled behind a first solve
-    assert _mode("mechanism").compile_policy("auto") == "cached"         # minutes of gcc: only when asked
+    assert _mode("mechanism").compile_policy("auto") == "programs"   # the full library: minutes of gcc, only when asked
     assert _mode("free joints").compile_policy("never") == "never"
 
 

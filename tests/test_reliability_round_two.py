@@ -384,12 +384,13 @@ def test_a_bad_environment_variable_is_one_line_before_any_work(name, bad, monke
 def test_an_empty_environment_variable_means_unset(monkeypatch, tmp_path):
     monkeypatch.chdir(tmp_path)
     for name in ("ROBUR_OPT_CACHE", "ROBUR_OPT_THREADS", "ROBUR_OPT_WORKERS", "ROBUR_OPT_NO_COMPILE",
-                 "ROBUR_OPT_POINT_LANES", "ROBUR_OPT_MAP", "ROBUR_OPT_CFLAGS"):
+                 "ROBUR_OPT_POINT_LANES", "ROBUR_OPT_LANE_PROGRAMS", "ROBUR_OPT_MAP", "ROBUR_OPT_CFLAGS"):
         monkeypatch.setenv(name, "")
     settings.check_all()
     assert codegen.cache_folder() == Path.home() / ".cache" / "robur-opt"   # not the working folder
     assert settings.interval_threads() is None and settings.workers() is None
-    assert not settings.no_compile() and settings.point_lanes() and settings.population_map() == "thread"
+    assert not settings.no_compile() and settings.point_lanes() and settings.lane_programs()
+    assert settings.population_map() == "thread"
     assert settings.flags("ROBUR_OPT_CFLAGS", "-O2") == ("-O2",)
 
 

@@ -149,9 +149,9 @@ def run_solve(args: argparse.Namespace) -> int:
     model = FlightModel(config)
     seed = make_seed(args, model, args.speed, folding)
     if args.mechanism:
-        if ipopt.compile == "auto":   # the shorter first solve (docs/runtime.md): the virtual machine with the
-            # combinations compared on the coarse grid, the library built after; without it, compiling first
-            ipopt = dataclasses.replace(ipopt, compile="background" if coarse else "always")
+        if ipopt.compile == "auto":   # the shorter first solve (docs/runtime.md): on a cache miss the library of
+            # lane programs (seconds of gcc), the straight-line library built after the command
+            ipopt = dataclasses.replace(ipopt, compile="background")
         modes = {"auto": ("revolving", "oscillating"), "revolving": ("revolving",), "oscillating": ("oscillating",)}
         source = str(args.motor) if args.motor else "embedded motor.toml"
         mechanism = MechanismSettings(motor=motor, motor_source=source,

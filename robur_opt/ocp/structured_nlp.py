@@ -42,14 +42,15 @@ class LocalBlock:
         return self.derivatives.hessian
 
 
-def interval_threads(compiled: bool) -> int:
-    """Threads the interval functions are mapped on: ``$ROBUR_OPT_THREADS`` when set, else two (at most the
-    machine's cores) in CasADi's virtual machine, where two threads nearly halve the callbacks' time with the
-    same iterates, and one when compiled, where they gained nothing (docs/measurements.md)."""
+def interval_threads(compiled: bool, lane_programs: bool = False) -> int:
+    """Threads the interval functions are mapped on: ``$ROBUR_OPT_THREADS`` when set (a pool's worker sets
+    one), else two (at most the machine's cores) in CasADi's virtual machine, where two threads nearly halve
+    the callbacks' time with the same iterates, and with lane programs (1.25x faster a mechanism solve), and
+    one for the straight-line library, where they gained 0-10 % (docs/measurements.md)."""
     threads = interval_threads_setting()
     if threads is not None:
         return threads
-    return 1 if compiled else min(2, os.cpu_count() or 1)
+    return 1 if compiled and not lane_programs else min(2, os.cpu_count() or 1)
 
 
 def _mapped(function: ca.Function, n: int, threads: int) -> ca.Function:
@@ -192,7 +193,7 @@ class TranscribedProblem:
         P = w[blocks[0].p_indices.tolist()]
         S0 = ca.DM([list(b.timing) for b in blocks]).T
         SC = ca.DM(blocks[0].scales)   # one column: broadcast to every interval by map
-        self.threads = threads = interval_threads(self.compiled)
+        self.threads = threads = interval_threads(self.compiled, self.lane_programs)
         g_local = ca.vec(_mapped(interval, n_blocks, threads)(Z, S0, P, SC))
         g_scale = np.concatenate(self.g_scale) if self.g else np.zeros(0)
         global_g = ca.vertcat(*self.g) / ca.DM(g_scale) if self.g else ca.SX(0, 1)

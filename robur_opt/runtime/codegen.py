@@ -41,14 +41,18 @@ from robur_opt.errors import UserInputError
 LOG = logging.getLogger(__name__)
 OPTIMISATION_FLAGS = settings.flags("ROBUR_OPT_CFLAGS", "-O2")
 COMPILE_FLAGS = OPTIMISATION_FLAGS + ("-fPIC", "-shared")
-COMPILE_POLICIES = ("never", "cached", "auto", "background", "always")
-"""``never``: CasADi's virtual machine; ``cached``: a compiled library if one is in the cache, else the
-virtual machine; ``background``: on a cache miss, run the virtual machine now and compile in a detached
-process for the next runs, started once the solve ends (:mod:`robur_opt.runtime.background_build`); ``always``: compile on a cache miss
-and wait for it; ``auto`` (a solve's default): ``background`` for a problem kind whose compilation is
-affordable (about a minute, once per kind: the interval functions take the scales and the wind
-tunnel's speed as inputs, so one library serves every seed and speed), ``cached`` for one whose compilation
-is not (the mechanism in the loop: minutes and GBs); the problem decides
+COMPILE_POLICIES = ("never", "cached", "auto", "programs", "background", "always")
+"""``never``: CasADi's virtual machine; ``cached``: a compiled library if one is in the cache (the full
+library, else its lane programs), else the virtual machine; ``programs``: on a cache miss, build the library
+with its point maps as lane programs now (:mod:`robur_opt.runtime.lane_programs`: seconds of gcc, calls
+about 1.3x slower a solve's iteration than the full library) and run it, or the virtual machine for
+functions without point maps; ``background``: the same, and compile the full library in a detached process
+for the next runs, started once the solve ends (:mod:`robur_opt.runtime.background_build`); ``always``:
+compile the full library on a cache miss and wait for it; ``auto`` (a solve's default): ``background`` for a
+problem kind whose full library is affordable (about a minute, once per kind: the interval functions take
+the scales and the wind tunnel's speed as inputs, so one library serves every seed and speed),
+``programs`` for one whose full library is not (the mechanism in the loop: minutes and 2 GB of gcc, which
+``solve --mechanism`` and the demo start in the background); the problem decides
 (:meth:`robur_opt.ocp.periodic_flight.PeriodicFlightOCP.compile_policy`); here ``auto`` means ``always``."""
 
 
@@ -175,7 +179,7 @@ def compiled_group(name: str, functions: Sequence[ca.Function] | Callable[[], Se
         return list(derive())
     library = group_library(name, key, flags)
     programs = (group_library(f"{name}_programs", f"{key}:programs-v{PROGRAM_CODE_VERSION}", program_flags(flags))
-                if to_compile is not None and lanes_enabled() else None)
+                if to_compile is not None and lanes_enabled() and settings.lane_programs() else None)
     if _usable(library):
         if programs is not None:
             _remove_library(programs)   # the stand-in this cache kept until the library was built
@@ -235,13 +239,13 @@ def program_flags(flags: Sequence[str]) -> tuple[str, ...]:
 def _build_or_defer(library: Path, programs: Path | None, derived: list[ca.Function],
                     to_compile: Callable[[list[ca.Function]], list[ca.Function]] | None, flags: Sequence[str],
                     name: str, policy: str) -> Path | None:
-    """Build ``library`` now (``always``), or defer it to a background builder (``background``), this run
-    then using ``programs``, the same functions with their lane code as lane programs (built now if it is
+    """Build ``library`` now (``always``), or defer it to a background builder (``background``) or to no one
+    (``programs``), this run then using ``programs``, the same functions with their lane code as lane programs (built now if it is
     not cached: seconds of gcc), or the virtual machine when there are none; the library to load, or None
     for the virtual machine."""
     generated = list(to_compile(derived)) if to_compile is not None else derived
-    if policy == "background":
-        started = background_build.start_after_this_solve(library, generated, flags, name)
+    if policy in ("programs", "background"):
+        started = policy == "background" and background_build.start_after_this_solve(library, generated, flags, name)
         meanwhile = "CasADi's virtual machine"
         if programs is not None and _build_programs(programs, generated, program_flags(flags), name):
             meanwhile = f"its lane programs ({programs.name})"

@@ -13,6 +13,7 @@ default nor a traceback.  The variables (their measured effects: docs/measuremen
 ``ROBUR_OPT_WORKERS``         forked processes side by side at most, 1 to 256
 ``ROBUR_OPT_MAP``             how the simulator's population is mapped: ``serial``, ``thread``, ``openmp``
 ``ROBUR_OPT_POINT_LANES``     ``0``: the interval libraries without SIMD lane code (a flag as above)
+``ROBUR_OPT_LANE_PROGRAMS``   ``0``: a cache miss runs the virtual machine, not a quick library of lane programs
 ``ROBUR_OPT_CFLAGS``          gcc's optimisation flags for the small libraries (default ``-O2``)
 ``ROBUR_OPT_OCP_CFLAGS``      gcc's flags for the interval libraries (default ``-Og``)
 ``ROBUR_OPT_MUMPS_BLAS``      MUMPS's BLAS: ``openblas-haswell`` (the default) or ``casadi``
@@ -90,6 +91,7 @@ def check_all() -> None:
     workers()
     population_map()
     point_lanes()
+    lane_programs()
     mumps_blas()
     mumps_ordering()
 
@@ -126,6 +128,12 @@ def population_map() -> str:
 def point_lanes() -> bool:
     """``$ROBUR_OPT_POINT_LANES``: whether compiled interval libraries use SIMD lane code (default yes)."""
     return flag("ROBUR_OPT_POINT_LANES", True)
+
+
+def lane_programs() -> bool:
+    """``$ROBUR_OPT_LANE_PROGRAMS``: whether a cache miss of an interval library builds its lane code as lane
+    programs for the run at hand (default yes; :mod:`robur_opt.runtime.lane_programs`)."""
+    return flag("ROBUR_OPT_LANE_PROGRAMS", True)
 
 
 MUMPS_BLAS_CHOICES = ("openblas-haswell", "casadi")

@@ -92,7 +92,8 @@ class FlightMode(ABC):
     """One kind of periodic wingbeat problem (see the module docstring).  Class attributes:
 
     ``record_mode`` (``solution.json``'s ``mode``), ``objective_description``, ``compiles_on_first_use``
-    (whether ``compile="auto"`` compiles it on a cache miss, in the background: ``background``),
+    (whether ``compile="auto"`` compiles its full library on a cache miss, in the background: ``background``;
+    else ``programs``, its lane programs only),
     ``joints_are_states`` (the joint angles are collocated states, not derived), ``body_is_free`` (the body
     moves: verification re-simulates it; else the wind tunnel's cycle means are checked), ``n_integrands``,
     ``mumps_compressed_ordering`` (whether MUMPS orders the KKT systems on the compressed graph of 2x2
@@ -320,4 +321,4 @@ class FlightMode(ABC):
         """The compile policy a solve of this mode uses for ``requested`` (``auto`` resolved)."""
         if requested != "auto":
             return requested
-        return "background" if self.compiles_on_first_use else "cached"
+        return "background" if self.compiles_on_first_use else "programs"

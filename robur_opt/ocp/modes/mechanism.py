@@ -73,7 +73,7 @@ class MechanismDrive(MechanismAnswer, FlightMode):
     objective_description = ("mean of the four motors' electrical power without regeneration (sum e+, "
                              "e+ - e- = R i^2 + rotor power) plus 2 sum |tau qdot| of the wrist joints; "
                              "plus rho mean(sum qddot^2) reported as regularisation_W")
-    compiles_on_first_use = False   # minutes of gcc: the virtual machine unless cached (solve --mechanism compiles)
+    compiles_on_first_use = False   # minutes of gcc: its lane programs unless cached (solve --mechanism compiles)
     joints_are_states = False
     states = Layout([("body", N_BODY), ("drive", N_DRIVE), ("wrist", N_WRIST), ("body_rates", N_BODY),
                      ("drive_rates", N_DRIVE), ("wrist_rates", N_WRIST)])
