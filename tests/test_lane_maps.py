@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from robur_opt.runtime import codegen, lane_maps
+from robur_opt.runtime import codegen, lane_maps, lane_programs
 from robur_opt.ocp.interval_assembly import symmetric_from_upper
 from robur_opt.ocp.interval_derivatives import IntervalFunctions
 
@@ -33,12 +33,15 @@ def _sums(point: ca.Function, points: int, lanes: bool) -> ca.Function:
 
 
 @pytest.mark.skipif(not codegen.compilation_enabled(), reason="no C compiler")
-@pytest.mark.parametrize("programs", [False, True], ids=["straight-line", "programs"])
+@pytest.mark.parametrize("programs", [False, True, "heap"], ids=["straight-line", "programs", "programs-heap"])
 @pytest.mark.parametrize("points", [3, 5])
-def test_lane_maps_compile_to_the_point_by_point_values_bit_for_bit(tmp_path, points, programs):
+def test_lane_maps_compile_to_the_point_by_point_values_bit_for_bit(tmp_path, points, programs, monkeypatch):
     """Three points (one map, a padding lane) and five (two maps): the compiled lane code (a straight line
-    of C, or a lane program: the operations reordered, the slots allocated again), the map in the virtual
-    machine and the point-by-point Function agree to the last bit."""
+    of C, or a lane program: the operations reordered, the slots allocated again, the work array on the
+    stack or the heap), the map in the virtual machine and the point-by-point Function agree to the last
+    bit."""
+    if programs == "heap":
+        monkeypatch.setattr(lane_programs, "STACK_BYTES_LIMIT", 0)
     point = _point()
     in_lanes, point_by_point = _sums(point, points, True), _sums(point, points, False)
     sources = codegen.write_sources([in_lanes], tmp_path, lane_programs=programs)
@@ -47,6 +50,7 @@ def test_lane_maps_compile_to_the_point_by_point_values_bit_for_bit(tmp_path, po
     lane_code = sources[1].read_text()
     if programs:
         assert "probe_interval__probe_point_hess_lane_kernel_runs[r][0]" in lane_code and "_part0(" not in lane_code
+        assert ("aligned_alloc" in lane_code) == (programs == "heap")
     else:
         assert lane_code.count("probe_interval__probe_point_hess_lane_kernel_part0(") == 2   # in parts
     library = tmp_path / "probe.so"
@@ -81,17 +85,27 @@ def test_a_symmetric_hessian_is_rebuilt_from_its_upper_triangle_bit_for_bit():
 
 
 def test_a_point_with_a_large_work_array_is_called_point_by_point(tmp_path, monkeypatch):
-    """Above :data:`lane_maps.WORK_BYTES_LIMIT` the lane code would not fit the cache: the point is called
-    once per point, as the virtual machine calls it (no map, no padding lane), with the same values."""
-    monkeypatch.setattr(lane_maps, "WORK_BYTES_LIMIT", 8 * lane_maps.LANES * (_point().sz_w() - 1))
+    """Above :data:`lane_maps.MAP_WORK_BYTES_LIMIT` a point is called once per point, as the virtual machine
+    calls it (no map, no padding lane); above :data:`lane_maps.WORK_BYTES_LIMIT` only, it is mapped, but
+    the straight-line library keeps CasADi's scalar map (its lane code would not fit the cache) while lane
+    programs run it in lanes; the same values every way."""
+    below = 8 * lane_maps.LANES * (_point().sz_w() - 1)
+    monkeypatch.setattr(lane_maps, "MAP_WORK_BYTES_LIMIT", below)
     in_lanes = _sums(_point(), 3, True)
-    sources = codegen.write_sources([in_lanes], tmp_path)
+    sources = codegen.write_sources([in_lanes], tmp_path / "unmapped")
     assert len(sources) == 1
     source = sources[0].read_text()
     assert "lane_kernel" not in source and "probe_point_hess_lanes" not in source
     arguments = [np.full((3, 3), 0.4), np.full((2, 3), 0.7), np.zeros((0, 1)), np.array([0.1, 0.2, 0.3])]
     for value, reference in zip(in_lanes(*arguments), _sums(_point(), 3, False)(*arguments)):
         np.testing.assert_array_equal(np.asarray(value), np.asarray(reference))
+    monkeypatch.setattr(lane_maps, "MAP_WORK_BYTES_LIMIT", 1 << 30)
+    monkeypatch.setattr(lane_maps, "WORK_BYTES_LIMIT", below)
+    mapped = _sums(_point(), 3, True)
+    assert any(f.name().endswith(lane_maps.SUFFIX) for f in mapped.find_functions())
+    straight = codegen.write_sources([mapped], tmp_path / "straight")
+    assert len(straight) == 1 and "lane_kernel" not in straight[0].read_text()
+    assert len(codegen.write_sources([mapped], tmp_path / "programs", lane_programs=True)) == 2
 
 
 def test_lanes_off_compiles_the_hessian_the_virtual_machine_runs(monkeypatch):

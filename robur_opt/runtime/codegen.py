@@ -245,6 +245,12 @@ def _build_or_defer(library: Path, programs: Path | None, derived: list[ca.Funct
     for the virtual machine."""
     generated = list(to_compile(derived)) if to_compile is not None else derived
     if policy in ("programs", "background"):
+        operations = _operations(generated)
+        if policy == "background" and operations > FULL_LIBRARY_OPERATIONS_LIMIT:
+            print(f"robur-opt: {name}'s full library ({operations / 1e6:.1f} M operations) is not built in the "
+                  "background (gcc would take over 15 minutes and 5 GB; --compile always builds it)",
+                  file=sys.stderr, flush=True)
+            policy = "programs"
         started = policy == "background" and background_build.start_after_this_solve(library, generated, flags, name)
         meanwhile = "CasADi's virtual machine"
         if programs is not None and _build_programs(programs, generated, program_flags(flags), name):
@@ -263,6 +269,22 @@ def _build_or_defer(library: Path, programs: Path | None, derived: list[ca.Funct
             return None
     background_build.failure_path(library).unlink(missing_ok=True)
     return library
+
+
+FULL_LIBRARY_OPERATIONS_LIMIT = 1_500_000
+"""The most operations (of the SX Functions a library is generated from) whose full library a cache miss
+builds in the background: the mechanism's 1.07 M take 2 minutes and 2 GB of gcc, the lifting line's 2.08 M
+over 15 minutes and 5 GB (docs/measurements.md); above it, only the lane programs are built."""
+
+
+def _operations(functions: Sequence[ca.Function]) -> int:
+    """The operations of the SX Functions in ``functions`` and those they call, each counted once."""
+    counted: dict[str, int] = {}
+    for function in functions:
+        for inner in (function, *function.find_functions()):
+            if inner.is_a("SXFunction"):
+                counted[inner.name()] = inner.n_instructions()
+    return sum(counted.values())
 
 
 def _build_programs(programs: Path, generated: list[ca.Function], flags: Sequence[str], name: str) -> bool:

@@ -43,11 +43,16 @@ OPTIMISATION = "O1"
 """gcc's optimisation level for the lane code (``#pragma GCC optimize``, whatever the library's own flags):
 most of -O2's speed for little more than -Og's compile time (docs/measurements.md)."""
 WORK_BYTES_LIMIT = 384 * 1024
-"""The largest work array (``sz_w`` values of :data:`LANES` doubles) of a point Function written as lane
-code; one with a larger one is called one point at a time, as the virtual machine calls it (no map, so no
-padding lane either).  The lane code keeps its work array in memory, four times the
+"""The largest work array (``sz_w`` values of :data:`LANES` doubles) of a point Function written as
+straight-line lane code; a map of one with a larger one keeps CasADi's scalar map (point after point, the
+padding lane included) in that library.  The lane code keeps its work array in memory, four times the
 scalar code's: one that does not fit a core's L2 cache gains little for much more of gcc's memory
 (docs/measurements.md)."""
+MAP_WORK_BYTES_LIMIT = 8 * 1024 * 1024
+"""The largest lane work array of a point Function called through lane maps at all (a larger one is called
+one point at a time, as the virtual machine calls it, with no padding lane): lane programs
+(:mod:`robur_opt.runtime.lane_programs`) run any size, their work array on the heap above
+:data:`robur_opt.runtime.lane_programs.STACK_BYTES_LIMIT` (the lifting line's point Hessian: 1.5 MB)."""
 VISIBILITY = '__attribute__((visibility("hidden")))'
 """The lane code's entry point is shared by two files of one library, not exported from it."""
 CFLAGS = ("-ffp-contract=off",)
@@ -78,18 +83,18 @@ def compile_flags() -> tuple[str, ...]:
     return CFLAGS + (("-mavx2",) if has_avx2() else ())
 
 
-def fits_in_lanes(point: ca.Function) -> bool:
-    """Whether ``point`` is written as lane code: an SX Function whose lane work array is within
-    :data:`WORK_BYTES_LIMIT`."""
-    return point.is_a("SXFunction") and point.sz_w() * LANES * 8 <= WORK_BYTES_LIMIT
+def fits_in_lanes(point: ca.Function, limit: int | None = None) -> bool:
+    """Whether ``point`` is an SX Function whose lane work array is within ``limit`` (default
+    :data:`WORK_BYTES_LIMIT`, what straight-line lane code is written for)."""
+    return point.is_a("SXFunction") and point.sz_w() * LANES * 8 <= (WORK_BYTES_LIMIT if limit is None else limit)
 
 
 def call_in_lanes(point: ca.Function, calls: Sequence[Sequence[Any]]) -> list[list[ca.MX]]:
     """The outputs of ``point`` at each of ``calls`` (each a list of its inputs), through maps of
     :data:`LANES` points named ``<point>_lanes`` (the last group padded with copies of its last call); one
     call at a time where ``point`` is no SX Function or its lane work array would exceed
-    :data:`WORK_BYTES_LIMIT`."""
-    if not fits_in_lanes(point):
+    :data:`MAP_WORK_BYTES_LIMIT`."""
+    if not fits_in_lanes(point, MAP_WORK_BYTES_LIMIT):
         LOG.info("%s is called point by point: no SX Function, or a lane work array of %d kB", point.name(),
                  point.sz_w() * LANES // 128)
         return [point.call(list(call)) for call in calls]
@@ -165,11 +170,11 @@ def rewrite_source(path: Path, function: ca.Function, programs: bool = False) ->
         except RuntimeError:
             continue
         span = _body_span(source, called.name())
-        if span is None or not point.is_a("SXFunction"):
+        if span is None or not point.is_a("SXFunction") or not (programs or fits_in_lanes(point)):
             continue
         kernel = f"{function.name()}__{point_name}_lane_kernel"
         try:
-            code = (lane_program_source(point, kernel) if programs
+            code = (lane_program_source(point, kernel, LANES) if programs
                     else lane_source(point, kernel, LANES, part_lines=PART_LINES))
         except UnsupportedOperation as error:
             LOG.info("%s stays scalar: %s", point_name, error)

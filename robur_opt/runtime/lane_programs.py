@@ -38,6 +38,9 @@ on the mechanism's point Hessian 15,856 runs of 25 operations on average, for 8 
 PROGRAM_CODE_VERSION = 1
 """The version of the C this module writes, part of a lane-program library's cache key: raise it whenever
 that C changes."""
+STACK_BYTES_LIMIT = 512 * 1024
+"""A program's work array up to this size is on the stack, a larger one on the heap (an interval thread's
+stack is 8 MB, a large point's lane work array 1.5 MB)."""
 OPTIMISATION = "O2"
 """gcc's optimisation level for a program's file (``#pragma GCC optimize``): the interpreter is small."""
 
@@ -91,7 +94,7 @@ class LaneProgram:
         bounds = np.concatenate([[0], change, [n]]) if n else np.zeros(1, int)
         self.runs = [(int(scheduled[0, start]), int(stop - start)) for start, stop in zip(bounds[:-1], bounds[1:])]
 
-    def source(self, name: str) -> str:
+    def source(self, name: str, lanes: int) -> str:
         """C source of ``static void name(const double* const* in, double* const* out)``, the same entry as
         :func:`robur_opt.runtime.lanes.lane_source` writes (the including source defines ``LANES`` and
         includes ``math.h``)."""
@@ -100,11 +103,16 @@ class LaneProgram:
         constants = ",".join(_literal(value) for value in self.constants) or "0."
         cases = "\n".join(f"      case {op}: for (; c < end; ++c) {_statement(op)} break;"
                           for op in sorted(set(self.ops)))
-        return f"""{LANES_TYPE}static const int {name}_rows[][3] = {{{rows}}};
+        slots = max(self.slots, 1)
+        on_heap = slots * 8 * lanes > STACK_BYTES_LIMIT
+        work = (f"lanes_t* w = aligned_alloc(sizeof(lanes_t), sizeof(lanes_t) * {slots});\n  if (!w) abort();"
+                if on_heap else f"lanes_t w[{slots}];")
+        return f"""#include <stdlib.h>
+{LANES_TYPE}static const int {name}_rows[][3] = {{{rows}}};
 static const int {name}_runs[][2] = {{{runs}}};
 static const double {name}_constants[] = {{{constants}}};
 static void {name}(const double* const* in, double* const* out) {{
-  lanes_t w[{max(self.slots, 1)}];
+  {work}
   const int (*c)[3] = {name}_rows;
   const double* constants = {name}_constants;
   int r, l;
@@ -116,6 +124,7 @@ static void {name}(const double* const* in, double* const* out) {{
       default: c = end;
     }}
   }}
+{"  free(w);" if on_heap else ""}
 }}
 """
 
@@ -152,7 +161,7 @@ def _scheduler() -> Callable[..., int]:
     return function
 
 
-def lane_program_source(function: ca.Function, name: str, window: int = RUN_WINDOW) -> str:
-    """:meth:`LaneProgram.source` of ``function``: the drop-in for
-    :func:`robur_opt.runtime.lanes.lane_source` where a library must build in seconds."""
-    return LaneProgram(function, window).source(name)
+def lane_program_source(function: ca.Function, name: str, lanes: int, window: int = RUN_WINDOW) -> str:
+    """:meth:`LaneProgram.source` of ``function`` on ``lanes`` points (the including source's ``LANES``): the
+    drop-in for :func:`robur_opt.runtime.lanes.lane_source` where a library must build in seconds."""
+    return LaneProgram(function, window).source(name, lanes)
