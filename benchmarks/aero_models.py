@@ -3,7 +3,7 @@ power, frequency, wing, what folding saves, whether the wing sits on its bounds,
 Strouhal number, the solve time and the verification.
 
     python benchmarks/aero_models.py [--speeds 6 10 16] [--N 25] [--models quasi_steady_strips lifting_line]
-                                     [--compile never|cached|always]
+                                     [--compile never|cached|programs|always|...]
 
 ``never`` (the default) runs every model in CasADi's virtual machine, so the times compare like with like on
 an empty cache; the lifting line's compiled library takes minutes of gcc (docs/flight_model.md).
@@ -21,6 +21,7 @@ from robur_opt.ocp.periodic_flight import FlightOCPSettings
 from robur_opt.ocp.run import solve_wingbeat
 from robur_opt.ocp.seed import default_seed
 from robur_opt.ocp.solver import IpoptSettings
+from robur_opt.runtime import COMPILE_POLICIES
 
 
 def on_bounds(model: FlightModel, record: dict) -> str:
@@ -41,7 +42,7 @@ def main() -> None:
     parser.add_argument("--N", type=int, default=25)
     parser.add_argument("--models", nargs="+", default=["quasi_steady_strips", "lifting_line"],
                         choices=sorted(AERODYNAMIC_MODELS))
-    parser.add_argument("--compile", default="never", choices=("never", "cached", "always"))
+    parser.add_argument("--compile", default="never", choices=COMPILE_POLICIES)
     args = parser.parse_args()
     models = {name: FlightModel(aerodynamics=AERODYNAMIC_MODELS[name]()) for name in args.models}
     print("| V [m/s] | model | folding | W/kg | f [Hz] | S [m^2] | AR | wing | k | St | iterations | solve [s] | "

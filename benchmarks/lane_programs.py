@@ -1,8 +1,9 @@
-"""The interval libraries with their lane code as lane programs (``robur_opt.runtime.lane_programs``, what a cache
-miss builds for the run at hand) against the straight-line lane code (the library built after it): the
-build's wall time (the C and gcc, the derivatives derived before) and gcc's peak memory, the time of one call of the interval Jacobian
-and Hessian (best of ``--repeats`` runs of ``--calls`` calls, alternated), and that both give the same values
-bit for bit; with ``--solves``, IPOPT's time per iteration in whole solves with each library, alternated.
+"""The interval libraries with their lane code as lane programs (``robur_opt.runtime.lane_programs``, what a
+cache miss builds for the run at hand) against the straight-line lane code (the library built after it): the
+build's wall time (the C and gcc, the derivatives derived before) and gcc's peak memory, the time of one
+call of the interval Jacobian and Hessian (best of ``--repeats`` runs of ``--calls`` calls, alternated), and
+that both give the same values bit for bit; with ``--solves``, IPOPT's time per iteration in whole solves
+with each library, alternated.
 
     python benchmarks/lane_programs.py [--mechanism] [--solves 2] [--calls 100] [--repeats 15]
 
@@ -32,6 +33,8 @@ from robur_opt.ocp.seed import default_seed
 from robur_opt.ocp.run import solve_ocp
 from robur_opt.ocp.solver import IpoptSettings
 from robur_opt.runtime import background_build
+
+from lane_maps import call_time_ms   # benchmarks/lane_maps.py, beside this script
 
 STYLES = ("straight line", "programs")
 
@@ -71,13 +74,6 @@ def build(ocp: PeriodicFlightOCP, style: str, cache: str) -> tuple[bool, float, 
     return figures
 
 
-def call_time_ms(function: ca.Function, arguments: list[ca.DM], calls: int) -> float:
-    start = time.perf_counter()
-    for _ in range(calls):
-        function(*arguments)
-    return (time.perf_counter() - start) / calls * 1e3
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mechanism", action="store_true", help="also the mechanism in the loop (minutes of gcc)")
@@ -97,10 +93,12 @@ def main() -> None:
                 print(f"{name:>12s} {style:>13s} {wall:9.1f} {peak_MB:13.0f}" + ("" if built else "  (not built)"))
                 os.environ["ROBUR_OPT_CACHE"] = caches[style]
                 functions[name, style] = ocp.build()[0].interval_functions("cached")
-        print(f"\n{'problem':>12s} {'function':>9s} {'straight [ms]':>13s} {'programs [ms]':>13s} {'ratio':>6s}  same values")
+        print(f"\n{'problem':>12s} {'function':>9s} {'straight [ms]':>13s} {'programs [ms]':>13s} {'ratio':>6s}"
+              "  same values")
         rng = np.random.default_rng(0)
         for name in problems:
-            for label, a, b in zip(("Jacobian", "Hessian"), functions[name, STYLES[0]][1:], functions[name, STYLES[1]][1:]):
+            straight, programs = functions[name, STYLES[0]][1:], functions[name, STYLES[1]][1:]
+            for label, a, b in zip(("Jacobian", "Hessian"), straight, programs):
                 arguments = [ca.DM(0.5 + 0.1 * rng.normal(size=a.sparsity_in(i).shape)) for i in range(a.n_in())]
                 arguments[1] = ca.DM([0.2, 1.0 / 25])   # the interval's start and width
                 same = np.array_equal(np.asarray(a(*arguments).nonzeros()), np.asarray(b(*arguments).nonzeros()))

@@ -34,7 +34,7 @@ import casadi as ca
 from robur_opt.runtime import background_build, settings
 from robur_opt.runtime.compiler import (_load, _usable, build_library, build_source, cache_folder, cache_writable,
                                         compilation_enabled, exclusive_build, source_library)
-from robur_opt.runtime.lane_maps import enabled as lanes_enabled, write_sources
+from robur_opt.runtime.lane_maps import enabled as lanes_enabled, has_lane_maps, write_sources
 from robur_opt.runtime.lane_programs import PROGRAM_CODE_VERSION
 from robur_opt.errors import UserInputError
 
@@ -240,13 +240,12 @@ def _build_or_defer(library: Path, programs: Path | None, derived: list[ca.Funct
                     to_compile: Callable[[list[ca.Function]], list[ca.Function]] | None, flags: Sequence[str],
                     name: str, policy: str) -> Path | None:
     """Build ``library`` now (``always``), or defer it to a background builder (``background``) or to no one
-    (``programs``), this run then using ``programs``, the same functions with their lane code as lane programs (built now if it is
-    not cached: seconds of gcc), or the virtual machine when there are none; the library to load, or None
-    for the virtual machine."""
+    (``programs``), this run then using ``programs``, the same functions with their lane code as lane
+    programs (built now if it is not cached: seconds of gcc), or the virtual machine when there are none;
+    the library to load, or None for the virtual machine."""
     generated = list(to_compile(derived)) if to_compile is not None else derived
     if policy in ("programs", "background"):
-        operations = _operations(generated)
-        if policy == "background" and operations > FULL_LIBRARY_OPERATIONS_LIMIT:
+        if policy == "background" and (operations := _operations(generated)) > FULL_LIBRARY_OPERATIONS_LIMIT:
             print(f"robur-opt: {name}'s full library ({operations / 1e6:.1f} M operations) is not built in the "
                   "background (gcc would take over 15 minutes and 5 GB; --compile always builds it)",
                   file=sys.stderr, flush=True)
@@ -290,11 +289,11 @@ def _operations(functions: Sequence[ca.Function]) -> int:
 def _build_programs(programs: Path, generated: list[ca.Function], flags: Sequence[str], name: str) -> bool:
     """Whether the library ``programs`` (``generated`` with their lane code as lane programs) is in the
     cache, built now if it is not."""
+    if not has_lane_maps(generated):   # no lane code: the virtual machine is as quick to start
+        return False
     programs.parent.mkdir(parents=True, exist_ok=True)
     with exclusive_build(programs), tempfile.TemporaryDirectory() as scratch:
         if _usable(programs):
             return True
         sources = write_sources(generated, Path(scratch), lane_programs=True)
-        if len(sources) == len(generated):   # no lane code: the virtual machine is as quick to start
-            return False
-        return build_library(sources, programs, flags, f"{name} with lane programs, for this run")
+        return build_library(sources, programs, flags, f"{name} as lane programs")

@@ -110,6 +110,11 @@ def call_in_lanes(point: ca.Function, calls: Sequence[Sequence[Any]]) -> list[li
     return results
 
 
+def has_lane_maps(functions: Sequence[ca.Function]) -> bool:
+    """Whether any of ``functions`` calls a lane map of an SX Function (what :func:`rewrite_source` rewrites)."""
+    return any(called.name().endswith(SUFFIX) for function in functions for called in function.find_functions())
+
+
 _DEFINITION = r"/\* {name}:\(.*\*/\nstatic int (casadi_f\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, " \
               r"casadi_int\* iw, casadi_real\* w, int mem\) \{{\n"
 

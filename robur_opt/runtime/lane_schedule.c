@@ -44,12 +44,13 @@ static int pop(heap_t* h) {
 
 int lane_schedule(int n, int n_slots, int window, const int* op, const int* arity, const int* o, const int* a,
                   const int* b, int* op_out, int* o_out, int* a_out, int* b_out) {
-  int *writer = malloc(sizeof(int) * (n_slots > 0 ? n_slots : 1)), *p0 = malloc(sizeof(int) * n),
-      *p1 = malloc(sizeof(int) * n), *first_user = calloc(n + 1, sizeof(int)), *users = malloc(sizeof(int) * 2 * n + 1),
-      *missing = malloc(sizeof(int) * n), *order = malloc(sizeof(int) * n), *position = malloc(sizeof(int) * n),
-      *last = malloc(sizeof(int) * n), *slot = malloc(sizeof(int) * n), *free_slots = malloc(sizeof(int) * n),
-      *storage = malloc(sizeof(int) * n), *earliest_v = malloc(sizeof(int) * n);
-  char* done = calloc(n ? n : 1, 1);
+  size_t m = (size_t) n + 1;   /* never a zero-sized allocation */
+  int *writer = malloc(sizeof(int) * (n_slots > 0 ? n_slots : 1)), *p0 = malloc(sizeof(int) * m),
+      *p1 = malloc(sizeof(int) * m), *first_user = calloc(m, sizeof(int)), *users = malloc(sizeof(int) * 2 * m),
+      *missing = malloc(sizeof(int) * m), *order = malloc(sizeof(int) * m), *position = malloc(sizeof(int) * m),
+      *last = malloc(sizeof(int) * m), *slot = malloc(sizeof(int) * m), *free_slots = malloc(sizeof(int) * m),
+      *storage = malloc(sizeof(int) * m), *earliest_v = malloc(sizeof(int) * m);
+  char* done = calloc(m, 1);
   int counts[KINDS] = {0}, k, t, slots = 0, n_free = 0, result = -1;
   heap_t ready[KINDS], earliest = {earliest_v, 0};
   if (!writer || !p0 || !p1 || !first_user || !users || !missing || !order || !position || !last || !slot ||
