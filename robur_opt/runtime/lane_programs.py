@@ -35,7 +35,7 @@ RUN_WINDOW = 4096
 """How far ahead of CasADi's order (in operations) the scheduler may take an operation to lengthen a run:
 on the mechanism's point Hessian 15,856 runs of 25 operations on average, for 8 % more work slots
 (docs/measurements.md)."""
-PROGRAM_CODE_VERSION = 1
+PROGRAM_CODE_VERSION = 2
 """The version of the C this module writes, part of a lane-program library's cache key: raise it whenever
 that C changes."""
 STACK_BYTES_LIMIT = 512 * 1024
@@ -97,8 +97,18 @@ class LaneProgram:
     def source(self, name: str, lanes: int) -> str:
         """C source of ``static void name(const double* const* in, double* const* out)``, the same entry as
         :func:`robur_opt.runtime.lanes.lane_source` writes (the including source defines ``LANES`` and
-        includes ``math.h``)."""
-        rows = ",".join(f"{{{o},{a},{b}}}" for o, a, b in self.rows)
+        includes ``math.h``).  Its rows hold byte offsets, not slots and nonzeros (no shift an operand:
+        about a tenth off a call, docs/measurements.md)."""
+        table = np.array(self.rows, np.int64).reshape(-1, 3)
+        ops = np.array(self.ops, np.int64)
+        scale = np.full(table.shape, 8 * lanes, np.int64)   # the bytes of one lane vector
+        scale[ops == ca.OP_INPUT, 1] = 1   # the input's index
+        scale[ops == ca.OP_OUTPUT, 0] = 1   # the output's index
+        scale[ops == ca.OP_CONST, 1:] = 1   # the constant's index
+        table *= scale
+        if table.size and table.max() > np.iinfo(np.int32).max:
+            raise UnsupportedOperation(f"{name}: a work array of {self.slots} lane vectors")
+        rows = ",".join(f"{{{o},{a},{b}}}" for o, a, b in table.tolist())
         runs = ",".join(f"{{{op},{length}}}" for op, length in self.runs)
         constants = ",".join(_literal(value) for value in self.constants) or "0."
         cases = "\n".join(f"      case {op}: for (; c < end; ++c) {_statement(op)} break;"
@@ -113,6 +123,7 @@ static const int {name}_runs[][2] = {{{runs}}};
 static const double {name}_constants[] = {{{constants}}};
 static void {name}(const double* const* in, double* const* out) {{
   {work}
+  char* wb = (char*) w;
   const int (*c)[3] = {name}_rows;
   const double* constants = {name}_constants;
   int r, l;
@@ -130,14 +141,14 @@ static void {name}(const double* const* in, double* const* out) {{
 
 
 def _statement(op: int) -> str:
-    """The C statement of one row ``c`` of operation ``op`` (``w`` the work array of lane vectors)."""
-    o, a, b = "w[(*c)[0]]", "w[(*c)[1]]", "w[(*c)[2]]"
+    """The C statement of one row ``c`` of operation ``op`` (``wb`` the work array of lane vectors, in bytes)."""
+    o, a, b = (f"(*(lanes_t*) (wb + (*c)[{k}]))" for k in range(3))
     if op == ca.OP_INPUT:
-        return "__builtin_memcpy(&w[(*c)[0]], in[(*c)[1]] + (*c)[2] * LANES, sizeof(lanes_t));"
+        return "__builtin_memcpy(wb + (*c)[0], (const char*) in[(*c)[1]] + (*c)[2], sizeof(lanes_t));"
     if op == ca.OP_OUTPUT:
-        return "__builtin_memcpy(out[(*c)[0]] + (*c)[2] * LANES, &w[(*c)[1]], sizeof(lanes_t));"
+        return "__builtin_memcpy((char*) out[(*c)[0]] + (*c)[2], wb + (*c)[1], sizeof(lanes_t));"
     if op == ca.OP_CONST:
-        return "for (l = 0; l < LANES; ++l) w[(*c)[0]][l] = constants[(*c)[2]];"
+        return f"for (l = 0; l < LANES; ++l) {o}[l] = constants[(*c)[2]];"
     template = UNARY.get(op) or BINARY[op]
     if op in WHOLE_VECTOR:
         return f"{o} = " + template.format(a, b) + ";"
