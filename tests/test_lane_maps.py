@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from robur_opt.runtime import codegen, lane_maps, lane_programs
+from robur_opt.runtime import codegen, lane_maps, lane_programs, lanes
 from robur_opt.ocp.interval_assembly import symmetric_from_upper
 from robur_opt.ocp.interval_derivatives import IntervalFunctions
 
@@ -33,7 +33,8 @@ def _sums(point: ca.Function, points: int, lanes: bool) -> ca.Function:
 
 
 @pytest.mark.skipif(not codegen.compilation_enabled(), reason="no C compiler")
-@pytest.mark.parametrize("programs", [False, True, "heap"], ids=["straight-line", "programs", "programs-heap"])
+@pytest.mark.parametrize("programs", [False, "straight-heap", True, "heap"],
+                         ids=["straight-line", "straight-line-heap", "programs", "programs-heap"])
 @pytest.mark.parametrize("points", [3, 5])
 def test_lane_maps_compile_to_the_point_by_point_values_bit_for_bit(tmp_path, points, programs, monkeypatch):
     """Three points (one map, a padding lane) and five (two maps): the compiled lane code (a straight line
@@ -42,17 +43,24 @@ def test_lane_maps_compile_to_the_point_by_point_values_bit_for_bit(tmp_path, po
     bit."""
     if programs == "heap":
         monkeypatch.setattr(lane_programs, "STACK_BYTES_LIMIT", 0)
+    if programs == "straight-heap":
+        monkeypatch.setattr(lanes, "HEAP_BYTES", 0)
+        programs = False
     point = _point()
     in_lanes, point_by_point = _sums(point, points, True), _sums(point, points, False)
     sources = codegen.write_sources([in_lanes], tmp_path, lane_programs=programs)
-    assert [source.name for source in sources] == ["probe_interval.c", "probe_interval__probe_point_hess_lanes.c"]
+    names = ["probe_interval.c", "probe_interval__probe_point_hess_lanes.c"]
+    parts = [] if programs else ["probe_interval__probe_point_hess_lanes_1.c"]
+    assert [source.name for source in sources] == names + parts
     assert "probe_interval__probe_point_hess_lane_kernel(in, out);" in sources[0].read_text()   # the map's body
     lane_code = sources[1].read_text()
     if programs:
         assert "probe_interval__probe_point_hess_lane_kernel_runs[r][0]" in lane_code and "_part0(" not in lane_code
         assert ("aligned_alloc" in lane_code) == (programs == "heap")
-    else:
-        assert lane_code.count("probe_interval__probe_point_hess_lane_kernel_part0(") == 2   # in parts
+    else:   # the entry declares and calls the parts, a file of its own defines them
+        assert lane_code.count("probe_interval__probe_point_hess_lane_kernel_part0(") == 2
+        assert ("aligned_alloc" in lane_code) == (lanes.HEAP_BYTES == 0)
+        assert "void probe_interval__probe_point_hess_lane_kernel_part0(" in sources[2].read_text()
     library = tmp_path / "probe.so"
     flags = ("-O0" if programs else "-Og", "-fPIC", "-shared", *lane_maps.compile_flags())
     assert codegen.build_library(sources, library, flags, "probe")
@@ -86,9 +94,8 @@ def test_a_symmetric_hessian_is_rebuilt_from_its_upper_triangle_bit_for_bit():
 
 def test_a_point_with_a_large_work_array_is_called_point_by_point(tmp_path, monkeypatch):
     """Above :data:`lane_maps.MAP_WORK_BYTES_LIMIT` a point is called once per point, as the virtual machine
-    calls it (no map, no padding lane); above :data:`lane_maps.WORK_BYTES_LIMIT` only, it is mapped, but
-    the straight-line library keeps CasADi's scalar map (its lane code would not fit the cache) while lane
-    programs run it in lanes; the same values every way."""
+    calls it (no map, no padding lane); above :data:`lane_maps.WORK_BYTES_LIMIT` only, it is mapped and its
+    lane code written both ways, its work array on the heap above 512 kB; the same values every way."""
     below = 8 * lane_maps.LANES * (_point().sz_w() - 1)
     monkeypatch.setattr(lane_maps, "MAP_WORK_BYTES_LIMIT", below)
     in_lanes = _sums(_point(), 3, True)
@@ -103,8 +110,7 @@ def test_a_point_with_a_large_work_array_is_called_point_by_point(tmp_path, monk
     monkeypatch.setattr(lane_maps, "WORK_BYTES_LIMIT", below)
     mapped = _sums(_point(), 3, True)
     assert any(f.name().endswith(lane_maps.SUFFIX) for f in mapped.find_functions())
-    straight = codegen.write_sources([mapped], tmp_path / "straight")
-    assert len(straight) == 1 and "lane_kernel" not in straight[0].read_text()
+    assert len(codegen.write_sources([mapped], tmp_path / "straight")) == 3
     assert len(codegen.write_sources([mapped], tmp_path / "programs", lane_programs=True)) == 2
 
 

@@ -28,7 +28,7 @@ import casadi as ca
 from robur_opt.runtime import settings
 from robur_opt.runtime.cpu import has_avx2
 from robur_opt.runtime.lane_programs import OPTIMISATION as PROGRAM_OPTIMISATION, lane_program_source
-from robur_opt.runtime.lanes import UnsupportedOperation, lane_source
+from robur_opt.runtime.lanes import UnsupportedOperation, lane_source_files
 
 LOG = logging.getLogger(__name__)
 
@@ -39,20 +39,20 @@ SUFFIX = "_lanes"
 PART_LINES = 1000
 """Operations per C function of the lane code (gcc's time grows faster than linearly with a function's
 length; docs/ocp.md)."""
+PARTS_PER_FILE = 40
+"""Parts of a point's lane code per C file, the files compiled side by side: gcc's memory grows with a
+file's size (the mechanism's point Hessian, 398 parts in one file, took 2 GB; 40 parts take about 300 MB)."""
 OPTIMISATION = "O1"
 """gcc's optimisation level for the lane code (``#pragma GCC optimize``, whatever the library's own flags):
 most of -O2's speed for little more than -Og's compile time (docs/measurements.md)."""
 WORK_BYTES_LIMIT = 384 * 1024
-"""The largest work array (``sz_w`` values of :data:`LANES` doubles) of a point Function written as
-straight-line lane code; a map of one with a larger one keeps CasADi's scalar map (point after point, the
-padding lane included) in that library.  The lane code keeps its work array in memory, four times the
-scalar code's: one that does not fit a core's L2 cache gains little for much more of gcc's memory
-(docs/measurements.md)."""
+"""A lane work array (``sz_w`` values of :data:`LANES` doubles) that fits a core's L2 cache with room to
+spare (:func:`fits_in_lanes`' default): a larger one runs in lanes too, but gains less (the mechanism's check
+Hessian at 862 kB: 1.23x; docs/measurements.md)."""
 MAP_WORK_BYTES_LIMIT = 8 * 1024 * 1024
-"""The largest lane work array of a point Function called through lane maps at all (a larger one is called
-one point at a time, as the virtual machine calls it, with no padding lane): lane programs
-(:mod:`robur_opt.runtime.lane_programs`) run any size, their work array on the heap above
-:data:`robur_opt.runtime.lane_programs.STACK_BYTES_LIMIT` (the lifting line's point Hessian: 1.5 MB)."""
+"""The largest lane work array of a point Function called through lane maps (a larger one is called one
+point at a time, as the virtual machine calls it, with no padding lane); above 512 kB the lane code keeps
+it on the heap (the lifting line's point Hessian: 1.5 MB)."""
 VISIBILITY = '__attribute__((visibility("hidden")))'
 """The lane code's entry point is shared by two files of one library, not exported from it."""
 CFLAGS = ("-ffp-contract=off",)
@@ -66,7 +66,7 @@ def enabled() -> bool:
     return settings.point_lanes()
 
 
-LANE_CODE_VERSION = 1
+LANE_CODE_VERSION = 2
 """The version of the lane code this module and :mod:`robur_opt.runtime.lanes` write, part of every
 interval library's cache key: raise it whenever the C they generate changes (a comment or a docstring
 edited does not rebuild anything)."""
@@ -175,25 +175,27 @@ def rewrite_source(path: Path, function: ca.Function, programs: bool = False) ->
         except RuntimeError:
             continue
         span = _body_span(source, called.name())
-        if span is None or not point.is_a("SXFunction") or not (programs or fits_in_lanes(point)):
+        if span is None or not point.is_a("SXFunction"):
             continue
         kernel = f"{function.name()}__{point_name}_lane_kernel"
         try:
-            code = (lane_program_source(point, kernel, LANES) if programs
-                    else lane_source(point, kernel, LANES, part_lines=PART_LINES))
+            files = ([lane_program_source(point, kernel, LANES)] if programs
+                     else lane_source_files(point, kernel, LANES, PART_LINES, PARTS_PER_FILE, VISIBILITY))
         except UnsupportedOperation as error:
             LOG.info("%s stays scalar: %s", point_name, error)
             continue
         signature = f"void {kernel}(const double* const* in, double* const* out)"
         entry = f"static {signature} {{"
-        if entry not in code:
-            raise RuntimeError(f"lane_source wrote no {entry}")
-        lane_file = path.with_name(f"{path.stem}__{point_name}_lanes.c")
-        lane_file.write_text(f"/* {point_name} on {LANES} points at once, for {function.name()} */\n"
-                             f"#include <math.h>\n#define LANES {LANES}\n"
-                             f"#pragma GCC optimize (\"{PROGRAM_OPTIMISATION if programs else OPTIMISATION}\")\n"
-                             + code.replace(entry, f"{VISIBILITY} {signature} {{"))
-        written.append(lane_file)
+        if entry not in files[0]:
+            raise RuntimeError(f"the lane code has no {entry}")
+        files[0] = files[0].replace(entry, f"{VISIBILITY} {signature} {{")
+        level = PROGRAM_OPTIMISATION if programs else OPTIMISATION
+        header = (f"/* {point_name} on {LANES} points at once, for {function.name()} */\n#include <math.h>\n"
+                  f"#define LANES {LANES}\n#pragma GCC optimize (\"{level}\")\n")
+        for index, code in enumerate(files):
+            lane_file = path.with_name(f"{path.stem}__{point_name}_lanes{f'_{index}' if index else ''}.c")
+            lane_file.write_text(header + code)
+            written.append(lane_file)
         start, end, _ = span
         source = source[:start] + _wrapper(point, kernel) + source[end:]
         definition = source.rfind("/* ", 0, start)

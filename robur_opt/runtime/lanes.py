@@ -73,6 +73,75 @@ def lane_source(function: ca.Function, name: str, lanes: int, vector_math: bool 
     work array, called in turn (gcc's time grows faster than linearly with a function's length: a point
     Hessian of 190,000 operations took 377 s at -O1 in one function and 46 s in parts of 1,000); the
     operations and their order are the same."""
+    body, size = _lane_body(function, lanes, vector_math)
+    if part_lines is None:
+        body_text = "\n".join(body)
+        return f"""{LANES_TYPE}static void {name}(const double* const* in, double* const* out) {{
+  lanes_t w[{size}];
+  int l;
+{body_text}
+}}
+"""
+    parts = [body[start:start + part_lines] for start in range(0, len(body), part_lines)] or [[]]
+    source = [LANES_TYPE]
+    for index, lines in enumerate(parts):
+        source.append(_part(f"static void {name}_part{index}", lines))
+    calls = "\n".join(f"  {name}_part{index}(in, out, w);" for index in range(len(parts)))
+    source.append(f"""static void {name}(const double* const* in, double* const* out) {{
+  lanes_t w[{size}];
+{calls}
+}}
+""")
+    return "".join(source)
+
+
+HEAP_BYTES = 512 * 1024
+"""A work array of split lane code above this size is allocated on the heap, not the stack."""
+
+
+def lane_source_files(function: ca.Function, name: str, lanes: int, part_lines: int, parts_per_file: int,
+                      visibility: str) -> list[str]:
+    """:func:`lane_source`'s straight line in parts of ``part_lines`` operations, as C files of at most
+    ``parts_per_file`` parts each, compiled side by side (gcc's memory grows with a file's size: the
+    mechanism's point Hessian in one file took 2 GB): the first defines ``static void name(in, out)`` and
+    declares the parts (``visibility``: shared by the library's files, not exported), the others define
+    them.  The work array is on the heap above :data:`HEAP_BYTES` (the lifting line's point Hessian: 1.5 MB)."""
+    body, size = _lane_body(function, lanes, False)
+    parts = [body[start:start + part_lines] for start in range(0, len(body), part_lines)] or [[]]
+    signature = [f"{visibility} void {name}_part{index}" for index in range(len(parts))]
+    files = [LANES_TYPE + "".join(_part(signature[index], lines) for index, lines in
+                                  enumerate(parts[first:first + parts_per_file], start=first))
+             for first in range(0, len(parts), parts_per_file)]
+    declarations = "".join(f"{head}(const double* const* in, double* const* out, lanes_t* restrict w);\n"
+                           for head in signature)
+    calls = "\n".join(f"  {name}_part{index}(in, out, w);" for index in range(len(parts)))
+    on_heap = size * 8 * lanes > HEAP_BYTES
+    work = (f"lanes_t* w = aligned_alloc(sizeof(lanes_t), sizeof(lanes_t) * {size});\n  if (!w) abort();"
+            if on_heap else f"lanes_t w[{size}];")
+    entry = f"""#include <stdlib.h>
+{LANES_TYPE}{declarations}static void {name}(const double* const* in, double* const* out) {{
+  {work}
+{calls}
+{"  free(w);" if on_heap else ""}
+}}
+"""
+    return [entry, *files]
+
+
+def _part(head: str, lines: list[str]) -> str:
+    """One part of the straight line: ``head`` (its storage and name) on the shared work array."""
+    text = "\n".join(lines)
+    return f"""{head}(const double* const* in, double* const* out, lanes_t* restrict w) {{
+  int l;
+  (void) in; (void) out; (void) l;
+{text}
+}}
+"""
+
+
+def _lane_body(function: ca.Function, lanes: int, vector_math: bool) -> tuple[list[str], int]:
+    """The straight line of ``function``'s operations on the work array ``w`` of lane vectors, one C
+    statement an operation, and the work array's length."""
     if vector_math and lanes % 4:
         raise ValueError("vector_math needs a multiple of four lanes (AVX2)")
     if not function.is_a("SXFunction"):
@@ -108,32 +177,7 @@ def lane_source(function: ca.Function, name: str, lanes: int, vector_math: bool 
         else:
             raise UnsupportedOperation(f"{function.name()}: operation {op} is not elementwise")
         body.append(f"  for (l = 0; l < LANES; ++l) {line}")
-    size = max(function.sz_w(), 1)
-    if part_lines is None:
-        body_text = "\n".join(body)
-        return f"""{LANES_TYPE}static void {name}(const double* const* in, double* const* out) {{
-  lanes_t w[{size}];
-  int l;
-{body_text}
-}}
-"""
-    parts = [body[start:start + part_lines] for start in range(0, len(body), part_lines)] or [[]]
-    source = [LANES_TYPE]
-    for index, lines in enumerate(parts):
-        text = "\n".join(lines)
-        source.append(f"""static void {name}_part{index}(const double* const* in, double* const* out, lanes_t* restrict w) {{
-  int l;
-  (void) in; (void) out; (void) l;
-{text}
-}}
-""")
-    calls = "\n".join(f"  {name}_part{index}(in, out, w);" for index in range(len(parts)))
-    source.append(f"""static void {name}(const double* const* in, double* const* out) {{
-  lanes_t w[{size}];
-{calls}
-}}
-""")
-    return "".join(source)
+    return body, max(function.sz_w(), 1)
 
 
 def _literal(value: float) -> str:
