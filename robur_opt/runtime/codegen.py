@@ -44,9 +44,9 @@ COMPILE_FLAGS = OPTIMISATION_FLAGS + ("-fPIC", "-shared")
 COMPILE_POLICIES = ("never", "cached", "auto", "programs", "background", "always")
 """``never``: CasADi's virtual machine; ``cached``: a compiled library if one is in the cache (the full
 library, else its lane programs), else the virtual machine; ``programs``: on a cache miss, build the library
-with its point maps as lane programs now (:mod:`robur_opt.runtime.lane_programs`: seconds of gcc, calls
-about 1.3x slower a solve's iteration than the full library) and run it, or the virtual machine for
-functions without point maps; ``background``: the same, and compile the full library in a detached process
+with its point maps as lane programs now (:mod:`robur_opt.runtime.lane_programs`: seconds of gcc; a solve's
+iteration 1.1-1.4x the full library's on one thread, about the same on two) and run it, or the virtual
+machine for functions without point maps; ``background``: the same, and compile the full library in a detached process
 for the next runs, started once the solve ends (:mod:`robur_opt.runtime.background_build`); ``always``:
 compile the full library on a cache miss and wait for it; ``auto`` (a solve's default): ``background`` for a
 problem kind whose full library is affordable (about a minute, once per kind: the interval functions take
@@ -247,8 +247,8 @@ def _build_or_defer(library: Path, programs: Path | None, derived: list[ca.Funct
     if policy in ("programs", "background"):
         if policy == "background" and (operations := _operations(generated)) > FULL_LIBRARY_OPERATIONS_LIMIT:
             print(f"robur-opt: {name}'s full library ({operations / 1e6:.1f} M operations) is not built in the "
-                  "background (gcc would take over 15 minutes and 5 GB; --compile always builds it)",
-                  file=sys.stderr, flush=True)
+                  "background (minutes of gcc for about its lane programs' speed on two threads; --compile always "
+                  "builds it)", file=sys.stderr, flush=True)
             policy = "programs"
         started = policy == "background" and background_build.start_after_this_solve(library, generated, flags, name)
         meanwhile = "CasADi's virtual machine"
@@ -272,8 +272,9 @@ def _build_or_defer(library: Path, programs: Path | None, derived: list[ca.Funct
 
 FULL_LIBRARY_OPERATIONS_LIMIT = 1_500_000
 """The most operations (of the SX Functions a library is generated from) whose full library a cache miss
-builds in the background: the mechanism's 1.07 M take 2 minutes and 2 GB of gcc, the lifting line's 2.08 M
-over 15 minutes and 5 GB (docs/measurements.md); above it, only the lane programs are built."""
+builds in the background: the mechanism's 1.07 M take 74 s of gcc; the lifting line's 2.08 M take 162 s and
+1.6 GB to write their 68 MB of C, for a solve about as fast as its lane programs on two threads (2.4 against
+2.3 s at N = 25, docs/measurements.md); above it, only the lane programs are built."""
 
 
 def _operations(functions: Sequence[ca.Function]) -> int:
