@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from robur_opt.runtime import codegen, lane_maps, lane_programs, lanes
+from robur_opt.runtime import codegen, lane_maps, lanes
 from robur_opt.ocp.interval_assembly import symmetric_from_upper
 from robur_opt.ocp.interval_derivatives import IntervalFunctions
 
@@ -41,11 +41,9 @@ def test_lane_maps_compile_to_the_point_by_point_values_bit_for_bit(tmp_path, po
     of C, or a lane program: the operations reordered, the slots allocated again, the work array on the
     stack or the heap), the map in the virtual machine and the point-by-point Function agree to the last
     bit."""
-    if programs == "heap":
-        monkeypatch.setattr(lane_programs, "STACK_BYTES_LIMIT", 0)
-    if programs == "straight-heap":
+    if programs in ("heap", "straight-heap"):
         monkeypatch.setattr(lanes, "HEAP_BYTES", 0)
-        programs = False
+        programs = programs == "heap"
     point = _point()
     in_lanes, point_by_point = _sums(point, points, True), _sums(point, points, False)
     sources = codegen.write_sources([in_lanes], tmp_path, lane_programs=programs)
@@ -56,7 +54,7 @@ def test_lane_maps_compile_to_the_point_by_point_values_bit_for_bit(tmp_path, po
     lane_code = sources[1].read_text()
     if programs:
         assert "probe_interval__probe_point_hess_lane_kernel_runs[r][0]" in lane_code and "_part0(" not in lane_code
-        assert ("aligned_alloc" in lane_code) == (programs == "heap")
+        assert ("aligned_alloc" in lane_code) == (lanes.HEAP_BYTES == 0)
     else:   # the entry declares and calls the parts, a file of its own defines them
         assert lane_code.count("probe_interval__probe_point_hess_lane_kernel_part0(") == 2
         assert ("aligned_alloc" in lane_code) == (lanes.HEAP_BYTES == 0)

@@ -29,7 +29,8 @@ import casadi as ca
 import numpy as np
 
 from robur_opt.runtime.compiler import build_source, compilation_enabled
-from robur_opt.runtime.lanes import BINARY, LANES_TYPE, UNARY, WHOLE_VECTOR, UnsupportedOperation, _literal
+from robur_opt.runtime.lanes import (BINARY, LANES_TYPE, UNARY, WHOLE_VECTOR, UnsupportedOperation, _literal,
+                                    work_array)
 
 RUN_WINDOW = 4096
 """How far ahead of CasADi's order (in operations) the scheduler may take an operation to lengthen a run:
@@ -38,9 +39,6 @@ on the mechanism's point Hessian 15,856 runs of 25 operations on average, for 8 
 PROGRAM_CODE_VERSION = 2
 """The version of the C this module writes, part of a lane-program library's cache key: raise it whenever
 that C changes."""
-STACK_BYTES_LIMIT = 512 * 1024
-"""A program's work array up to this size is on the stack, a larger one on the heap (an interval thread's
-stack is 8 MB, a large point's lane work array 1.5 MB)."""
 OPTIMISATION = "O2"
 """gcc's optimisation level for a program's file (``#pragma GCC optimize``): the interpreter is small."""
 
@@ -113,10 +111,7 @@ class LaneProgram:
         constants = ",".join(_literal(value) for value in self.constants) or "0."
         cases = "\n".join(f"      case {op}: for (; c < end; ++c) {_statement(op)} break;"
                           for op in sorted(set(self.ops)))
-        slots = max(self.slots, 1)
-        on_heap = slots * 8 * lanes > STACK_BYTES_LIMIT
-        work = (f"lanes_t* w = aligned_alloc(sizeof(lanes_t), sizeof(lanes_t) * {slots});\n  if (!w) abort();"
-                if on_heap else f"lanes_t w[{slots}];")
+        work, release = work_array(max(self.slots, 1), lanes)
         return f"""#include <stdlib.h>
 {LANES_TYPE}static const int {name}_rows[][3] = {{{rows}}};
 static const int {name}_runs[][2] = {{{runs}}};
@@ -135,7 +130,7 @@ static void {name}(const double* const* in, double* const* out) {{
       default: c = end;
     }}
   }}
-{"  free(w);" if on_heap else ""}
+{release}
 }}
 """
 

@@ -96,7 +96,7 @@ def lane_source(function: ca.Function, name: str, lanes: int, vector_math: bool 
 
 
 HEAP_BYTES = 512 * 1024
-"""A work array of split lane code above this size is allocated on the heap, not the stack."""
+"""A work array of split lane code or of a lane program above this size is on the heap, not the stack."""
 
 
 def lane_source_files(function: ca.Function, name: str, lanes: int, part_lines: int, parts_per_file: int,
@@ -115,17 +115,24 @@ def lane_source_files(function: ca.Function, name: str, lanes: int, part_lines: 
     declarations = "".join(f"{head}(const double* const* in, double* const* out, lanes_t* restrict w);\n"
                            for head in signature)
     calls = "\n".join(f"  {name}_part{index}(in, out, w);" for index in range(len(parts)))
-    on_heap = size * 8 * lanes > HEAP_BYTES
-    work = (f"lanes_t* w = aligned_alloc(sizeof(lanes_t), sizeof(lanes_t) * {size});\n  if (!w) abort();"
-            if on_heap else f"lanes_t w[{size}];")
+    work, release = work_array(size, lanes)
     entry = f"""#include <stdlib.h>
 {LANES_TYPE}{declarations}static void {name}(const double* const* in, double* const* out) {{
   {work}
 {calls}
-{"  free(w);" if on_heap else ""}
+{release}
 }}
 """
     return [entry, *files]
+
+
+def work_array(size: int, lanes: int) -> tuple[str, str]:
+    """The C that declares a work array ``w`` of ``size`` lane vectors (on the heap above :data:`HEAP_BYTES`:
+    an interval thread's stack is 8 MB; the including source includes ``stdlib.h``) and the C that releases it."""
+    if size * 8 * lanes <= HEAP_BYTES:
+        return f"lanes_t w[{size}];", ""
+    return (f"lanes_t* w = aligned_alloc(sizeof(lanes_t), sizeof(lanes_t) * {size});\n  if (!w) abort();",
+            "  free(w);")
 
 
 def _part(head: str, lines: list[str]) -> str:
