@@ -247,7 +247,7 @@ def _build_or_defer(library: Path, programs: Path | None, derived: list[ca.Funct
     if policy in ("programs", "background"):
         if policy == "background" and (operations := _operations(generated)) > FULL_LIBRARY_OPERATIONS_LIMIT:
             print(f"robur-opt: {name}'s full library ({operations / 1e6:.1f} M operations) is not built in the "
-                  "background (minutes of gcc for about its lane programs' speed on two threads; --compile always "
+                  "background (minutes of gcc for a library slower than its lane programs; --compile always "
                   "builds it)", file=sys.stderr, flush=True)
             policy = "programs"
         started = policy == "background" and background_build.start_after_this_solve(library, generated, flags, name)
@@ -273,8 +273,9 @@ def _build_or_defer(library: Path, programs: Path | None, derived: list[ca.Funct
 FULL_LIBRARY_OPERATIONS_LIMIT = 1_500_000
 """The most operations (of the SX Functions a library is generated from) whose full library a cache miss
 builds in the background: the mechanism's 1.07 M take 74 s of gcc; the lifting line's 2.08 M take 162 s and
-1.6 GB to write their 68 MB of C, for a solve about as fast as its lane programs on two threads (2.4 against
-2.3 s at N = 25, docs/measurements.md); above it, only the lane programs are built."""
+1.6 GB to write their 68 MB of C, for a solve slower than its lane programs' (5.5-6.0 against 3.0-3.1 s at
+N = 25, both on two threads: 50 MB of straight-line code a call streams through the caches, docs/measurements.md);
+above it, only the lane programs are built."""
 
 
 def _operations(functions: Sequence[ca.Function]) -> int:
