@@ -86,3 +86,29 @@ def test_a_miss_in_the_background_runs_the_lane_programs_and_defers_the_full_lib
     assert not list(tmp_path.glob("probe_program_programs_*"))   # the stand-in removed once the library is there
     [none] = codegen.compiled_group("probe_plain", [plain], "plain-probe", "background")
     assert none is plain and len(deferred) == 2
+
+
+def test_a_failed_build_of_lane_programs_is_recorded_and_not_retried(tmp_path, monkeypatch):
+    """A compiler that fails on the programs: the run goes on in the virtual machine, ``NAME.so.failed``
+    records it, and the next miss neither generates their C nor runs gcc again."""
+    monkeypatch.setenv("ROBUR_OPT_CACHE", str(tmp_path))
+    monkeypatch.setattr(background_build, "start_after_this_solve", lambda *arguments: False)
+    builds = []
+
+    def failing(sources, library, flags, label, libraries=()):
+        builds.append(library)
+        return False
+
+    monkeypatch.setattr(codegen, "build_library", failing)
+    x = ca.SX.sym("x", 2)
+    point = ca.Function("probe_failing_point", [x], [ca.sin(x[0]) * x[1]])
+    X = ca.MX.sym("X", 2, 3)
+    outputs = lane_maps.call_in_lanes(point, [[X[:, r]] for r in range(3)])
+    in_lanes = ca.Function("probe_failing", [X], [sum(out[0] for out in outputs)])
+    plain = ca.Function("probe_failing", [X], [sum(point(X[:, r]) for r in range(3))])
+    for _ in range(2):
+        [ran] = codegen.compiled_group("probe_failing", [plain], "failing-probe", "programs",
+                                       to_compile=lambda derived: [in_lanes])
+        assert ran is plain
+    assert len(builds) == 1 and builds[0].name.startswith("probe_failing_programs_")
+    assert background_build.failure_path(builds[0]).exists()

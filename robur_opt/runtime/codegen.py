@@ -222,8 +222,9 @@ def runs_lane_programs(function: ca.Function) -> bool:
 
 
 def _remove_library(library: Path) -> None:
-    """Delete ``library`` and its digest, if they are there (a process that loaded it keeps its mapping)."""
-    for path in (library, library.with_name(library.name + ".sha256")):
+    """Delete ``library``, its digest and its failure record, if they are there (a process that loaded it keeps
+    its mapping)."""
+    for path in (library, library.with_name(library.name + ".sha256"), background_build.failure_path(library)):
         try:
             path.unlink(missing_ok=True)
         except OSError:   # a read-only cache: it stays
@@ -290,12 +291,20 @@ def _operations(functions: Sequence[ca.Function]) -> int:
 
 def _build_programs(programs: Path, generated: list[ca.Function], flags: Sequence[str], name: str) -> bool:
     """Whether the library ``programs`` (``generated`` with their lane code as lane programs) is in the
-    cache, built now if it is not."""
-    if not has_lane_maps(generated):   # no lane code: the virtual machine is as quick to start
-        return False
+    cache, built now if it is not; a build that failed leaves ``NAME.so.failed`` (the compiler's verdict),
+    and is not tried again (the virtual machine runs)."""
+    failed = background_build.failure_path(programs)
+    if not has_lane_maps(generated) or failed.exists():   # no lane code (the virtual machine is as quick to
+        return False                                        # start), or gcc failed on it before
     programs.parent.mkdir(parents=True, exist_ok=True)
     with exclusive_build(programs), tempfile.TemporaryDirectory() as scratch:
         if _usable(programs):
             return True
         sources = write_sources(generated, Path(scratch), lane_programs=True)
-        return build_library(sources, programs, flags, f"{name} as lane programs")
+        if build_library(sources, programs, flags, f"{name} as lane programs"):
+            return True
+    try:
+        failed.write_text("the compiler failed on the lane programs (see the warning logged then)\n")
+    except OSError:   # a read-only cache: tried again next time
+        pass
+    return False
