@@ -48,7 +48,7 @@ class LaneProgram:
     order (by ``lane_schedule.c``, compiled once: Python took 4 s for the 400,000 operations of a point
     Hessian): ``runs`` (operation, length), ``rows`` (output slot or output index, first and second operand;
     an input's row is (slot, input, nonzero), an output's (output, slot, nonzero), a constant's (slot, 0,
-    index in ``constants``)), ``slots`` (the work array's length)."""
+    index in ``constants``); an (n, 3) array), ``slots`` (the work array's length)."""
 
     def __init__(self, function: ca.Function, window: int = RUN_WINDOW) -> None:
         if not function.is_a("SXFunction"):
@@ -87,7 +87,7 @@ class LaneProgram:
             raise MemoryError(f"lane_schedule: out of memory for {function.name()}")
         self.slots = int(slots)
         self.ops = scheduled[0].tolist()
-        self.rows = scheduled[1:].T.tolist()
+        self.rows = scheduled[1:].T.copy()   # (n, 3)
         change = np.flatnonzero(np.diff(scheduled[0])) + 1
         bounds = np.concatenate([[0], change, [n]]) if n else np.zeros(1, int)
         self.runs = [(int(scheduled[0, start]), int(stop - start)) for start, stop in zip(bounds[:-1], bounds[1:])]
@@ -97,8 +97,8 @@ class LaneProgram:
         :func:`robur_opt.runtime.lanes.lane_source` writes (the including source defines ``LANES`` and
         includes ``math.h``).  Its rows hold byte offsets, not slots and nonzeros (no shift an operand:
         about a tenth off a call, docs/measurements.md)."""
-        table = np.array(self.rows, np.int64).reshape(-1, 3)
-        ops = np.array(self.ops, np.int64)
+        table = self.rows.astype(np.int64)
+        ops = np.asarray(self.ops)
         scale = np.full(table.shape, 8 * lanes, np.int64)   # the bytes of one lane vector
         scale[ops == ca.OP_INPUT, 1] = 1   # the input's index
         scale[ops == ca.OP_OUTPUT, 0] = 1   # the output's index

@@ -60,39 +60,21 @@ class UnsupportedOperation(ValueError):
     """The Function holds an operation :func:`lane_source` does not write."""
 
 
-def lane_source(function: ca.Function, name: str, lanes: int, vector_math: bool = False,
-                part_lines: int | None = None) -> str:
+def lane_source(function: ca.Function, name: str, lanes: int, vector_math: bool = False) -> str:
     """C source of ``static void name(const double* const* in, double* const* out)`` evaluating ``function``
     on ``LANES`` individuals at once (the including source defines ``LANES`` and includes ``math.h``);
     input and output ``i`` hold ``LANES`` values per nonzero, lane-minor (``in[i][nz * LANES + lane]``).
     ``function`` must be an SX Function of elementwise operations.  ``vector_math`` (four lanes only):
     sin, cos, tanh, atan2, exp and log by libmvec's AVX2 variants (declared in :data:`VECTOR_MATH_HEADER`;
-    link with ``-lmvec``), about four times faster than four libm calls and within 4 ulp of them.
-
-    ``part_lines``: write the straight line as functions of at most that many operations each, sharing one
-    work array, called in turn (gcc's time grows faster than linearly with a function's length: a point
-    Hessian of 190,000 operations took 377 s at -O1 in one function and 46 s in parts of 1,000); the
-    operations and their order are the same."""
+    link with ``-lmvec``), about four times faster than four libm calls and within 4 ulp of them."""
     body, size = _lane_body(function, lanes, vector_math)
-    if part_lines is None:
-        body_text = "\n".join(body)
-        return f"""{LANES_TYPE}static void {name}(const double* const* in, double* const* out) {{
+    body_text = "\n".join(body)
+    return f"""{LANES_TYPE}static void {name}(const double* const* in, double* const* out) {{
   lanes_t w[{size}];
   int l;
 {body_text}
 }}
 """
-    parts = [body[start:start + part_lines] for start in range(0, len(body), part_lines)] or [[]]
-    source = [LANES_TYPE]
-    for index, lines in enumerate(parts):
-        source.append(_part(f"static void {name}_part{index}", lines))
-    calls = "\n".join(f"  {name}_part{index}(in, out, w);" for index in range(len(parts)))
-    source.append(f"""static void {name}(const double* const* in, double* const* out) {{
-  lanes_t w[{size}];
-{calls}
-}}
-""")
-    return "".join(source)
 
 
 HEAP_BYTES = 512 * 1024
@@ -101,9 +83,11 @@ HEAP_BYTES = 512 * 1024
 
 def lane_source_files(function: ca.Function, name: str, lanes: int, part_lines: int, parts_per_file: int,
                       visibility: str) -> list[str]:
-    """:func:`lane_source`'s straight line in parts of ``part_lines`` operations, as C files of at most
-    ``parts_per_file`` parts each, compiled side by side (gcc's memory grows with a file's size: the
-    mechanism's point Hessian in one file took 2 GB): the first defines ``static void name(in, out)`` and
+    """:func:`lane_source`'s straight line in parts of ``part_lines`` operations sharing one work array,
+    called in turn (gcc's time grows faster than linearly with a function's length: a point Hessian of
+    190,000 operations took 377 s at -O1 in one function and 46 s in parts of 1,000; the operations and their
+    order are the same), as C files of at most ``parts_per_file`` parts each, compiled side by side (gcc's
+    memory grows with a file's size: the mechanism's point Hessian in one file took 2 GB): the first defines ``static void name(in, out)`` and
     declares the parts (``visibility``: shared by the library's files, not exported), the others define
     them.  The work array is on the heap above :data:`HEAP_BYTES` (the lifting line's point Hessian: 1.5 MB)."""
     body, size = _lane_body(function, lanes, False)
